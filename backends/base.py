@@ -1,0 +1,111 @@
+"""The small interface every physics engine implements, and the engines' settings.
+
+A backend builds a `Scene` in its engine and then only translates: step, command joints and
+fingers, push the object, save and restore, read poses and contacts, render the camera. The
+grasp-and-push protocol (benchmarks/protocol.py) is written once against this interface.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from backends.scene import Scene
+
+
+class BackendError(ValueError):
+    """A backend name or engine setting that cannot be used."""
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Which robot parts touch the object, and whether the object touches the table."""
+
+    left_finger: bool
+    right_finger: bool
+    table: bool
+    points: tuple[tuple[float, float, float], ...] = ()
+
+
+class Backend(ABC):
+    """One engine holding one scene.
+
+    Attributes:
+        name: The backend's command-line name.
+        timestep_s: Length of one physics step.
+    """
+
+    name: str
+    timestep_s: float
+
+    def __init__(self, scene: Scene):
+        self.scene = scene
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Put everything back as the scene describes it, at rest, with no force applied."""
+
+    @abstractmethod
+    def step(self, n_steps: int) -> None:
+        """Advance the simulation by n_steps physics steps under the current commands."""
+
+    @abstractmethod
+    def set_configuration(self, q_arm: np.ndarray, finger_opening: float) -> None:
+        """Teleport the robot to joint values (at rest) and hold them as the commands."""
+
+    @abstractmethod
+    def command_arm(self, q_arm: np.ndarray) -> None:
+        """Set the arm joints' position targets."""
+
+    @abstractmethod
+    def command_fingers(self, opening: float) -> None:
+        """Set the driven finger's position target (the other follows it, mirrored)."""
+
+    @abstractmethod
+    def apply_object_force(self, force_n: np.ndarray) -> None:
+        """Apply a world-frame force at the object's centre of mass until changed (zero clears)."""
+
+    @abstractmethod
+    def save_state(self) -> object:
+        """An opaque snapshot of the full physical state."""
+
+    @abstractmethod
+    def restore_state(self, state: object) -> None:
+        """Return to a snapshot; commands and forces must be set again afterwards."""
+
+    @abstractmethod
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """World position of the object's centre of mass and its quaternion (w, x, y, z)."""
+
+    @abstractmethod
+    def object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        """Linear and angular velocity of the object, world frame."""
+
+    @abstractmethod
+    def arm_positions(self) -> np.ndarray:
+        """Current arm joint values."""
+
+    @abstractmethod
+    def finger_positions(self) -> tuple[float, float]:
+        """Current (left, right) finger joint values."""
+
+    @abstractmethod
+    def contacts(self) -> Contacts:
+        """Contacts between the object and the fingers and table."""
+
+    @abstractmethod
+    def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """World pose (position, quaternion w x y z) of every robot link, by URDF link name."""
+
+    @abstractmethod
+    def render(self) -> np.ndarray:
+        """The top-down camera image, (H, W, 3) uint8."""
+
+    @abstractmethod
+    def settings(self) -> dict:
+        """The engine settings in force, for results files."""
+
+    def close(self) -> None:
+        """Release the engine's resources."""

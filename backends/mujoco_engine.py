@@ -1,0 +1,295 @@
+"""MuJoCo backend: writes the scene as MJCF and translates the backend interface into MuJoCo calls.
+
+MuJoCo specifics handled here, and only here:
+- friction: MuJoCo takes the larger of two geoms' coefficients; the object's geoms get a
+  higher `priority`, so every object contact uses the object's friction, as in PyBullet;
+- position actuators sag under gravity, so robot bodies get gravity compensation;
+- the finger pair is coupled by a joint equality (right = -left), as the URDF's mimic joint;
+- the headlight is off and one directional light matches the PyBullet renderer's lighting.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from backends.base import Backend, Contacts
+from backends.robot import Collision
+from backends.scene import BACKGROUND_RGB, FINGER_RGBA, GRAVITY, ROBOT_RGBA, Scene
+from backends.transforms import matrix_to_quat
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402 - MUJOCO_GL must be set before the import
+
+ARM_ARMATURE = 0.01
+FINGER_KP = 5000.0
+# Robot geoms collide with the table and the object but not with each other.
+ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
+WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+
+
+@dataclass(frozen=True)
+class MujocoSettings:
+    """MuJoCo's solver settings; the defaults are converged for this protocol (PROBE.md).
+
+    Attributes:
+        timestep_s: Physics step.
+        integrator: "implicitfast" handles actuator damping implicitly and stays stable.
+        cone: "elliptic" friction cones, with impratio, keep grasps from creeping.
+        impratio: Ratio of frictional to normal constraint impedance.
+        iterations: Maximum main-solver iterations per step.
+        tolerance: Solver tolerance for early termination.
+        noslip_iterations: Extra no-slip iterations (0: off; the probe found them unneeded).
+    """
+
+    timestep_s: float = 0.002
+    integrator: str = "implicitfast"
+    cone: str = "elliptic"
+    impratio: float = 10.0
+    iterations: int = 100
+    tolerance: float = 1e-8
+    noslip_iterations: int = 0
+
+
+def _vec(values) -> str:
+    return " ".join(f"{float(v):.9g}" for v in values)
+
+
+def _quat(rotation: np.ndarray) -> str:
+    return _vec(matrix_to_quat(rotation))
+
+
+def _geom(shape: Collision, rgba, extra: str = "") -> str:
+    pos, quat = shape.transform[:3, 3], _quat(shape.transform[:3, :3])
+    if shape.kind == "box":
+        size = f'type="box" size="{_vec(np.asarray(shape.size) / 2.0)}"'
+    else:
+        size = f'type="cylinder" size="{shape.size[0]:.9g} {shape.size[1] / 2.0:.9g}"'
+    return f'<geom {size} pos="{_vec(pos)}" quat="{quat}" rgba="{_vec(rgba)}" {extra}/>'
+
+
+def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
+    """The whole scene as one MJCF document."""
+    robot, obj = scene.robot, scene.obj
+    children: dict[str, list] = {}
+    for joint in robot.joints:
+        children.setdefault(joint.parent, []).append(joint)
+    links = {link.name: link for link in robot.links}
+    finger_links = set(robot.finger_links)
+    robot_geom = f'contype="{ROBOT_CONTYPE}" conaffinity="{ROBOT_CONAFFINITY}" friction="1 0.005 0.0001"'
+
+    def body(name: str, pos: np.ndarray, rotation: np.ndarray, joint_xml: str) -> str:
+        link = links[name]
+        rgba = FINGER_RGBA if name in finger_links else ROBOT_RGBA
+        parts = [
+            f'<body name="{name}" pos="{_vec(pos)}" quat="{_quat(rotation)}" gravcomp="1">',
+            joint_xml,
+            f'<inertial pos="{_vec(link.com)}" mass="{link.mass:.9g}" diaginertia="{_vec(link.inertia)}"/>',
+        ]
+        parts += [_geom(c, rgba, robot_geom) for c in link.collisions]
+        for joint in children.get(name, []):
+            kind = "slide" if joint.kind == "prismatic" else "hinge"
+            armature = ARM_ARMATURE if joint.name in robot.arm_joints else 0.0
+            joint_el = (
+                f'<joint name="{joint.name}" type="{kind}" axis="{_vec(joint.axis)}" limited="true" '
+                f'range="{joint.lower:.9g} {joint.upper:.9g}" damping="{joint.damping:.9g}" '
+                f'armature="{armature}"/>'
+            )
+            parts.append(body(joint.child, joint.origin[:3, 3], joint.origin[:3, :3], joint_el))
+        parts.append("</body>")
+        return "\n".join(parts)
+
+    robot_xml = body(robot.root, scene.base[:3, 3], scene.base[:3, :3], "")
+
+    assets, object_geoms = [], []
+    for i, part in enumerate(obj.parts):
+        assets.append(
+            f'<mesh name="part{i}" vertex="{_vec(np.asarray(part.vertices).ravel())}" '
+            f'face="{" ".join(str(int(v)) for v in np.asarray(part.faces).ravel())}"/>'
+        )
+        object_geoms.append(
+            f'<geom type="mesh" mesh="part{i}" rgba="{_vec(obj.rgba)}" priority="1" '
+            f'friction="{obj.friction:.9g} 0.005 0.0001" contype="{WORLD_CONTYPE}" '
+            f'conaffinity="{WORLD_CONAFFINITY}" density="0"/>'
+        )
+
+    actuators = []
+    for name, gain in zip(robot.arm_joints, robot.arm_gains, strict=True):
+        effort = robot.joint(name).effort
+        actuators.append(
+            f'<position name="{name}" joint="{name}" kp="{gain:.9g}" dampratio="1" '
+            f'forcelimited="true" forcerange="{-effort:.9g} {effort:.9g}"/>'
+        )
+    force = scene.gripper_force_n
+    actuators.append(
+        f'<position name="fingers" joint="{robot.left_finger}" kp="{FINGER_KP}" '
+        f'forcelimited="true" forcerange="{-force:.9g} {force:.9g}" ctrlrange="-0.01 0.03" ctrllimited="true"/>'
+    )
+
+    cam, light, table = scene.camera, scene.lighting, scene.table
+    direction = np.asarray(light.direction) / np.linalg.norm(light.direction)
+    return f"""
+<mujoco model="hagbench">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{settings.timestep_s:.9g}" integrator="{settings.integrator}" cone="{settings.cone}"
+          impratio="{settings.impratio:.9g}" iterations="{settings.iterations}" tolerance="{settings.tolerance:.9g}"
+          noslip_iterations="{settings.noslip_iterations}" gravity="{_vec(GRAVITY)}"/>
+  <visual>
+    <headlight active="0" ambient="0 0 0" diffuse="0 0 0" specular="0 0 0"/>
+    <rgba haze="{_vec(BACKGROUND_RGB)} 1"/>
+    <global offwidth="{cam.size_px}" offheight="{cam.size_px}"/>
+  </visual>
+  <default>
+    <geom solref="0.004 1"/>
+  </default>
+  <asset>
+    {"".join(assets)}
+  </asset>
+  <worldbody>
+    <light directional="true" dir="{_vec(direction)}" pos="0 0 2" castshadow="false"
+           ambient="{light.ambient} {light.ambient} {light.ambient}"
+           diffuse="{light.diffuse} {light.diffuse} {light.diffuse}" specular="0 0 0"/>
+    <camera name="top" pos="{_vec(cam.eye)}" xyaxes="1 0 0 0 1 0" fovy="{cam.fovy_deg:.9g}"/>
+    <geom name="table" type="box" size="{_vec(table.half_extents)}" pos="0 0 {-table.half_extents[2]:.9g}"
+          rgba="{_vec(table.rgba)}" contype="{WORLD_CONTYPE}" conaffinity="{WORLD_CONAFFINITY}"
+          friction="1 0.005 0.0001"/>
+    <body name="object" pos="{_vec(scene.object_position)}" quat="{_vec(scene.object_quaternion)}">
+      <freejoint name="object"/>
+      <inertial pos="0 0 0" mass="{obj.mass_kg:.9g}" diaginertia="{_vec(obj.inertia_diag)}"/>
+      {"".join(object_geoms)}
+    </body>
+    {robot_xml}
+  </worldbody>
+  <equality>
+    <joint joint1="{robot.right_finger}" joint2="{robot.left_finger}" polycoef="0 -1 0 0 0"
+           solref="0.004 1"/>
+  </equality>
+  <actuator>
+    {"".join(actuators)}
+  </actuator>
+</mujoco>
+"""
+
+
+class MujocoBackend(Backend):
+    """The scene in MuJoCo."""
+
+    name = "mujoco"
+
+    def __init__(self, scene: Scene, settings: MujocoSettings = MujocoSettings()):
+        super().__init__(scene)
+        self._settings = settings
+        self.timestep_s = settings.timestep_s
+        self.model = mujoco.MjModel.from_xml_string(scene_to_mjcf(scene, settings))
+        self.data = mujoco.MjData(self.model)
+        robot = scene.robot
+        model = self.model
+        self._arm_qpos = np.array([model.joint(n).qposadr[0] for n in robot.arm_joints])
+        self._arm_dof = np.array([model.joint(n).dofadr[0] for n in robot.arm_joints])
+        self._finger_qpos = [model.joint(robot.left_finger).qposadr[0], model.joint(robot.right_finger).qposadr[0]]
+        self._finger_dof = [model.joint(robot.left_finger).dofadr[0], model.joint(robot.right_finger).dofadr[0]]
+        self._object_body = model.body("object").id
+        self._object_qpos = model.joint("object").qposadr[0]
+        self._object_dof = model.joint("object").dofadr[0]
+        self._left_body = model.body(robot.finger_links[0]).id
+        self._right_body = model.body(robot.finger_links[1]).id
+        self._table_geom = model.geom("table").id
+        self._n_arm = len(robot.arm_joints)
+        self._link_bodies = {link.name: model.body(link.name).id for link in robot.links}
+        self._renderer: mujoco.Renderer | None = None
+        self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        self.reset()
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.xfrc_applied[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, n_steps: int) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=n_steps)
+
+    def set_configuration(self, q_arm: np.ndarray, finger_opening: float) -> None:
+        data = self.data
+        data.qpos[self._arm_qpos] = q_arm
+        data.qpos[self._finger_qpos[0]] = finger_opening
+        data.qpos[self._finger_qpos[1]] = -finger_opening
+        data.qvel[self._arm_dof] = 0.0
+        data.qvel[self._finger_dof] = 0.0
+        self.command_arm(q_arm)
+        self.command_fingers(finger_opening)
+        mujoco.mj_forward(self.model, data)
+
+    def command_arm(self, q_arm: np.ndarray) -> None:
+        self.data.ctrl[: self._n_arm] = q_arm
+
+    def command_fingers(self, opening: float) -> None:
+        self.data.ctrl[self._n_arm] = opening
+
+    def apply_object_force(self, force_n: np.ndarray) -> None:
+        self.data.xfrc_applied[self._object_body, :3] = force_n
+        self.data.xfrc_applied[self._object_body, 3:] = 0.0
+
+    def save_state(self) -> object:
+        size = mujoco.mj_stateSize(self.model, self._state_spec)
+        state = np.empty(size)
+        mujoco.mj_getState(self.model, self.data, state, self._state_spec)
+        return (state, float(self.data.time))
+
+    def restore_state(self, state: object) -> None:
+        values, _ = state
+        mujoco.mj_setState(self.model, self.data, values, self._state_spec)
+        self.data.xfrc_applied[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        qpos = self.data.qpos[self._object_qpos : self._object_qpos + 7]
+        return qpos[:3].copy(), qpos[3:].copy()
+
+    def object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        qvel = self.data.qvel[self._object_dof : self._object_dof + 6]
+        # A free joint's angular velocity is in the body frame; rotate it to the world.
+        rotation = self.data.xmat[self._object_body].reshape(3, 3)
+        return qvel[:3].copy(), rotation @ qvel[3:]
+
+    def arm_positions(self) -> np.ndarray:
+        return self.data.qpos[self._arm_qpos].copy()
+
+    def finger_positions(self) -> tuple[float, float]:
+        return float(self.data.qpos[self._finger_qpos[0]]), float(self.data.qpos[self._finger_qpos[1]])
+
+    def contacts(self) -> Contacts:
+        model, data = self.model, self.data
+        left = right = table = False
+        points = []
+        for contact in data.contact[: data.ncon]:
+            bodies = {model.geom_bodyid[contact.geom1], model.geom_bodyid[contact.geom2]}
+            if self._object_body not in bodies:
+                continue
+            points.append(tuple(float(v) for v in contact.pos))
+            left |= self._left_body in bodies
+            right |= self._right_body in bodies
+            table |= self._table_geom in (contact.geom1, contact.geom2)
+        return Contacts(left, right, table, tuple(points))
+
+    def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        return {
+            name: (self.data.xpos[i].copy(), self.data.xquat[i].copy()) for name, i in self._link_bodies.items()
+        }
+
+    def render(self) -> np.ndarray:
+        if self._renderer is None:
+            size = self.scene.camera.size_px
+            self._renderer = mujoco.Renderer(self.model, size, size)
+        self._renderer.update_scene(self.data, camera="top")
+        return self._renderer.render().copy()
+
+    def settings(self) -> dict:
+        return {"engine": "mujoco", "version": mujoco.__version__, **asdict(self._settings)}
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,285 @@
+"""PyBullet backend: loads the scene into a DIRECT client and translates the backend interface.
+
+PyBullet specifics handled here, and only here:
+- friction: PyBullet multiplies two bodies' coefficients, so the robot and table get 1.0 and
+  every object contact then has the object's friction, as in MuJoCo;
+- the default lateral friction (0.5) and damping (0.04) are replaced explicitly;
+- the object's inertia is set explicitly (PyBullet would give a compound a bounding-box one),
+  and its convex parts are passed as OBJ files, which createCollisionShapeArray accepts;
+- the finger pair is coupled by a gear constraint (right = -left), as the URDF's mimic joint;
+- an external force lasts one step, so pushes re-apply it every step;
+- a fingertip's line contact gets the torsional friction PyBullet's few contact points lack.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet
+import trimesh
+
+from backends.base import Backend, Contacts
+from backends.scene import FINGER_RGBA, GRAVITY, ROBOT_RGBA, Scene
+from backends.transforms import matrix_to_quat, wxyz_to_xyzw, xyzw_to_wxyz
+from objects.decompose import cache_dir
+
+COUPLING_FORCE_N = 1000.0
+
+
+@dataclass(frozen=True)
+class PybulletSettings:
+    """PyBullet's solver settings; the defaults are converged for this protocol (PROBE.md).
+
+    Attributes:
+        timestep_s: Physics step (PyBullet's default 1/240 s).
+        solver_iterations: Constraint-solver iterations; the default 50 changes ~15% of grasp
+            outcomes against a 1 ms step, 150 converges.
+        lateral_friction_robot: Friction of robot and table, multiplied with the object's.
+        linear_damping: Object linear damping (PyBullet's default is 0.04; MuJoCo has none).
+        angular_damping: Object angular damping (likewise).
+        arm_position_gain: Position gain of the arm's joint motors (PyBullet's ERP-like gain).
+        arm_velocity_gain: Velocity gain of those motors.
+    """
+
+    timestep_s: float = 1.0 / 240.0
+    solver_iterations: int = 150
+    lateral_friction_robot: float = 1.0
+    linear_damping: float = 0.0
+    angular_damping: float = 0.0
+    arm_position_gain: float = 0.3
+    arm_velocity_gain: float = 1.0
+
+
+def _write_once(path: Path, text: str) -> Path:
+    """Write a generated file atomically unless an identical one is already there."""
+    if path.exists():
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as handle:
+        handle.write(text)
+    os.replace(tmp, path)
+    return path
+
+
+def _generated(text: str, suffix: str) -> Path:
+    digest = hashlib.sha256(text.encode()).hexdigest()[:24]
+    return _write_once(cache_dir() / "pybullet" / f"{digest}{suffix}", text)
+
+
+def _part_obj_text(part: trimesh.Trimesh) -> str:
+    lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in np.asarray(part.vertices)]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in np.asarray(part.faces)]
+    return "\n".join(lines) + "\n"
+
+
+def _line_contact_spin(friction: float, scene: Scene) -> float:
+    """Spinning friction that gives a fingertip contact the torsional grip of a line contact.
+
+    PyBullet keeps one or two points per convex pair, so an object held between the tips can
+    pivot about the closing axis; MuJoCo keeps points along the tip's line contact, which resist
+    that turn with up to mu * N * L / 4 (L: the tip's length, uniform load). PyBullet combines
+    spinning friction as spin_object * friction_robot + friction_object * spin_robot, and it
+    ignored the robot's term in our tests, so the object carries it (the robot's friction is 1).
+    """
+    return friction * 2.0 * scene.robot.tip_half_length / 4.0
+
+
+class PybulletBackend(Backend):
+    """The scene in PyBullet."""
+
+    name = "pybullet"
+
+    def __init__(self, scene: Scene, settings: PybulletSettings = PybulletSettings()):
+        super().__init__(scene)
+        self._settings = settings
+        self.timestep_s = settings.timestep_s
+        self.client = pybullet.connect(pybullet.DIRECT)
+        self._call = lambda fn, *a, **k: fn(*a, physicsClientId=self.client, **k)
+        self._force = np.zeros(3)
+        self._states: list[int] = []
+        self._build()
+        self._initial_state = self._call(pybullet.saveState)
+
+    # -- building -------------------------------------------------------------------------
+
+    def _build(self) -> None:
+        call, scene, settings = self._call, self.scene, self._settings
+        call(pybullet.resetSimulation)
+        call(pybullet.setGravity, *GRAVITY)
+        call(pybullet.setPhysicsEngineParameter, fixedTimeStep=settings.timestep_s,
+             numSolverIterations=settings.solver_iterations, numSubSteps=0, deterministicOverlappingPairs=1)
+
+        half = scene.table.half_extents
+        table_shape = call(pybullet.createCollisionShape, pybullet.GEOM_BOX, halfExtents=half)
+        table_visual = call(pybullet.createVisualShape, pybullet.GEOM_BOX, halfExtents=half, rgbaColor=scene.table.rgba)
+        self.table = call(pybullet.createMultiBody, 0.0, table_shape, table_visual, [0.0, 0.0, -half[2]])
+
+        obj = scene.obj
+        files = [str(_generated(_part_obj_text(p), ".obj")) for p in obj.parts]
+        zeros = [[0.0, 0.0, 0.0]] * len(files)
+        identity = [[0.0, 0.0, 0.0, 1.0]] * len(files)
+        shape = call(pybullet.createCollisionShapeArray, [pybullet.GEOM_MESH] * len(files),
+                     fileNames=files, collisionFramePositions=zeros, collisionFrameOrientations=identity)
+        visual = call(pybullet.createVisualShapeArray, [pybullet.GEOM_MESH] * len(files), fileNames=files,
+                      visualFramePositions=zeros, visualFrameOrientations=identity)
+        self.object = call(pybullet.createMultiBody, obj.mass_kg, shape, visual,
+                           list(scene.object_position), wxyz_to_xyzw(scene.object_quaternion))
+        call(pybullet.changeVisualShape, self.object, -1, rgbaColor=obj.rgba)
+        call(pybullet.changeDynamics, self.object, -1, mass=obj.mass_kg, localInertiaDiagonal=list(obj.inertia_diag),
+             lateralFriction=obj.friction, spinningFriction=_line_contact_spin(obj.friction, scene),, rollingFriction=0.0,
+             linearDamping=settings.linear_damping, angularDamping=settings.angular_damping)
+        call(pybullet.changeDynamics, self.table, -1, lateralFriction=settings.lateral_friction_robot,
+             spinningFriction=0.0, rollingFriction=0.0)
+
+        robot = scene.robot
+        urdf = _generated(robot.to_urdf(ROBOT_RGBA, FINGER_RGBA), ".urdf")
+        base_position = scene.base[:3, 3]
+        base_quat = wxyz_to_xyzw(matrix_to_quat(scene.base[:3, :3]))
+        self.robot = call(pybullet.loadURDF, str(urdf), list(base_position), base_quat, useFixedBase=True,
+                          flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+        self._joint_index: dict[str, int] = {}
+        self._link_index: dict[str, int] = {robot.root: -1}
+        for i in range(call(pybullet.getNumJoints, self.robot)):
+            info = call(pybullet.getJointInfo, self.robot, i)
+            self._joint_index[info[1].decode()] = i
+            self._link_index[info[12].decode()] = i
+        for index in self._link_index.values():
+            call(pybullet.changeDynamics, self.robot, index, lateralFriction=settings.lateral_friction_robot,
+                 spinningFriction=0.0, rollingFriction=0.0, linearDamping=0.0, angularDamping=0.0)
+        for name, index in self._joint_index.items():
+            call(pybullet.changeDynamics, self.robot, index, jointDamping=robot.joint(name).damping)
+            # Disable PyBullet's default velocity motors; the commanded joints get theirs below.
+            call(pybullet.setJointMotorControl2, self.robot, index, pybullet.VELOCITY_CONTROL, force=0.0)
+        self._arm = [self._joint_index[n] for n in robot.arm_joints]
+        self._arm_effort = [robot.joint(n).effort for n in robot.arm_joints]
+        self._left = self._joint_index[robot.left_finger]
+        self._right = self._joint_index[robot.right_finger]
+        gear = call(pybullet.createConstraint, self.robot, self._left, self.robot, self._right,
+                    pybullet.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0])
+        call(pybullet.changeConstraint, gear, gearRatio=1.0, maxForce=COUPLING_FORCE_N)
+        self._left_links = {self._link_index[robot.finger_links[0]]}
+        self._right_links = {self._link_index[robot.finger_links[1]]}
+
+        camera = scene.camera
+        self._view = pybullet.computeViewMatrix(list(camera.eye), [camera.centre_x, camera.centre_y, 0.0], [0, 1, 0])
+        self._projection = pybullet.computeProjectionMatrixFOV(camera.fovy_deg, 1.0, camera.near_m, camera.far_m)
+
+    # -- the interface --------------------------------------------------------------------
+
+    def reset(self) -> None:
+        self._call(pybullet.restoreState, self._initial_state)
+        self._release_states()
+        self._force = np.zeros(3)
+
+    def step(self, n_steps: int) -> None:
+        call = self._call
+        if not self._force.any():
+            for _ in range(n_steps):
+                call(pybullet.stepSimulation)
+            return
+        for _ in range(n_steps):
+            position, _ = call(pybullet.getBasePositionAndOrientation, self.object)
+            call(pybullet.applyExternalForce, self.object, -1, self._force.tolist(), position, pybullet.WORLD_FRAME)
+            call(pybullet.stepSimulation)
+
+    def set_configuration(self, q_arm: np.ndarray, finger_opening: float) -> None:
+        call = self._call
+        for index, value in zip(self._arm, q_arm, strict=True):
+            call(pybullet.resetJointState, self.robot, index, float(value), 0.0)
+        call(pybullet.resetJointState, self.robot, self._left, float(finger_opening), 0.0)
+        call(pybullet.resetJointState, self.robot, self._right, -float(finger_opening), 0.0)
+        self.command_arm(q_arm)
+        self.command_fingers(finger_opening)
+
+    def command_arm(self, q_arm: np.ndarray) -> None:
+        settings = self._settings
+        n = len(self._arm)
+        self._call(pybullet.setJointMotorControlArray, self.robot, self._arm, pybullet.POSITION_CONTROL,
+                   targetPositions=[float(v) for v in q_arm], forces=self._arm_effort,
+                   positionGains=[settings.arm_position_gain] * n, velocityGains=[settings.arm_velocity_gain] * n)
+
+    def command_fingers(self, opening: float) -> None:
+        self._call(pybullet.setJointMotorControl2, self.robot, self._left, pybullet.POSITION_CONTROL,
+                   targetPosition=float(opening), force=self.scene.gripper_force_n, maxVelocity=0.2)
+
+    def apply_object_force(self, force_n: np.ndarray) -> None:
+        self._force = np.asarray(force_n, dtype=float).copy()
+
+    def save_state(self) -> object:
+        state = self._call(pybullet.saveState)
+        self._states.append(state)
+        return state
+
+    def restore_state(self, state: object) -> None:
+        self._call(pybullet.restoreState, state)
+        self._force = np.zeros(3)
+
+    def _release_states(self) -> None:
+        for state in self._states:
+            self._call(pybullet.removeState, state)
+        self._states.clear()
+
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        position, orientation = self._call(pybullet.getBasePositionAndOrientation, self.object)
+        return np.array(position), xyzw_to_wxyz(orientation)
+
+    def object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        linear, angular = self._call(pybullet.getBaseVelocity, self.object)
+        return np.array(linear), np.array(angular)
+
+    def arm_positions(self) -> np.ndarray:
+        states = self._call(pybullet.getJointStates, self.robot, self._arm)
+        return np.array([s[0] for s in states])
+
+    def finger_positions(self) -> tuple[float, float]:
+        left, right = self._call(pybullet.getJointStates, self.robot, [self._left, self._right])
+        return float(left[0]), float(right[0])
+
+    def contacts(self) -> Contacts:
+        call = self._call
+        left = right = False
+        points = []
+        for contact in call(pybullet.getContactPoints, bodyA=self.object, bodyB=self.robot):
+            points.append(tuple(contact[5]))
+            left |= contact[4] in self._left_links
+            right |= contact[4] in self._right_links
+        table_contacts = call(pybullet.getContactPoints, bodyA=self.object, bodyB=self.table)
+        points += [tuple(c[5]) for c in table_contacts]
+        return Contacts(left, right, bool(table_contacts), tuple(points))
+
+    def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        call = self._call
+        poses = {}
+        for name, index in self._link_index.items():
+            if index < 0:
+                position, orientation = call(pybullet.getBasePositionAndOrientation, self.robot)
+            else:
+                state = call(pybullet.getLinkState, self.robot, index, computeForwardKinematics=True)
+                position, orientation = state[4], state[5]
+            poses[name] = (np.array(position), xyzw_to_wxyz(orientation))
+        return poses
+
+    def render(self) -> np.ndarray:
+        camera, light = self.scene.camera, self.scene.lighting
+        # PyBullet's lightDirection points from the scene towards the light.
+        towards_light = -np.asarray(light.direction) / np.linalg.norm(light.direction)
+        _, _, rgba, _, _ = self._call(
+            pybullet.getCameraImage, camera.size_px, camera.size_px, self._view, self._projection,
+            renderer=pybullet.ER_TINY_RENDERER, lightDirection=towards_light.tolist(), lightColor=[1, 1, 1],
+            lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse, lightSpecularCoeff=0.0, shadow=0,
+        )
+        return np.asarray(rgba, dtype=np.uint8).reshape(camera.size_px, camera.size_px, 4)[:, :, :3].copy()
+
+    def settings(self) -> dict:
+        return {"engine": "pybullet", "version": pybullet.getAPIVersion(), **asdict(self._settings)}
+
+    def close(self) -> None:
+        if self.client is not None and pybullet.isConnected(self.client):
+            pybullet.disconnect(self.client)
+        self.client = None

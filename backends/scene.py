@@ -1,0 +1,142 @@
+"""The engine-neutral scene: table, lights, colours, robot placement, object and camera.
+
+Every fact that both engines must agree on lives here, once: each backend only translates it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from backends.camera import TopDownCamera
+from backends.planner import Planner, Workspace, top_down_rotation
+from backends.robot import RobotModel, get_robot
+from backends.transforms import make_transform, matrix_to_quat, quat_multiply, rpy_to_matrix, yaw_quat
+from objects.model import ObjectModel
+
+GRAVITY = (0.0, 0.0, -9.81)
+
+# Baxter's torso stands behind the table's -x edge on its right-hand side; its right arm mount
+# sits where the URDF puts it on the torso. Objects are placed near the world origin.
+BAXTER_TORSO_XYZ = (-0.65, 0.25, 0.10)
+BAXTER_MOUNT_IN_TORSO_XYZ = (0.024645, -0.219645, 0.118588)
+BAXTER_MOUNT_YAW = -math.pi / 4
+# A posture that keeps the arm out of the camera's view, for the pre-grasp image.
+BAXTER_PARK_Q = (-0.2, -1.0, 0.0, 1.6, 0.0, 0.9, 0.0)
+GRIPPER_PARK_Q = (0.35, 0.35, 0.45, 0.0)
+
+
+@dataclass(frozen=True)
+class Table:
+    """A box whose top face is the plane z = 0."""
+
+    half_extents: tuple[float, float, float] = (0.5, 0.5, 0.025)
+    rgba: tuple[float, float, float, float] = (0.62, 0.62, 0.60, 1.0)
+
+
+@dataclass(frozen=True)
+class Lighting:
+    """One directional light plus ambient, rendered the same way in both engines.
+
+    Attributes:
+        direction: Direction the light travels (towards the scene), world frame.
+        ambient: Ambient coefficient.
+        diffuse: Diffuse coefficient.
+    """
+
+    direction: tuple[float, float, float] = (0.3, 0.2, -1.0)
+    ambient: float = 0.55
+    diffuse: float = 0.45
+
+
+ROBOT_RGBA = (0.25, 0.25, 0.28, 1.0)
+FINGER_RGBA = (0.12, 0.12, 0.12, 1.0)
+BACKGROUND_RGB = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One episode's world, as both engines build it.
+
+    Attributes:
+        robot: The robot model.
+        base: 4x4 world pose of the robot's root link.
+        park_q: Arm joints with the robot out of the camera's view.
+        obj: The object model.
+        object_position: World position of the object's body frame (its centre of mass).
+        object_quaternion: Its orientation, (w, x, y, z).
+        table: The table.
+        camera: The top-down camera.
+        lighting: The light.
+        gripper_force_n: Force limit of the finger actuator; each pad then squeezes with half
+            of it (the two fingers share one drive through the mimic coupling).
+    """
+
+    robot: RobotModel
+    base: np.ndarray
+    park_q: np.ndarray
+    obj: ObjectModel
+    object_position: np.ndarray
+    object_quaternion: np.ndarray
+    table: Table = field(default_factory=Table)
+    camera: TopDownCamera = field(default_factory=TopDownCamera)
+    lighting: Lighting = field(default_factory=Lighting)
+    gripper_force_n: float = 20.0
+
+    def planner(self) -> Planner:
+        return _planner(self.robot.name)
+
+
+def robot_base(robot: RobotModel) -> np.ndarray:
+    """World pose of the robot's root link."""
+    if robot.name == "baxter":
+        torso = np.array(BAXTER_TORSO_XYZ)
+        return make_transform(rpy_to_matrix(0.0, 0.0, BAXTER_MOUNT_YAW), torso + np.array(BAXTER_MOUNT_IN_TORSO_XYZ))
+    return np.eye(4)
+
+
+def park_posture(robot: RobotModel) -> np.ndarray:
+    return np.array(BAXTER_PARK_Q if robot.name == "baxter" else GRIPPER_PARK_Q)
+
+
+@lru_cache(maxsize=4)
+def _planner(robot_name: str) -> Planner:
+    robot = get_robot(robot_name)
+    base = robot_base(robot)
+    planner = Planner(robot, base, park_posture(robot), Workspace())
+    # Seed every plan from a top-down posture over the workspace centre, found once.
+    seed = planner.solve(np.array([0.0, 0.0, 0.12]), top_down_rotation(0.0), _initial_guess(robot))
+    if seed is None:
+        raise RuntimeError(f"no top-down posture over the table for robot {robot_name}")
+    planner.seed_q = seed
+    return planner
+
+
+def _initial_guess(robot: RobotModel) -> np.ndarray:
+    if robot.name == "baxter":
+        return np.array([0.0, -0.55, 0.0, 1.3, 0.0, 0.8, 0.0])
+    return np.array([0.0, 0.0, 0.25, 0.0])
+
+
+def make_scene(
+    robot_name: str,
+    obj: ObjectModel,
+    xy: tuple[float, float] = (0.0, 0.0),
+    yaw: float = 0.0,
+) -> Scene:
+    """The scene with `obj` resting on the table at `xy`, turned by `yaw` about z."""
+    robot = get_robot(robot_name)
+    rest = yaw_quat(yaw)
+    body_quat = quat_multiply(rest, matrix_to_quat(obj.body_rotation.T))
+    position = np.array([xy[0], xy[1], 0.0]) + rpy_to_matrix(0.0, 0.0, yaw) @ obj.com_in_mesh
+    return Scene(
+        robot=robot,
+        base=robot_base(robot),
+        park_q=park_posture(robot),
+        obj=obj,
+        object_position=position,
+        object_quaternion=body_quat,
+    )

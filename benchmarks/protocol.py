@@ -1,0 +1,228 @@
+"""The grasp-and-push protocol, written once against the backend interface.
+
+An episode: park the arm out of view and take the top-down picture; put the arm above the
+grasp; descend; close; lift; hold; judge. A grasp succeeds only if the object is lifted above a
+height threshold and touches both fingers. Then, from the saved post-lift state, each push acts
+for a fixed time at the object's fixed magnitude, the object settles, and the same judgement
+says held or dropped. Nothing here knows which engine runs it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adversaries.pushes import PUSH_DIRECTIONS, PushDirection, push_force_n
+from backends.base import Backend
+from backends.planner import Grasp, GraspPlan
+
+# The driven finger is commanded this far past its closed limit, so that the actuator's force
+# limit, not its position gain, sets the grip.
+FINGER_CLOSE_TARGET = -0.005
+# A grasp or a hold counts when the centre of mass is this far above where it rested.
+LIFT_THRESHOLD_M = 0.05
+# Fingertip centres this far above the table plus the tips' half-length: the tips stop 4 mm
+# short of the table.
+TIP_CLEARANCE_M = 0.004
+# Anything farther than this from the table centre, or below it, has left the scene.
+SCENE_RADIUS_M = 2.0
+
+
+class ProtocolError(ValueError):
+    """A protocol input that cannot be used (force, duration, angle)."""
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Durations of the protocol's phases, in simulated seconds.
+
+    Attributes:
+        control_dt_s: Interval between joint-target updates along a plan.
+        settle_s: Wait after putting the arm above the grasp.
+        descend_s: From above the grasp down to it.
+        close_s: Closing the fingers.
+        lift_s: Lifting.
+        hold_s: Holding still before judging the grasp.
+        push_s: How long each push acts.
+        push_settle_s: Wait after a push before judging held or dropped.
+    """
+
+    control_dt_s: float = 0.02
+    settle_s: float = 0.2
+    descend_s: float = 1.0
+    close_s: float = 0.6
+    lift_s: float = 1.0
+    hold_s: float = 0.4
+    push_s: float = 0.5
+    push_settle_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class PushOutcome:
+    direction: str
+    force_n: float
+    held: bool
+    reason: str = ""
+
+
+@dataclass
+class EpisodeResult:
+    """What one grasp candidate did in one engine.
+
+    Attributes:
+        grasp: The candidate.
+        success: Whether the grasp lifted the object with both fingers on it.
+        reason: Why it failed ("" on success): ik_failed, out_of_workspace, not_lifted,
+            one_finger, sim_unstable.
+        pushes: One outcome per push direction, after a successful grasp.
+        sim_steps: Physics steps taken, pushes included.
+        image: The pre-grasp camera image, when asked for.
+        lift_state: Engine snapshot after the lift (not serialised).
+        lifted_position: Object position after the lift.
+    """
+
+    grasp: Grasp
+    success: bool
+    reason: str
+    pushes: list[PushOutcome] = field(default_factory=list)
+    sim_steps: int = 0
+    image: np.ndarray | None = None
+    lift_state: object | None = None
+    lifted_position: np.ndarray | None = None
+
+
+def grasp_height(backend: Backend) -> float:
+    """Height of the fingertip centres at the grasp."""
+    return backend.scene.robot.tip_half_length + TIP_CLEARANCE_M
+
+
+class Protocol:
+    """Runs grasps and pushes on one backend."""
+
+    def __init__(self, backend: Backend, timing: Timing = Timing()):
+        self.backend = backend
+        self.timing = timing
+        self.planner = backend.scene.planner()
+        self._steps_per_control = max(1, round(timing.control_dt_s / backend.timestep_s))
+        self._rest_z = float(backend.scene.object_position[2])
+        self.sim_steps = 0
+        self._hold_q: np.ndarray | None = None
+
+    # -- phases ---------------------------------------------------------------------------
+
+    def _run(self, duration_s: float) -> None:
+        n = max(1, round(duration_s / self.backend.timestep_s))
+        self.backend.step(n)
+        self.sim_steps += n
+
+    def _follow(self, start: np.ndarray, knots: tuple[np.ndarray, ...], duration_s: float) -> None:
+        """Track the piecewise-linear joint path start -> knots over duration_s."""
+        path = np.vstack([start, *knots])
+        updates = max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
+        for i in range(1, updates + 1):
+            s = i / updates * (len(path) - 1)
+            k = min(int(s), len(path) - 2)
+            target = path[k] + (s - k) * (path[k + 1] - path[k])
+            self.backend.command_arm(target)
+            self.backend.step(self._steps_per_control)
+            self.sim_steps += self._steps_per_control
+
+    def _close(self, opening: float, duration_s: float) -> None:
+        updates = max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
+        for i in range(1, updates + 1):
+            fraction = min(1.0, 2.0 * i / updates)  # close in the first half, squeeze in the second
+            self.backend.command_fingers(opening + fraction * (FINGER_CLOSE_TARGET - opening))
+            self.backend.step(self._steps_per_control)
+            self.sim_steps += self._steps_per_control
+
+    # -- judging --------------------------------------------------------------------------
+
+    def _judge(self) -> tuple[bool, str]:
+        position, _ = self.backend.object_pose()
+        if not np.all(np.isfinite(position)) or np.linalg.norm(position[:2]) > SCENE_RADIUS_M or position[2] < -0.5:
+            return False, "sim_unstable"
+        if position[2] - self._rest_z < LIFT_THRESHOLD_M:
+            return False, "not_lifted"
+        contacts = self.backend.contacts()
+        if not (contacts.left_finger and contacts.right_finger):
+            return False, "one_finger"
+        return True, ""
+
+    # -- the episode ----------------------------------------------------------------------
+
+    def grasp(self, grasp: Grasp, plan: GraspPlan | None = None, with_image: bool = False) -> EpisodeResult:
+        """Run one grasp from the scene's initial state; keeps the post-lift snapshot."""
+        _check_grasp(grasp)
+        backend, robot, timing = self.backend, self.backend.scene.robot, self.timing
+        self.sim_steps = 0
+        plan = plan if plan is not None else self.planner.plan(grasp)
+        backend.reset()
+        image = None
+        if with_image:
+            backend.set_configuration(backend.scene.park_q, robot.finger_open)
+            image = backend.render()
+        if not plan.ok:
+            return EpisodeResult(grasp, False, plan.reason, image=image)
+        backend.set_configuration(plan.approach, robot.finger_open)
+        self._run(timing.settle_s)
+        self._follow(plan.approach, plan.descent, timing.descend_s)
+        self._close(robot.finger_open, timing.close_s)
+        self._follow(plan.descent[-1], plan.lift, timing.lift_s)
+        self._run(timing.hold_s)
+        self._hold_q = plan.lift[-1]
+        success, reason = self._judge()
+        result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image)
+        if success:
+            result.lift_state = backend.save_state()
+            result.lifted_position = backend.object_pose()[0]
+        return result
+
+    def push(self, result: EpisodeResult, direction: PushDirection, force_n: float | None = None) -> PushOutcome:
+        """Push the lifted object from the saved post-lift state and judge held or dropped.
+
+        Args:
+            result: A successful grasp from `grasp()`.
+            direction: The push direction.
+            force_n: Magnitude; defaults to the object's study magnitude (1.0 N for down).
+
+        Raises:
+            ProtocolError: If the force is negative or not finite, or the grasp had failed.
+        """
+        if not result.success or result.lift_state is None:
+            raise ProtocolError("a push needs a successful grasp to start from")
+        magnitude = push_force_n(direction, self.backend.scene.obj.push_force_n) if force_n is None else force_n
+        _check_force(magnitude)
+        backend, timing = self.backend, self.timing
+        steps_before = self.sim_steps
+        backend.restore_state(result.lift_state)
+        backend.command_arm(self._hold_q)
+        backend.command_fingers(FINGER_CLOSE_TARGET)
+        backend.apply_object_force(direction.vector * magnitude)
+        self._run(timing.push_s)
+        backend.apply_object_force(np.zeros(3))
+        self._run(timing.push_settle_s)
+        held, reason = self._judge()
+        result.sim_steps += self.sim_steps - steps_before
+        return PushOutcome(direction.name, float(magnitude), held, reason)
+
+    def episode(self, grasp: Grasp, with_image: bool = False) -> EpisodeResult:
+        """A grasp and, if it lifted the object, all six pushes."""
+        result = self.grasp(grasp, with_image=with_image)
+        if result.success:
+            result.pushes = [self.push(result, d) for d in PUSH_DIRECTIONS]
+        return result
+
+
+def _check_force(force_n: float) -> None:
+    if not (isinstance(force_n, int | float) and math.isfinite(force_n) and force_n >= 0):
+        raise ProtocolError(f"push force must be a finite number >= 0 N, got {force_n!r}")
+
+
+def _check_grasp(grasp: Grasp) -> None:
+    values = (grasp.x, grasp.y, grasp.theta, grasp.z)
+    if not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
+        raise ProtocolError(f"grasp coordinates must be finite numbers, got {values}")
+    if not 0.0 <= grasp.theta < math.pi:
+        raise ProtocolError(f"grasp angle must be in [0, pi) radians, got {grasp.theta!r}")

@@ -1,0 +1,74 @@
+"""The five study objects and their physical and study parameters, in one table.
+
+Push magnitudes and alphas are the study's (its public logs' force tables and PROTOCOL.md);
+masses and friction are this project's choices for a light plastic or wooden part. The logs'
+model file names map to these objects as PROTOCOL.md reads them: cube.xml is most likely
+the T-shape and new_cube.xml the stick.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import trimesh
+
+from objects import shapes
+from objects.errors import ObjectError
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """Everything that defines one object, apart from its collision parts.
+
+    Attributes:
+        name: The name used on the command line and in results.
+        build_mesh: Returns the watertight mesh in its authored frame (resting on z = 0).
+        mass_kg: Mass.
+        friction: Sliding friction coefficient of every contact the object makes.
+        push_force_n: The study's fixed push magnitude for this object (down uses 1.0 N).
+        alpha: The study's weight of the adversary's reward.
+        study_model_file: The object's model file name in the study's logs, if any.
+        rgba: Display colour, the same in both engines.
+    """
+
+    name: str
+    build_mesh: Callable[[], trimesh.Trimesh]
+    mass_kg: float
+    friction: float
+    push_force_n: float
+    alpha: float
+    study_model_file: str | None = None
+    rgba: tuple[float, float, float, float] = (0.85, 0.35, 0.15, 1.0)
+
+
+STUDY_OBJECTS: dict[str, ObjectSpec] = {
+    spec.name: spec
+    for spec in (
+        ObjectSpec("bottle", shapes.bottle, 0.15, 0.8, 3.5, 0.20, "bottle.xml", (0.20, 0.45, 0.85, 1.0)),
+        ObjectSpec("t-shape", shapes.t_shape, 0.15, 0.8, 3.0, 0.25, "cube.xml", (0.85, 0.35, 0.15, 1.0)),
+        ObjectSpec("half-nut", shapes.half_nut, 0.12, 0.8, 5.5, 0.50, "half-nut.xml", (0.80, 0.70, 0.15, 1.0)),
+        ObjectSpec("round-nut", shapes.round_nut, 0.15, 0.8, 6.0, 0.20, "round-nut.xml", (0.55, 0.25, 0.70, 1.0)),
+        ObjectSpec("stick", shapes.stick, 0.10, 0.8, 3.0, 0.20, "new_cube.xml", (0.20, 0.65, 0.30, 1.0)),
+    )
+}
+
+OBJECT_NAMES: tuple[str, ...] = tuple(STUDY_OBJECTS)
+
+# A user's own mesh gets these study-like parameters unless told otherwise.
+DEFAULT_USER_MASS_KG = 0.10
+DEFAULT_USER_FRICTION = 0.8
+DEFAULT_USER_PUSH_N = 3.0
+DEFAULT_USER_ALPHA = 0.2
+
+
+def get_spec(name: str) -> ObjectSpec:
+    """Look up a study object by name.
+
+    Raises:
+        ObjectError: If the name is not one of the five study objects.
+    """
+    try:
+        return STUDY_OBJECTS[name]
+    except KeyError:
+        raise ObjectError(f"unknown object {name!r}; choose from {', '.join(OBJECT_NAMES)}") from None

@@ -1,0 +1,123 @@
+"""CoACD convex decomposition with an on-disk cache keyed by the mesh's content and the parameters.
+
+A cache entry is one `.npz` file holding every hull's vertices and faces. A second load of the
+same mesh with the same parameters reads it instead of running CoACD; an entry that cannot be
+read back is rebuilt. Files are written atomically, so parallel workers never see half a file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+log = logging.getLogger(__name__)
+
+CACHE_ENV = "HAGBENCH_CACHE"
+
+
+@dataclass(frozen=True)
+class CoacdParams:
+    """The CoACD settings that shape the result; all of them are part of the cache key.
+
+    Attributes:
+        threshold: Concavity threshold; lower gives more, tighter parts.
+        max_convex_hull: Upper bound on the number of parts (-1: no bound).
+        preprocess_resolution: Voxel resolution of the manifold pre-pass.
+        seed: CoACD's random seed, fixed so that decompositions are reproducible.
+    """
+
+    threshold: float = 0.05
+    max_convex_hull: int = 12
+    preprocess_resolution: int = 50
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Decomposition:
+    """Convex parts of one mesh, in the mesh's frame, and whether they came from the cache."""
+
+    parts: tuple[trimesh.Trimesh, ...]
+    cache_path: Path
+    from_cache: bool
+
+
+def cache_dir() -> Path:
+    """Where decompositions are kept: $HAGBENCH_CACHE, else ~/.cache/hagbench."""
+    root = os.environ.get(CACHE_ENV)
+    return Path(root) if root else Path.home() / ".cache" / "hagbench"
+
+
+def cache_key(mesh: trimesh.Trimesh, params: CoacdParams) -> str:
+    """A content hash of the mesh geometry and the CoACD parameters."""
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+    digest.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    digest.update(repr(params).encode())
+    return digest.hexdigest()[:32]
+
+
+def decompose(mesh: trimesh.Trimesh, params: CoacdParams = CoacdParams()) -> Decomposition:
+    """Split a watertight mesh into convex parts, reading and filling the cache."""
+    path = cache_dir() / "coacd" / f"{cache_key(mesh, params)}.npz"
+    parts = _read_entry(path)
+    if parts is not None:
+        return Decomposition(parts, path, from_cache=True)
+    parts = _run_coacd(mesh, params)
+    _write_entry(path, parts)
+    return Decomposition(parts, path, from_cache=False)
+
+
+def _run_coacd(mesh: trimesh.Trimesh, params: CoacdParams) -> tuple[trimesh.Trimesh, ...]:
+    import coacd
+
+    coacd.set_log_level("error")
+    result = coacd.run_coacd(
+        coacd.Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)),
+        threshold=params.threshold,
+        max_convex_hull=params.max_convex_hull,
+        preprocess_resolution=params.preprocess_resolution,
+        seed=params.seed,
+    )
+    # CoACD returns hulls; take trimesh's hull of each so every part is a clean convex solid.
+    hulls = [trimesh.Trimesh(np.asarray(v), np.asarray(f)).convex_hull for v, f in result]
+    return tuple(h for h in hulls if h.volume > 0.0)
+
+
+def _read_entry(path: Path) -> tuple[trimesh.Trimesh, ...] | None:
+    if not path.exists():
+        return None
+    try:
+        with np.load(path) as data:
+            count = int(data["count"])
+            parts = tuple(
+                trimesh.Trimesh(data[f"v{i}"], data[f"f{i}"], process=False) for i in range(count)
+            )
+        if count == 0 or any(not p.is_volume for p in parts):
+            raise ValueError("a part is not a closed solid")
+        return parts
+    except Exception as exc:  # noqa: BLE001 - any unreadable entry is rebuilt, not fatal
+        log.warning("rebuilding corrupt CoACD cache entry %s (%s)", path, exc)
+        return None
+
+
+def _write_entry(path: Path, parts: tuple[trimesh.Trimesh, ...]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    arrays: dict[str, np.ndarray] = {"count": np.array(len(parts))}
+    for i, part in enumerate(parts):
+        arrays[f"v{i}"] = np.asarray(part.vertices)
+        arrays[f"f{i}"] = np.asarray(part.faces)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            np.savez(handle, **arrays)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,172 @@
+"""The engine-neutral object model: convex parts, mass, inertia and friction, in the body frame.
+
+The body frame sits at the centre of mass with its axes along the principal axes of inertia, so
+both engines get the same parts, mass, centre of mass and (diagonal) inertia with no inertial
+frame offset, which sidesteps PyBullet's bounding-box inertia for compound shapes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from objects.catalog import (
+    DEFAULT_USER_ALPHA,
+    DEFAULT_USER_FRICTION,
+    DEFAULT_USER_MASS_KG,
+    DEFAULT_USER_PUSH_N,
+    ObjectSpec,
+    get_spec,
+)
+from objects.decompose import CoacdParams, Decomposition, decompose
+from objects.errors import ObjectError
+
+MESH_SUFFIXES = (".obj", ".stl", ".ply")
+
+
+@dataclass(frozen=True)
+class ObjectModel:
+    """One object ready to be handed to an engine.
+
+    Attributes:
+        name: Name in results.
+        mesh: The watertight mesh in its authored frame (resting on z = 0), for display.
+        parts: Convex collision parts in the body frame.
+        mass_kg: Mass.
+        inertia_diag: Principal moments of inertia about the centre of mass, kg m^2.
+        body_from_mesh: 4x4 transform from the authored frame to the body frame.
+        friction: Sliding friction of every contact the object makes.
+        push_force_n: Fixed push magnitude (down uses the study's 1.0 N).
+        alpha: The study's adversary weight for this object.
+        rgba: Display colour.
+        decomposition: Where the parts came from (cache path, cache hit).
+    """
+
+    name: str
+    mesh: trimesh.Trimesh
+    parts: tuple[trimesh.Trimesh, ...]
+    mass_kg: float
+    inertia_diag: tuple[float, float, float]
+    body_from_mesh: np.ndarray
+    friction: float
+    push_force_n: float
+    alpha: float
+    rgba: tuple[float, float, float, float]
+    decomposition: Decomposition
+
+    @property
+    def com_in_mesh(self) -> np.ndarray:
+        """The centre of mass in the authored frame."""
+        return -self.body_rotation.T @ self.body_from_mesh[:3, 3]
+
+    @property
+    def rest_height_m(self) -> float:
+        """Height of the centre of mass above the table when resting as authored."""
+        return float(self.com_in_mesh[2])
+
+    @property
+    def body_rotation(self) -> np.ndarray:
+        """Rotation from the authored frame to the body frame."""
+        return self.body_from_mesh[:3, :3]
+
+    @property
+    def footprint_extents(self) -> np.ndarray:
+        """x, y, z extents of the authored mesh."""
+        return self.mesh.extents
+
+
+def load_study_object(name: str, params: CoacdParams = CoacdParams()) -> ObjectModel:
+    """Build one of the five study objects (parts from the cache when possible)."""
+    spec = get_spec(name)
+    return _build(spec.name, spec.build_mesh(), spec, params)
+
+
+def load_mesh_object(
+    path: str | Path,
+    scale: float = 1.0,
+    mass_kg: float = DEFAULT_USER_MASS_KG,
+    params: CoacdParams = CoacdParams(),
+) -> ObjectModel:
+    """Build an object from a user's OBJ, STL or PLY file through the same pipeline.
+
+    The mesh is scaled, centred on the origin in x and y, and set down on z = 0.
+
+    Raises:
+        ObjectError: If the file is missing, not a mesh, corrupt or degenerate, or the scale or
+            mass is not a positive finite number.
+    """
+    path = Path(path)
+    _require_positive("--object-scale", scale)
+    _require_positive("--object-mass", mass_kg)
+    if not path.is_file():
+        raise ObjectError(f"mesh file not found: {path}")
+    if path.suffix.lower() not in MESH_SUFFIXES:
+        raise ObjectError(f"{path} is not a mesh file; use one of {', '.join(MESH_SUFFIXES)}")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=True)
+    except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
+        raise ObjectError(f"cannot read mesh {path}: {exc}") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ObjectError(f"{path} holds no triangles")
+    mesh.apply_scale(scale)
+    if not mesh.is_volume:
+        trimesh.repair.fill_holes(mesh)
+        trimesh.repair.fix_normals(mesh)
+    if not mesh.is_volume or mesh.volume <= 1e-9:
+        raise ObjectError(f"mesh {path} is degenerate: it does not enclose a volume")
+    lo, hi = mesh.bounds
+    mesh.apply_translation((-(lo[0] + hi[0]) / 2.0, -(lo[1] + hi[1]) / 2.0, -lo[2]))
+    spec = ObjectSpec(
+        name=path.stem,
+        build_mesh=lambda: mesh,
+        mass_kg=mass_kg,
+        friction=DEFAULT_USER_FRICTION,
+        push_force_n=DEFAULT_USER_PUSH_N,
+        alpha=DEFAULT_USER_ALPHA,
+    )
+    return _build(path.stem, mesh, spec, params)
+
+
+def _require_positive(option: str, value: float) -> None:
+    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        raise ObjectError(f"{option} must be a positive number, got {value!r}")
+
+
+def _build(name: str, mesh: trimesh.Trimesh, spec: ObjectSpec, params: CoacdParams) -> ObjectModel:
+    body_from_mesh, inertia_diag = _principal_frame(mesh, spec.mass_kg)
+    decomposition = decompose(mesh, params)
+    parts = tuple(part.copy().apply_transform(body_from_mesh) for part in decomposition.parts)
+    return ObjectModel(
+        name=name,
+        mesh=mesh,
+        parts=parts,
+        mass_kg=spec.mass_kg,
+        inertia_diag=inertia_diag,
+        body_from_mesh=body_from_mesh,
+        friction=spec.friction,
+        push_force_n=spec.push_force_n,
+        alpha=spec.alpha,
+        rgba=spec.rgba,
+        decomposition=decomposition,
+    )
+
+
+def _principal_frame(mesh: trimesh.Trimesh, mass_kg: float) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """Transform from the authored frame to the principal frame at the centre of mass."""
+    inertia = np.asarray(mesh.moment_inertia) * (mass_kg / mesh.volume)
+    off_diagonal = inertia - np.diag(np.diag(inertia))
+    if np.abs(off_diagonal).max() <= 1e-9 * np.trace(inertia):
+        rotation, moments = np.eye(3), np.diag(inertia)
+    else:
+        moments, axes = np.linalg.eigh(inertia)
+        if np.linalg.det(axes) < 0:
+            axes[:, 2] *= -1.0
+        rotation = axes.T
+    transform = np.eye(4)
+    transform[:3, :3] = rotation
+    transform[:3, 3] = -rotation @ np.asarray(mesh.center_mass)
+    return transform, tuple(float(m) for m in moments)

@@ -132,7 +132,7 @@ class PybulletBackend(Backend):
                            list(scene.object_position), wxyz_to_xyzw(scene.object_quaternion))
         call(pybullet.changeVisualShape, self.object, -1, rgbaColor=obj.rgba)
         call(pybullet.changeDynamics, self.object, -1, mass=obj.mass_kg, localInertiaDiagonal=list(obj.inertia_diag),
-             lateralFriction=obj.friction, spinningFriction=_line_contact_spin(obj.friction, scene),, rollingFriction=0.0,
+             lateralFriction=obj.friction, spinningFriction=_line_contact_spin(obj.friction, scene), rollingFriction=0.0,
              linearDamping=settings.linear_damping, angularDamping=settings.angular_damping)
         call(pybullet.changeDynamics, self.table, -1, lateralFriction=settings.lateral_friction_robot,
              spinningFriction=0.0, rollingFriction=0.0)

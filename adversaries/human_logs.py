@@ -25,20 +25,14 @@ from adversaries.pushes import (
     PUSH_DIRECTIONS,
     PushDirection,
 )
+from objects.catalog import STUDY_OBJECTS
 
 LOGS_ENV_VAR = "HAGBENCH_HUMAN_LOGS"
 
-# The logs name each object by its MuJoCo model file; this is the one table that maps those
-# names to the project's object names (objects/catalog.py). bottle, half-nut and round-nut name
-# themselves. cube.xml and new_cube.xml do not: PROTOCOL.md reads cube.xml as most likely the
-# T-shape and new_cube.xml as the stick, and the logs agree: cube.xml sessions use alpha 0.25,
-# the study's value for the T-shape only, and new_cube.xml sessions the stick's 3.0 push.
+# The logs name each object by its MuJoCo model file; objects/catalog.py holds the one table
+# that maps those names to the project's objects (and why cube.xml is read as the T-shape).
 OBJECT_BY_MODEL_FILE: dict[str, str] = {
-    "bottle.xml": "bottle",
-    "cube.xml": "t-shape",
-    "half-nut.xml": "half-nut",
-    "round-nut.xml": "round-nut",
-    "new_cube.xml": "stick",
+    spec.study_model_file: spec.name for spec in STUDY_OBJECTS.values() if spec.study_model_file
 }
 OBJECT_NAMES: tuple[str, ...] = tuple(OBJECT_BY_MODEL_FILE.values())
 

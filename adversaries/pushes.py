@@ -46,11 +46,9 @@ DIRECTION_NAMES: tuple[str, ...] = tuple(d.name for d in PUSH_DIRECTIONS)
 DIRECTION_BY_NAME: dict[str, PushDirection] = {d.name: d for d in PUSH_DIRECTIONS}
 DIRECTION_BY_INDEX: dict[int, PushDirection] = {d.index: d for d in PUSH_DIRECTIONS}
 
-# The study pushed down with a smaller magnitude (1.0 in its force table) than the other
-# directions; every object's force table in the public logs has this value.
-DOWN_FORCE_N = 1.0
 
 
-def push_force_n(direction: PushDirection, magnitude_n: float) -> float:
-    """The force magnitude the study used for `direction` given an object's push magnitude."""
-    return DOWN_FORCE_N if direction.name == "down" else magnitude_n
+def push_force_n(direction: PushDirection, magnitude_n: float, down_n: float) -> float:
+    """The force magnitude for `direction`: the study pushed down more gently than the other
+    five directions (its force tables give each object its own down magnitude)."""
+    return down_n if direction.name == "down" else magnitude_n

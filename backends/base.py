@@ -76,6 +76,10 @@ class Backend(ABC):
         """Return to a snapshot; commands and forces must be set again afterwards."""
 
     @abstractmethod
+    def diverged(self) -> bool:
+        """Whether the simulation has blown up (non-finite state, or the engine said so)."""
+
+    @abstractmethod
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """World position of the object's centre of mass and its quaternion (w, x, y, z)."""
 
@@ -102,10 +106,6 @@ class Backend(ABC):
     @abstractmethod
     def render(self) -> np.ndarray:
         """The top-down camera image, (H, W, 3) uint8."""
-
-    @abstractmethod
-    def settings(self) -> dict:
-        """The engine settings in force, for results files."""
 
     def close(self) -> None:
         """Release the engine's resources."""

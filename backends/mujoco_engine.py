@@ -54,6 +54,11 @@ class MujocoSettings:
     noslip_iterations: int = 0
 
 
+def describe_settings(settings: MujocoSettings = MujocoSettings()) -> dict:
+    """The settings as results files record them."""
+    return {"engine": "mujoco", "version": mujoco.__version__, **asdict(settings)}
+
+
 def _vec(values) -> str:
     return " ".join(f"{float(v):.9g}" for v in values)
 
@@ -244,6 +249,11 @@ class MujocoBackend(Backend):
         self.data.xfrc_applied[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
+    def diverged(self) -> bool:
+        # MuJoCo resets the data itself on a bad acceleration and counts a warning.
+        bad = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+        return bool(bad or not np.all(np.isfinite(self.data.qpos)))
+
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         qpos = self.data.qpos[self._object_qpos : self._object_qpos + 7]
         return qpos[:3].copy(), qpos[3:].copy()
@@ -286,10 +296,10 @@ class MujocoBackend(Backend):
         self._renderer.update_scene(self.data, camera="top")
         return self._renderer.render().copy()
 
-    def settings(self) -> dict:
-        return {"engine": "mujoco", "version": mujoco.__version__, **asdict(self._settings)}
-
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+ENGINE = MujocoBackend

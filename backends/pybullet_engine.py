@@ -55,6 +55,13 @@ class PybulletSettings:
     arm_velocity_gain: float = 1.0
 
 
+def describe_settings(settings: PybulletSettings = PybulletSettings()) -> dict:
+    """The settings as results files record them."""
+    from importlib.metadata import version
+
+    return {"engine": "pybullet", "version": version("pybullet"), **asdict(settings)}
+
+
 def _write_once(path: Path, text: str) -> Path:
     """Write a generated file atomically unless an identical one is already there."""
     if path.exists():
@@ -132,8 +139,8 @@ class PybulletBackend(Backend):
                            list(scene.object_position), wxyz_to_xyzw(scene.object_quaternion))
         call(pybullet.changeVisualShape, self.object, -1, rgbaColor=obj.rgba)
         call(pybullet.changeDynamics, self.object, -1, mass=obj.mass_kg, localInertiaDiagonal=list(obj.inertia_diag),
-             lateralFriction=obj.friction, spinningFriction=_line_contact_spin(obj.friction, scene), rollingFriction=0.0,
-             linearDamping=settings.linear_damping, angularDamping=settings.angular_damping)
+             lateralFriction=obj.friction, spinningFriction=_line_contact_spin(obj.friction, scene),
+             rollingFriction=0.0, linearDamping=settings.linear_damping, angularDamping=settings.angular_damping)
         call(pybullet.changeDynamics, self.table, -1, lateralFriction=settings.lateral_friction_robot,
              spinningFriction=0.0, rollingFriction=0.0)
 
@@ -225,6 +232,10 @@ class PybulletBackend(Backend):
             self._call(pybullet.removeState, state)
         self._states.clear()
 
+    def diverged(self) -> bool:
+        position, orientation = self.object_pose()
+        return not (np.all(np.isfinite(position)) and np.all(np.isfinite(orientation)))
+
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         position, orientation = self._call(pybullet.getBasePositionAndOrientation, self.object)
         return np.array(position), xyzw_to_wxyz(orientation)
@@ -276,10 +287,10 @@ class PybulletBackend(Backend):
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(camera.size_px, camera.size_px, 4)[:, :, :3].copy()
 
-    def settings(self) -> dict:
-        return {"engine": "pybullet", "version": pybullet.getAPIVersion(), **asdict(self._settings)}
-
     def close(self) -> None:
         if self.client is not None and pybullet.isConnected(self.client):
             pybullet.disconnect(self.client)
         self.client = None
+
+
+ENGINE = PybulletBackend

@@ -17,6 +17,7 @@ import numpy as np
 from adversaries.pushes import PUSH_DIRECTIONS, PushDirection, push_force_n
 from backends.base import Backend
 from backends.planner import Grasp, GraspPlan
+from backends.robot import RobotModel
 
 # The driven finger is commanded this far past its closed limit, so that the actuator's force
 # limit, not its position gain, sets the grip.
@@ -93,9 +94,9 @@ class EpisodeResult:
     lifted_position: np.ndarray | None = None
 
 
-def grasp_height(backend: Backend) -> float:
+def grasp_height(robot: RobotModel) -> float:
     """Height of the fingertip centres at the grasp."""
-    return backend.scene.robot.tip_half_length + TIP_CLEARANCE_M
+    return robot.tip_half_length + TIP_CLEARANCE_M
 
 
 class Protocol:
@@ -141,7 +142,7 @@ class Protocol:
 
     def _judge(self) -> tuple[bool, str]:
         position, _ = self.backend.object_pose()
-        if not np.all(np.isfinite(position)) or np.linalg.norm(position[:2]) > SCENE_RADIUS_M or position[2] < -0.5:
+        if self.backend.diverged() or np.linalg.norm(position[:2]) > SCENE_RADIUS_M or position[2] < -0.5:
             return False, "sim_unstable"
         if position[2] - self._rest_z < LIFT_THRESHOLD_M:
             return False, "not_lifted"
@@ -185,14 +186,15 @@ class Protocol:
         Args:
             result: A successful grasp from `grasp()`.
             direction: The push direction.
-            force_n: Magnitude; defaults to the object's study magnitude (1.0 N for down).
+            force_n: Magnitude; defaults to the object's study magnitude for that direction.
 
         Raises:
             ProtocolError: If the force is negative or not finite, or the grasp had failed.
         """
         if not result.success or result.lift_state is None:
             raise ProtocolError("a push needs a successful grasp to start from")
-        magnitude = push_force_n(direction, self.backend.scene.obj.push_force_n) if force_n is None else force_n
+        obj = self.backend.scene.obj
+        magnitude = push_force_n(direction, obj.push_force_n, obj.push_down_force_n) if force_n is None else force_n
         _check_force(magnitude)
         backend, timing = self.backend, self.timing
         steps_before = self.sim_steps

@@ -1,9 +1,13 @@
 """The five study objects and their physical and study parameters, in one table.
 
-Push magnitudes and alphas are the study's (its public logs' force tables and PROTOCOL.md);
-masses and friction are this project's choices for a light plastic or wooden part. The logs'
-model file names map to these objects as PROTOCOL.md reads them: cube.xml is most likely
-the T-shape and new_cube.xml the stick.
+Push magnitudes (sideways and up, and the gentler down push) and alphas are the study's (its
+public logs' force tables and PROTOCOL.md);
+masses and friction are this project's choices for a light plastic or wooden part.
+
+`study_model_file` is the one table from the logs' model files to these objects. bottle,
+half-nut and round-nut name themselves. PROTOCOL.md reads cube.xml as most likely the T-shape
+and new_cube.xml as the stick, and the logs agree: cube.xml sessions use alpha 0.25, the
+study's value for the T-shape only, and new_cube.xml sessions the stick's 3.0 N push.
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ class ObjectSpec:
         build_mesh: Returns the watertight mesh in its authored frame (resting on z = 0).
         mass_kg: Mass.
         friction: Sliding friction coefficient of every contact the object makes.
-        push_force_n: The study's fixed push magnitude for this object (down uses 1.0 N).
+        push_force_n: The study's fixed push magnitude for this object, except down.
+        push_down_force_n: The study's magnitude of the down push.
         alpha: The study's weight of the adversary's reward.
         study_model_file: The object's model file name in the study's logs, if any.
         rgba: Display colour, the same in both engines.
@@ -37,6 +42,7 @@ class ObjectSpec:
     mass_kg: float
     friction: float
     push_force_n: float
+    push_down_force_n: float
     alpha: float
     study_model_file: str | None = None
     rgba: tuple[float, float, float, float] = (0.85, 0.35, 0.15, 1.0)
@@ -45,11 +51,11 @@ class ObjectSpec:
 STUDY_OBJECTS: dict[str, ObjectSpec] = {
     spec.name: spec
     for spec in (
-        ObjectSpec("bottle", shapes.bottle, 0.15, 0.8, 3.5, 0.20, "bottle.xml", (0.20, 0.45, 0.85, 1.0)),
-        ObjectSpec("t-shape", shapes.t_shape, 0.15, 0.8, 3.0, 0.25, "cube.xml", (0.85, 0.35, 0.15, 1.0)),
-        ObjectSpec("half-nut", shapes.half_nut, 0.12, 0.8, 5.5, 0.50, "half-nut.xml", (0.80, 0.70, 0.15, 1.0)),
-        ObjectSpec("round-nut", shapes.round_nut, 0.15, 0.8, 6.0, 0.20, "round-nut.xml", (0.55, 0.25, 0.70, 1.0)),
-        ObjectSpec("stick", shapes.stick, 0.10, 0.8, 3.0, 0.20, "new_cube.xml", (0.20, 0.65, 0.30, 1.0)),
+        ObjectSpec("bottle", shapes.bottle, 0.15, 0.8, 3.5, 1.0, 0.20, "bottle.xml", (0.20, 0.45, 0.85, 1.0)),
+        ObjectSpec("t-shape", shapes.t_shape, 0.15, 0.8, 3.0, 0.3, 0.25, "cube.xml", (0.85, 0.35, 0.15, 1.0)),
+        ObjectSpec("half-nut", shapes.half_nut, 0.12, 0.8, 5.5, 0.3, 0.50, "half-nut.xml", (0.80, 0.70, 0.15, 1.0)),
+        ObjectSpec("round-nut", shapes.round_nut, 0.15, 0.8, 6.0, 1.0, 0.20, "round-nut.xml", (0.55, 0.25, 0.70, 1.0)),
+        ObjectSpec("stick", shapes.stick, 0.10, 0.8, 3.0, 0.5, 0.20, "new_cube.xml", (0.20, 0.65, 0.30, 1.0)),
     )
 }
 
@@ -59,6 +65,7 @@ OBJECT_NAMES: tuple[str, ...] = tuple(STUDY_OBJECTS)
 DEFAULT_USER_MASS_KG = 0.10
 DEFAULT_USER_FRICTION = 0.8
 DEFAULT_USER_PUSH_N = 3.0
+DEFAULT_USER_DOWN_PUSH_N = 0.5
 DEFAULT_USER_ALPHA = 0.2
 
 

@@ -16,6 +16,7 @@ import trimesh
 
 from objects.catalog import (
     DEFAULT_USER_ALPHA,
+    DEFAULT_USER_DOWN_PUSH_N,
     DEFAULT_USER_FRICTION,
     DEFAULT_USER_MASS_KG,
     DEFAULT_USER_PUSH_N,
@@ -40,7 +41,8 @@ class ObjectModel:
         inertia_diag: Principal moments of inertia about the centre of mass, kg m^2.
         body_from_mesh: 4x4 transform from the authored frame to the body frame.
         friction: Sliding friction of every contact the object makes.
-        push_force_n: Fixed push magnitude (down uses the study's 1.0 N).
+        push_force_n: Fixed push magnitude, except down.
+        push_down_force_n: Magnitude of the down push.
         alpha: The study's adversary weight for this object.
         rgba: Display colour.
         decomposition: Where the parts came from (cache path, cache hit).
@@ -54,6 +56,7 @@ class ObjectModel:
     body_from_mesh: np.ndarray
     friction: float
     push_force_n: float
+    push_down_force_n: float
     alpha: float
     rgba: tuple[float, float, float, float]
     decomposition: Decomposition
@@ -126,6 +129,7 @@ def load_mesh_object(
         mass_kg=mass_kg,
         friction=DEFAULT_USER_FRICTION,
         push_force_n=DEFAULT_USER_PUSH_N,
+        push_down_force_n=DEFAULT_USER_DOWN_PUSH_N,
         alpha=DEFAULT_USER_ALPHA,
     )
     return _build(path.stem, mesh, spec, params)
@@ -149,6 +153,7 @@ def _build(name: str, mesh: trimesh.Trimesh, spec: ObjectSpec, params: CoacdPara
         body_from_mesh=body_from_mesh,
         friction=spec.friction,
         push_force_n=spec.push_force_n,
+        push_down_force_n=spec.push_down_force_n,
         alpha=spec.alpha,
         rgba=spec.rgba,
         decomposition=decomposition,

@@ -1,0 +1,218 @@
+"""python -m benchmarks.run: the grasp-and-push benchmark in MuJoCo, PyBullet, or both.
+
+For each object, a seeded set of grasp candidates goes through the protocol in every chosen
+engine; each grasp that lifts the object is pushed in all six directions from its saved
+post-lift state. Writes episodes.jsonl (as episodes finish), results.json and results.md
+under --out, and prints the tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import asdict, dataclass
+from datetime import datetime, timezone
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+from backends import BACKEND_NAMES, BackendError, engine_settings, parse_backends
+from backends.planner import Grasp
+from backends.robot import ROBOTS
+from benchmarks.candidates import Candidate
+from benchmarks.records import RUN_FILE, read_episodes, write_atomic, write_json
+from benchmarks.report import build_results, results_markdown
+from benchmarks.suite import ObjectSource, Task, build_candidates, execute, pending_tasks
+from objects.catalog import OBJECT_NAMES, get_spec
+from objects.errors import ObjectError
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A size of run.
+
+    Attributes:
+        candidates: Grasp candidates per object.
+        purpose: What the preset is for.
+    """
+
+    candidates: int
+    purpose: str
+
+
+PRESETS: dict[str, Preset] = {
+    "smoke": Preset(4, "a check that everything runs: under a minute, what the tests use"),
+    "standard": Preset(40, "the default: a few minutes per engine"),
+    "paper": Preset(150, "the full protocol: 150 candidates per object, as the feasibility probe"),
+}
+SUITES = ("protocol",)
+
+
+class UsageError(Exception):
+    """A bad option or input: reported in one line with exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="python -m benchmarks.run",
+        description="Run the grasp-and-push benchmark in MuJoCo and/or PyBullet and compare the engines.",
+    )
+    parser.add_argument("--backend", default="all", help=f"engine: {', '.join(BACKEND_NAMES)} or all (default all)")
+    parser.add_argument("--suite", default="protocol", help=f"what to run: {', '.join(SUITES)} (default protocol)")
+    parser.add_argument("--objects", default=None,
+                        help=f"comma-separated study objects (default all five: {','.join(OBJECT_NAMES)})")
+    parser.add_argument("--object-mesh", default=None, metavar="PATH",
+                        help="your own OBJ, STL or PLY mesh instead of the study objects")
+    parser.add_argument("--object-scale", type=float, default=1.0, help="scale applied to --object-mesh (default 1)")
+    parser.add_argument("--object-mass", type=float, default=None, help="mass of --object-mesh in kg (default 0.1)")
+    parser.add_argument("--robot", default="baxter", help="baxter (the arm, default) or gripper (floating gripper)")
+    parser.add_argument("--candidates", type=int, default=None, help="grasp candidates per object (default: preset)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the candidate draw (default 0)")
+    parser.add_argument("--preset", default="standard",
+                        help="; ".join(f"{k}: {v.purpose}" for k, v in PRESETS.items()) + " (default standard)")
+    parser.add_argument("--out", default=None, help="run directory (default runs/<UTC time>-<backend>/)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="worker processes (default: the number of cores)")
+    parser.add_argument("--resume", default=None, metavar="DIR", help="finish an interrupted run in DIR")
+    return parser
+
+
+def _versions(backends: tuple[str, ...]) -> dict:
+    versions = {}
+    for name in ("hagbench", *backends):
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = "unknown"
+    return versions
+
+
+def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
+    """Validate the options, write run.json in a fresh run directory, and return both."""
+    backends = parse_backends(args.backend)
+    if args.suite not in SUITES:
+        raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
+    if args.preset not in PRESETS:
+        raise UsageError(f"unknown preset {args.preset!r}; choose from {', '.join(PRESETS)}")
+    if args.robot not in ROBOTS:
+        raise UsageError(f"unknown robot {args.robot!r}; choose from {', '.join(ROBOTS)}")
+    candidates = PRESETS[args.preset].candidates if args.candidates is None else args.candidates
+    if candidates < 1:
+        raise UsageError(f"--candidates must be at least 1, got {candidates}")
+    if args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    sources = _object_sources(args)
+    out = Path(args.out) if args.out else Path("runs") / (
+        datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{args.backend}"
+    )
+    if (out / RUN_FILE).exists():
+        raise UsageError(f"{out} already holds a run; use --resume {out} or another --out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_atomic(out / ".write-test", "")
+        (out / ".write-test").unlink()
+    except OSError as exc:
+        raise UsageError(f"cannot write to --out {out}: {exc.strerror or exc}") from None
+    run = {
+        "suite": args.suite,
+        "backends": list(backends),
+        "robot": args.robot,
+        "seed": args.seed,
+        "preset": args.preset,
+        "candidates": candidates,
+        "objects": [s.name for s in sources],
+        "object_sources": [asdict(s) for s in sources],
+        "settings": {b: engine_settings(b) for b in backends},
+        "versions": _versions(backends),
+    }
+    run["candidate_sets"] = {
+        s.name: [_candidate_json(c) for c in build_candidates(s, args.robot, candidates, args.seed)] for s in sources
+    }
+    write_json(out / RUN_FILE, run)
+    return run, out
+
+
+def _object_sources(args: argparse.Namespace) -> list[ObjectSource]:
+    if args.object_mesh is not None:
+        if args.objects is not None:
+            raise UsageError("give either --objects or --object-mesh, not both")
+        source = ObjectSource(Path(args.object_mesh).stem, str(Path(args.object_mesh).resolve()),
+                              args.object_scale, args.object_mass)
+        source.load()  # validates the file and fills the decomposition cache before any worker starts
+        return [source]
+    names = list(OBJECT_NAMES) if args.objects is None else [n.strip() for n in args.objects.split(",") if n.strip()]
+    if not names:
+        raise UsageError(f"--objects names no object; choose from {', '.join(OBJECT_NAMES)}")
+    for name in names:
+        get_spec(name)
+    return [ObjectSource(name) for name in dict.fromkeys(names)]
+
+
+def _candidate_json(candidate: Candidate) -> dict:
+    return {"index": candidate.index, "grasp": asdict(candidate.grasp), "angle_bin": candidate.angle_bin,
+            "finger_on_object": candidate.finger_on_object}
+
+
+def _load_run(directory: str) -> tuple[dict, Path]:
+    out = Path(directory)
+    try:
+        run = json.loads((out / RUN_FILE).read_text())
+        run["candidate_sets"], run["object_sources"], run["backends"]  # noqa: B018 - shape check
+    except (OSError, ValueError, KeyError, TypeError):
+        raise UsageError(f"--resume {out} is not a hagbench run directory (no readable {RUN_FILE})") from None
+    return run, out
+
+
+def _tasks(run: dict) -> list[Task]:
+    sources = {s["name"]: ObjectSource(**s) for s in run["object_sources"]}
+    tasks = []
+    for backend in run["backends"]:
+        for name, candidates in run["candidate_sets"].items():
+            for c in candidates:
+                candidate = Candidate(c["index"], Grasp(**c["grasp"]), c["angle_bin"], c["finger_on_object"])
+                tasks.append(Task(backend, run["robot"], sources[name], candidate))
+    return tasks
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        run, out = _load_run(args.resume) if args.resume else _new_run(args)
+    except (UsageError, BackendError, ObjectError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    tasks = pending_tasks(_tasks(run), out)
+    print(f"hagbench: {len(tasks)} episodes to run in {out} ({', '.join(run['backends'])}, robot {run['robot']})",
+          file=sys.stderr)
+    from tqdm import tqdm
+
+    workers = max(1, min(args.workers, len(tasks))) if tasks else 1
+    try:
+        with tqdm(total=len(tasks), unit="ep", desc="episodes", file=sys.stderr) as bar:
+            execute(tasks, out, workers, bar)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: finished episodes are in {out / 'episodes.jsonl'}; "
+              f"continue with --resume {out}", file=sys.stderr)
+        _write_results(run, out)
+        return 130
+    results = _write_results(run, out)
+    print(results_markdown(results))
+    print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)
+    return 0
+
+
+def _write_results(run: dict, out: Path) -> dict:
+    results = build_results(run, read_episodes(out))
+    write_json(out / "results.json", results)
+    write_atomic(out / "results.md", results_markdown(results))
+    return results
+
+
+if __name__ == "__main__":
+    sys.exit(main())

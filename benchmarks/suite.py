@@ -1,0 +1,191 @@
+"""The protocol suite: the same seeded grasp candidates, in every engine, through the protocol.
+
+Work is one episode per task (an engine, an object, a candidate), spread over worker
+processes. Each finished episode is appended to episodes.jsonl at once; a resumed run skips
+what is there; a worker that dies has its episodes run again; Ctrl-C leaves a resumable log.
+"""
+
+from __future__ import annotations
+
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict, dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+
+from backends import make_backend
+from backends.scene import make_scene
+from benchmarks.candidates import Candidate, make_candidates
+from benchmarks.protocol import Protocol, grasp_height
+from benchmarks.records import EpisodeLog, read_episodes
+from objects.model import ObjectModel, load_mesh_object, load_study_object
+
+# A task whose worker died this many times is recorded as failed instead of run again.
+MAX_TASK_ATTEMPTS = 3
+
+
+@dataclass(frozen=True)
+class ObjectSource:
+    """Where an object comes from: a study object's name, or a user's mesh file."""
+
+    name: str
+    mesh_path: str | None = None
+    scale: float = 1.0
+    mass_kg: float | None = None
+
+    def load(self) -> ObjectModel:
+        if self.mesh_path is None:
+            return load_study_object(self.name)
+        if self.mass_kg is None:
+            return load_mesh_object(self.mesh_path, self.scale)
+        return load_mesh_object(self.mesh_path, self.scale, self.mass_kg)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode to run: which engine, robot, object and candidate."""
+
+    backend: str
+    robot: str
+    source: ObjectSource
+    candidate: Candidate
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return (self.backend, self.source.name, self.candidate.index)
+
+
+@dataclass
+class Progress:
+    """Counts for the progress bar and the summary line."""
+
+    done: int = 0
+    retried: int = 0
+    failed_workers: int = 0
+    wall_s: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+def build_candidates(source: ObjectSource, robot: str, count: int, seed: int) -> list[Candidate]:
+    """The run's candidates for one object (engine-neutral; the same for every backend)."""
+    obj = source.load()
+    scene = make_scene(robot, obj)
+    z = grasp_height(scene.robot)
+    # One stream per object, derived from the run's seed and the object's name.
+    object_seed = (seed * 1_000_003 + sum(ord(c) * 31**i for i, c in enumerate(source.name))) % 2**32
+    return make_candidates(scene, count, object_seed, z)
+
+
+# -- the worker side ------------------------------------------------------------------------
+
+_WORKER_CACHE: dict[tuple[str, str, ObjectSource], Protocol] = {}
+
+
+def _protocol_for(task: Task) -> Protocol:
+    key = (task.backend, task.robot, task.source)
+    if key not in _WORKER_CACHE:
+        scene = make_scene(task.robot, task.source.load())
+        _WORKER_CACHE[key] = Protocol(make_backend(task.backend, scene))
+    return _WORKER_CACHE[key]
+
+
+def run_task(task: Task) -> dict:
+    """Run one episode and return its record (an engine error is a sim_unstable episode)."""
+    started = time.perf_counter()
+    protocol = _protocol_for(task)
+    record = _record_header(task)
+    try:
+        result = protocol.episode(task.candidate.grasp)
+        record.update(
+            grasp_success=result.success,
+            reason=result.reason,
+            pushes={p.direction: {"held": p.held, "reason": p.reason, "force_n": p.force_n} for p in result.pushes},
+            sim_steps=result.sim_steps,
+        )
+    except Exception as exc:  # noqa: BLE001 - an engine failure is an outcome, not a crash
+        record.update(grasp_success=False, reason="sim_unstable", error=f"{type(exc).__name__}: {exc}",
+                      pushes={}, sim_steps=protocol.sim_steps)
+    record["wall_s"] = time.perf_counter() - started
+    return record
+
+
+# -- the parent side ------------------------------------------------------------------------
+
+
+def pending_tasks(tasks: list[Task], run_dir: Path) -> list[Task]:
+    """The tasks whose episodes are not yet in the run's log."""
+    done = {(r["backend"], r["object"], r["candidate"]) for r in read_episodes(run_dir)}
+    return [t for t in tasks if t.key not in done]
+
+
+def execute(tasks: list[Task], run_dir: Path, workers: int, progress_bar=None) -> Progress:
+    """Run `tasks` on `workers` processes, appending each record as it arrives.
+
+    A pool whose worker dies is rebuilt and its unfinished tasks are submitted again, up to
+    MAX_TASK_ATTEMPTS times each; after that the episode is recorded with reason worker_died.
+    """
+    progress = Progress()
+    attempts = {t.key: 0 for t in tasks}
+    remaining = list(tasks)
+    started = time.perf_counter()
+    context = get_context("spawn")
+    with EpisodeLog(run_dir) as log:
+        while remaining:
+            for task in remaining:
+                attempts[task.key] += 1
+            broken = False
+            executor = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+            try:
+                futures = {executor.submit(run_task, t): t for t in remaining}
+                unfinished = set(futures)
+                while unfinished:
+                    finished, unfinished = wait(unfinished, return_when=FIRST_COMPLETED)
+                    for future in finished:
+                        task = futures[future]
+                        try:
+                            record = future.result()
+                        except BrokenProcessPool:
+                            broken = True
+                            continue
+                        log.append(record)
+                        remaining.remove(task)
+                        progress.done += 1
+                        if progress_bar is not None:
+                            progress_bar.update(1)
+            except KeyboardInterrupt:
+                executor.shutdown(wait=False, cancel_futures=True)
+                raise
+            finally:
+                executor.shutdown(wait=not broken, cancel_futures=True)
+            if broken:
+                progress.failed_workers += 1
+                progress.retried += len(remaining)
+                for task in [t for t in remaining if attempts[t.key] >= MAX_TASK_ATTEMPTS]:
+                    log.append(_worker_died_record(task))
+                    remaining.remove(task)
+                    progress.done += 1
+                    if progress_bar is not None:
+                        progress_bar.update(1)
+    progress.wall_s = time.perf_counter() - started
+    return progress
+
+
+def _record_header(task: Task) -> dict:
+    candidate = task.candidate
+    return {
+        "backend": task.backend,
+        "robot": task.robot,
+        "object": task.source.name,
+        "candidate": candidate.index,
+        "grasp": asdict(candidate.grasp),
+        "angle_bin": candidate.angle_bin,
+        "finger_on_object": candidate.finger_on_object,
+    }
+
+
+def _worker_died_record(task: Task) -> dict:
+    return {
+        **_record_header(task), "grasp_success": False, "reason": "worker_died", "pushes": {},
+        "sim_steps": 0, "wall_s": 0.0,
+    }

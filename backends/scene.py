@@ -84,7 +84,7 @@ class Scene:
     table: Table = field(default_factory=Table)
     camera: TopDownCamera = field(default_factory=TopDownCamera)
     lighting: Lighting = field(default_factory=Lighting)
-    gripper_force_n: float = 20.0
+    gripper_force_n: float = 12.0
 
     def planner(self) -> Planner:
         return _planner(self.robot.name)

@@ -27,8 +27,12 @@ LIFT_THRESHOLD_M = 0.05
 # Fingertip centres this far above the table plus the tips' half-length: the tips stop 4 mm
 # short of the table.
 TIP_CLEARANCE_M = 0.004
-# Anything farther than this from the table centre, or below it, has left the scene.
-SCENE_RADIUS_M = 2.0
+# A pushed object this far from where it was held has left the hand: the push stops.
+RELEASE_DISTANCE_M = 0.03
+# An object farther than this from the table centre, or faster, was flung by a numerical
+# blow-up: a snatched object released at RELEASE_DISTANCE_M cannot get there.
+SCENE_RADIUS_M = 3.0
+MAX_SPEED_M_S = 20.0
 
 
 class ProtocolError(ValueError):
@@ -46,7 +50,7 @@ class Timing:
         close_s: Closing the fingers.
         lift_s: Lifting.
         hold_s: Holding still before judging the grasp.
-        push_s: How long each push acts.
+        push_s: How long each push acts at most (it stops once the object has left the hand).
         push_settle_s: Wait after a push before judging held or dropped.
     """
 
@@ -130,6 +134,23 @@ class Protocol:
             self.backend.step(self._steps_per_control)
             self.sim_steps += self._steps_per_control
 
+    def _push_while_held(self, force_n: np.ndarray, duration_s: float) -> None:
+        """Apply the push for duration_s, or until the object has left the hand.
+
+        The adversary pushes the object out of the hand; once it is RELEASE_DISTANCE_M from where
+        it was held the force stops, so a snatched object falls instead of being carried off.
+        """
+        backend = self.backend
+        held_at, _ = backend.object_pose()
+        backend.apply_object_force(force_n)
+        updates = max(1, round(duration_s / (self._steps_per_control * backend.timestep_s)))
+        for _ in range(updates):
+            backend.step(self._steps_per_control)
+            self.sim_steps += self._steps_per_control
+            if np.linalg.norm(backend.object_pose()[0] - held_at) > RELEASE_DISTANCE_M:
+                break
+        backend.apply_object_force(np.zeros(3))
+
     def _close(self, opening: float, duration_s: float) -> None:
         updates = max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
         for i in range(1, updates + 1):
@@ -142,7 +163,8 @@ class Protocol:
 
     def _judge(self) -> tuple[bool, str]:
         position, _ = self.backend.object_pose()
-        if self.backend.diverged() or np.linalg.norm(position[:2]) > SCENE_RADIUS_M or position[2] < -0.5:
+        speed = np.linalg.norm(self.backend.object_velocity()[0])
+        if self.backend.diverged() or np.linalg.norm(position) > SCENE_RADIUS_M or speed > MAX_SPEED_M_S:
             return False, "sim_unstable"
         if position[2] - self._rest_z < LIFT_THRESHOLD_M:
             return False, "not_lifted"
@@ -201,9 +223,7 @@ class Protocol:
         backend.restore_state(result.lift_state)
         backend.command_arm(self._hold_q)
         backend.command_fingers(FINGER_CLOSE_TARGET)
-        backend.apply_object_force(direction.vector * magnitude)
-        self._run(timing.push_s)
-        backend.apply_object_force(np.zeros(3))
+        self._push_while_held(direction.vector * magnitude, timing.push_s)
         self._run(timing.push_settle_s)
         held, reason = self._judge()
         result.sim_steps += self.sim_steps - steps_before

@@ -114,7 +114,7 @@ def load_mesh_object(
     except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
         raise ObjectError(f"cannot read mesh {path}: {exc}") from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ObjectError(f"{path} holds no triangles")
+        raise ObjectError(f"cannot read mesh {path}: it holds no triangles (corrupt or empty file?)")
     mesh.apply_scale(scale)
     if not mesh.is_volume:
         trimesh.repair.fill_holes(mesh)

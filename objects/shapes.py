@@ -16,7 +16,7 @@ import numpy as np
 import trimesh
 from shapely.geometry import Point, Polygon, box
 
-CIRCLE_SEGMENTS = 24
+CIRCLE_SEGMENTS = 48
 
 
 def bottle() -> trimesh.Trimesh:

@@ -1,0 +1,128 @@
+"""python -m benchmarks.run as a user runs it: outputs, resuming, and bad input."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import trimesh
+
+from adversaries.pushes import DIRECTION_NAMES
+from objects.catalog import OBJECT_NAMES
+from tests.conftest import run_cli
+
+RATE_KEYS = {"rate", "ci95", "n"}
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "smoke"
+    done = run_cli("benchmarks.run", "--backend", "all", "--preset", "smoke", "--out", str(out), "--workers", "2")
+    assert done.returncode == 0, done.stderr
+    return out, done
+
+
+def test_a_smoke_run_writes_the_results_shape(smoke_run):
+    out, done = smoke_run
+    results = json.loads((out / "results.json").read_text())
+    assert results["suite"] == "protocol" and results["backends"] == ["mujoco", "pybullet"]
+    assert results["robot"] == "baxter" and results["preset"] == "smoke" and results["complete"]
+    assert set(results["settings"]) == {"mujoco", "pybullet"}
+    assert {"hagbench", "mujoco", "pybullet"} <= set(results["versions"])
+    for name in OBJECT_NAMES:
+        for backend in ("mujoco", "pybullet"):
+            summary = results["objects"][name][backend]
+            assert summary["candidates"] == 4
+            assert set(summary["grasp_success"]) == RATE_KEYS
+            assert set(summary["held_after_push"]) == set(DIRECTION_NAMES)
+            assert set(summary["robust"]) == RATE_KEYS and summary["episode_seconds"] > 0
+        for part in ("grasp", "push"):
+            assert {"agreement", "kappa", "mcnemar_p", "rate_delta"} <= set(results["agreement"][name][part])
+    assert results["agreement"]["overall"]["grasp"]["n"] == 4 * len(OBJECT_NAMES)
+    assert results["agreement"]["overall"]["push"]["n"] == 4 * len(OBJECT_NAMES) * len(DIRECTION_NAMES)
+    lines = (out / "episodes.jsonl").read_text().splitlines()
+    assert len(lines) == 2 * 4 * len(OBJECT_NAMES)
+    record = json.loads(lines[0])
+    assert {"backend", "object", "candidate", "grasp", "grasp_success", "reason", "pushes", "sim_steps",
+            "wall_s"} <= set(record)
+    markdown = (out / "results.md").read_text()
+    assert "Do the engines agree?" in markdown
+    assert all(f"**{name}**: the engines" in markdown for name in OBJECT_NAMES)
+    assert "| bottle | mujoco |" in done.stdout
+
+
+def test_the_same_candidates_go_to_both_engines(smoke_run):
+    out, _ = smoke_run
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    by_engine = {}
+    for r in records:
+        by_engine.setdefault(r["backend"], {})[(r["object"], r["candidate"])] = r["grasp"]
+    assert by_engine["mujoco"] == by_engine["pybullet"]
+
+
+def test_resume_runs_only_what_is_missing(tmp_path):
+    out = tmp_path / "run"
+    args = ("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "3", "--workers", "1")
+    assert run_cli(*args, "--out", str(out)).returncode == 0
+    log = out / "episodes.jsonl"
+    lines = log.read_text().splitlines()
+    assert len(lines) == 3
+    # A run killed mid-write: one episode lost, half a line left behind.
+    log.write_text("\n".join(lines[:2]) + "\n" + lines[2][:25])
+    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "1 episodes to run" in resumed.stderr
+    after = [json.loads(line) for line in log.read_text().splitlines()]
+    assert sorted(r["candidate"] for r in after) == [0, 1, 2]
+    assert after[2] == json.loads(lines[2]) | {"wall_s": after[2]["wall_s"]}
+    again = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1")
+    assert "0 episodes to run" in again.stderr and len(log.read_text().splitlines()) == 3
+
+
+def _write(path, data: bytes):
+    path.write_bytes(data)
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    ("make_args", "message"),
+    [
+        (lambda d: ["--backend", "gazebo"], "unknown backend 'gazebo'; choose from mujoco, pybullet or all"),
+        (lambda d: ["--objects", "bottle,mug"], "unknown object 'mug'; choose from bottle"),
+        (lambda d: ["--object-mesh", str(d / "missing.obj")], "mesh file not found"),
+        (lambda d: ["--object-mesh", _write(d / "notes.txt", b"hi")], "is not a mesh file"),
+        (lambda d: ["--object-mesh", _write(d / "bad.stl", b"solid x\nfacet nonsense\n")], "cannot read mesh"),
+        (lambda d: ["--object-mesh", _write(d / "flat.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")],
+         "degenerate"),
+        (lambda d: ["--candidates", "0"], "--candidates must be at least 1, got 0"),
+        (lambda d: ["--preset", "huge"], "unknown preset 'huge'; choose from smoke, standard, paper"),
+        (lambda d: ["--robot", "ur5"], "unknown robot 'ur5'; choose from baxter, gripper"),
+        (lambda d: ["--resume", str(d)], "is not a hagbench run directory"),
+        (lambda d: ["--candidates", "many"], "invalid int value: 'many'"),
+    ],
+)
+def test_bad_input_gets_one_clear_line_and_exit_code_2(tmp_path, make_args, message):
+    out = tmp_path / "out"
+    done = run_cli("benchmarks.run", *make_args(tmp_path), "--out", str(out), timeout=120)
+    assert done.returncode == 2, done.stderr
+    assert message in done.stderr
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert not (out / "run.json").exists() and not (out / "episodes.jsonl").exists()
+
+
+def test_an_unwritable_out_is_refused_before_any_simulation(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    done = run_cli("benchmarks.run", "--backend", "mujoco", "--out", str(blocker / "run"), timeout=120)
+    assert done.returncode == 2 and "cannot write to --out" in done.stderr
+    assert "episodes to run" not in done.stderr
+
+
+def test_a_user_mesh_runs_through_the_cli(tmp_path):
+    mesh = tmp_path / "block.stl"
+    trimesh.creation.box(extents=(0.025, 0.06, 0.03)).export(mesh)
+    out = tmp_path / "run"
+    done = run_cli("benchmarks.run", "--backend", "mujoco", "--object-mesh", str(mesh), "--object-mass", "0.1",
+                   "--candidates", "2", "--workers", "1", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert list(json.loads((out / "results.json").read_text())["objects"]) == ["block"]

@@ -150,8 +150,10 @@ def results_markdown(results: dict) -> str:
             )
     if "agreement" in results:
         lines += ["", "## Do the engines agree?", ""]
-        lines += ["| object | grasp agreement | kappa | McNemar p | rate delta | push agreement | push kappa | push p |",
-                  "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            "| object | grasp agreement | kappa | McNemar p | rate delta | push agreement | push kappa | push p |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for name, entry in results["agreement"].items():
             grasp, push = entry["grasp"], entry["push"]
             if grasp["n"] == 0:

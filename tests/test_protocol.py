@@ -39,7 +39,7 @@ def _centre_grasp(protocol: Protocol) -> Grasp:
 def test_the_sweep_finds_a_grasp_that_lifts_each_object(engine, object_name):
     protocol = _protocol(engine, object_name)
     candidates = build_candidates(ObjectSource(object_name), "baxter", 60, seed=0)
-    for tried, candidate in enumerate(candidates, start=1):
+    for candidate in candidates:
         result = protocol.grasp(candidate.grasp)
         if result.success:
             lifted = protocol.backend.object_pose()[0][2] - protocol.backend.scene.object_position[2]
@@ -49,7 +49,6 @@ def test_the_sweep_finds_a_grasp_that_lifts_each_object(engine, object_name):
             break
     else:
         pytest.fail(f"no grasp lifted the {object_name} in {engine} in {len(candidates)} candidates")
-    assert tried <= len(candidates)
     protocol.backend.close()
 
 

@@ -42,6 +42,12 @@ class Backend(ABC):
 
     def __init__(self, scene: Scene):
         self.scene = scene
+        self.object_rest_position = np.asarray(scene.object_position, dtype=float).copy()
+        self.object_rest_quaternion = np.asarray(scene.object_quaternion, dtype=float).copy()
+
+    @abstractmethod
+    def place_object(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """Make reset() put the object at this pose (a new world state for the next episode)."""
 
     @abstractmethod
     def reset(self) -> None:

@@ -208,6 +208,13 @@ class MujocoBackend(Backend):
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         self.reset()
 
+    def place_object(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        self.model.qpos0[self._object_qpos : self._object_qpos + 3] = position
+        self.model.qpos0[self._object_qpos + 3 : self._object_qpos + 7] = quaternion
+        self.object_rest_position = np.asarray(position, dtype=float).copy()
+        self.object_rest_quaternion = np.asarray(quaternion, dtype=float).copy()
+        self.reset()
+
     def reset(self) -> None:
         mujoco.mj_resetData(self.model, self.data)
         self.data.xfrc_applied[:] = 0.0

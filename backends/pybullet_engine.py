@@ -179,6 +179,18 @@ class PybulletBackend(Backend):
 
     # -- the interface --------------------------------------------------------------------
 
+    def place_object(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        call = self._call
+        call(pybullet.restoreState, self._initial_state)
+        call(pybullet.resetBasePositionAndOrientation, self.object, [float(v) for v in position],
+             wxyz_to_xyzw(quaternion))
+        call(pybullet.resetBaseVelocity, self.object, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        call(pybullet.removeState, self._initial_state)
+        self._initial_state = call(pybullet.saveState)
+        self.object_rest_position = np.asarray(position, dtype=float).copy()
+        self.object_rest_quaternion = np.asarray(quaternion, dtype=float).copy()
+        self.reset()
+
     def reset(self) -> None:
         self._call(pybullet.restoreState, self._initial_state)
         self._release_states()

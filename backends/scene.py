@@ -121,6 +121,13 @@ def _initial_guess(robot: RobotModel) -> np.ndarray:
     return np.array([0.0, 0.0, 0.25, 0.0])
 
 
+def resting_pose(obj: ObjectModel, xy: tuple[float, float], yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pose (centre of mass, quaternion w x y z) of `obj` resting as authored at `xy`, turned by `yaw`."""
+    quaternion = quat_multiply(yaw_quat(yaw), matrix_to_quat(obj.body_rotation.T))
+    position = np.array([xy[0], xy[1], 0.0]) + rpy_to_matrix(0.0, 0.0, yaw) @ obj.com_in_mesh
+    return position, quaternion
+
+
 def make_scene(
     robot_name: str,
     obj: ObjectModel,
@@ -129,9 +136,7 @@ def make_scene(
 ) -> Scene:
     """The scene with `obj` resting on the table at `xy`, turned by `yaw` about z."""
     robot = get_robot(robot_name)
-    rest = yaw_quat(yaw)
-    body_quat = quat_multiply(rest, matrix_to_quat(obj.body_rotation.T))
-    position = np.array([xy[0], xy[1], 0.0]) + rpy_to_matrix(0.0, 0.0, yaw) @ obj.com_in_mesh
+    position, body_quat = resting_pose(obj, xy, yaw)
     return Scene(
         robot=robot,
         base=robot_base(robot),

@@ -72,6 +72,29 @@ class PushOutcome:
     reason: str = ""
 
 
+@dataclass(frozen=True)
+class Frame:
+    """The scene at one instant of an episode, for recordings.
+
+    Attributes:
+        segment: "grasp", or "push:<direction>" for a push from the post-lift state.
+        t_s: Simulated time; each push starts at the time the grasp ended.
+        links: World pose (position, quaternion w x y z) of each robot link.
+        object_position: Object centre of mass, world frame.
+        object_quaternion: Object orientation (w, x, y, z).
+        force_n: The push force acting on the object, world frame.
+        contact_points: World positions of the object's contacts.
+    """
+
+    segment: str
+    t_s: float
+    links: dict[str, tuple[np.ndarray, np.ndarray]]
+    object_position: np.ndarray
+    object_quaternion: np.ndarray
+    force_n: np.ndarray
+    contact_points: tuple[tuple[float, float, float], ...]
+
+
 @dataclass
 class EpisodeResult:
     """What one grasp candidate did in one engine.
@@ -86,6 +109,8 @@ class EpisodeResult:
         image: The pre-grasp camera image, when asked for.
         lift_state: Engine snapshot after the lift (not serialised).
         lifted_position: Object position after the lift.
+        lift_time_s: Simulated time at the end of the grasp; pushes start from there.
+        trace: Frames of the grasp and its pushes, when asked for.
     """
 
     grasp: Grasp
@@ -96,6 +121,8 @@ class EpisodeResult:
     image: np.ndarray | None = None
     lift_state: object | None = None
     lifted_position: np.ndarray | None = None
+    lift_time_s: float = 0.0
+    trace: list[Frame] | None = None
 
 
 def grasp_height(robot: RobotModel) -> float:
@@ -111,16 +138,50 @@ class Protocol:
         self.timing = timing
         self.planner = backend.scene.planner()
         self._steps_per_control = max(1, round(timing.control_dt_s / backend.timestep_s))
-        self._rest_z = float(backend.scene.object_position[2])
         self.sim_steps = 0
         self._hold_q: np.ndarray | None = None
+        self._trace: list[Frame] | None = None
+        self._segment = "grasp"
+        self._segment_time_s = 0.0
+        self._force = np.zeros(3)
+
+    # -- stepping ---------------------------------------------------------------------------
+
+    def _advance(self, n_steps: int) -> None:
+        """Step the engine; when tracing, in control intervals with one frame after each."""
+        if self._trace is None:
+            self.backend.step(n_steps)
+            self.sim_steps += n_steps
+            return
+        remaining = n_steps
+        while remaining > 0:
+            chunk = min(self._steps_per_control, remaining)
+            self.backend.step(chunk)
+            self.sim_steps += chunk
+            remaining -= chunk
+            self._segment_time_s += chunk * self.backend.timestep_s
+            self._trace.append(self._frame())
+
+    def _frame(self) -> Frame:
+        position, quaternion = self.backend.object_pose()
+        return Frame(
+            segment=self._segment,
+            t_s=self._segment_time_s,
+            links=self.backend.link_poses(),
+            object_position=position,
+            object_quaternion=quaternion,
+            force_n=self._force.copy(),
+            contact_points=self.backend.contacts().points,
+        )
+
+    def _set_force(self, force_n: np.ndarray) -> None:
+        self._force = np.asarray(force_n, dtype=float)
+        self.backend.apply_object_force(self._force)
 
     # -- phases ---------------------------------------------------------------------------
 
     def _run(self, duration_s: float) -> None:
-        n = max(1, round(duration_s / self.backend.timestep_s))
-        self.backend.step(n)
-        self.sim_steps += n
+        self._advance(max(1, round(duration_s / self.backend.timestep_s)))
 
     def _follow(self, start: np.ndarray, knots: tuple[np.ndarray, ...], duration_s: float) -> None:
         """Track the piecewise-linear joint path start -> knots over duration_s."""
@@ -131,8 +192,7 @@ class Protocol:
             k = min(int(s), len(path) - 2)
             target = path[k] + (s - k) * (path[k + 1] - path[k])
             self.backend.command_arm(target)
-            self.backend.step(self._steps_per_control)
-            self.sim_steps += self._steps_per_control
+            self._advance(self._steps_per_control)
 
     def _push_while_held(self, force_n: np.ndarray, duration_s: float) -> None:
         """Apply the push for duration_s, or until the object has left the hand.
@@ -142,22 +202,20 @@ class Protocol:
         """
         backend = self.backend
         held_at, _ = backend.object_pose()
-        backend.apply_object_force(force_n)
+        self._set_force(force_n)
         updates = max(1, round(duration_s / (self._steps_per_control * backend.timestep_s)))
         for _ in range(updates):
-            backend.step(self._steps_per_control)
-            self.sim_steps += self._steps_per_control
+            self._advance(self._steps_per_control)
             if np.linalg.norm(backend.object_pose()[0] - held_at) > RELEASE_DISTANCE_M:
                 break
-        backend.apply_object_force(np.zeros(3))
+        self._set_force(np.zeros(3))
 
     def _close(self, opening: float, duration_s: float) -> None:
         updates = max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
         for i in range(1, updates + 1):
             fraction = min(1.0, 2.0 * i / updates)  # close in the first half, squeeze in the second
             self.backend.command_fingers(opening + fraction * (FINGER_CLOSE_TARGET - opening))
-            self.backend.step(self._steps_per_control)
-            self.sim_steps += self._steps_per_control
+            self._advance(self._steps_per_control)
 
     # -- judging --------------------------------------------------------------------------
 
@@ -166,7 +224,7 @@ class Protocol:
         speed = np.linalg.norm(self.backend.object_velocity()[0])
         if self.backend.diverged() or np.linalg.norm(position) > SCENE_RADIUS_M or speed > MAX_SPEED_M_S:
             return False, "sim_unstable"
-        if position[2] - self._rest_z < LIFT_THRESHOLD_M:
+        if position[2] - self.backend.object_rest_position[2] < LIFT_THRESHOLD_M:
             return False, "not_lifted"
         contacts = self.backend.contacts()
         if not (contacts.left_finger and contacts.right_finger):
@@ -175,11 +233,23 @@ class Protocol:
 
     # -- the episode ----------------------------------------------------------------------
 
-    def grasp(self, grasp: Grasp, plan: GraspPlan | None = None, with_image: bool = False) -> EpisodeResult:
-        """Run one grasp from the scene's initial state; keeps the post-lift snapshot."""
+    def grasp(
+        self, grasp: Grasp, plan: GraspPlan | None = None, with_image: bool = False, trace: bool = False
+    ) -> EpisodeResult:
+        """Run one grasp from the scene's initial state; keeps the post-lift snapshot.
+
+        Args:
+            grasp: The grasp to execute.
+            plan: Its joint plan, if already planned.
+            with_image: Also take the top-down picture (arm parked out of view) first.
+            trace: Record frames (link and object poses, force, contacts) at the control rate,
+                in result.trace, for recordings.
+        """
         _check_grasp(grasp)
         backend, robot, timing = self.backend, self.backend.scene.robot, self.timing
         self.sim_steps = 0
+        self._trace = [] if trace else None
+        self._segment, self._segment_time_s, self._force = "grasp", 0.0, np.zeros(3)
         plan = plan if plan is not None else self.planner.plan(grasp)
         backend.reset()
         image = None
@@ -196,7 +266,8 @@ class Protocol:
         self._run(timing.hold_s)
         self._hold_q = plan.lift[-1]
         success, reason = self._judge()
-        result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image)
+        result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image, trace=self._trace)
+        result.lift_time_s = self._segment_time_s
         if success:
             result.lift_state = backend.save_state()
             result.lifted_position = backend.object_pose()[0]
@@ -220,6 +291,8 @@ class Protocol:
         _check_force(magnitude)
         backend, timing = self.backend, self.timing
         steps_before = self.sim_steps
+        self._trace = result.trace
+        self._segment, self._segment_time_s = f"push:{direction.name}", result.lift_time_s
         backend.restore_state(result.lift_state)
         backend.command_arm(self._hold_q)
         backend.command_fingers(FINGER_CLOSE_TARGET)
@@ -229,9 +302,9 @@ class Protocol:
         result.sim_steps += self.sim_steps - steps_before
         return PushOutcome(direction.name, float(magnitude), held, reason)
 
-    def episode(self, grasp: Grasp, with_image: bool = False) -> EpisodeResult:
+    def episode(self, grasp: Grasp, with_image: bool = False, trace: bool = False) -> EpisodeResult:
         """A grasp and, if it lifted the object, all six pushes."""
-        result = self.grasp(grasp, with_image=with_image)
+        result = self.grasp(grasp, with_image=with_image, trace=trace)
         if result.success:
             result.pushes = [self.push(result, d) for d in PUSH_DIRECTIONS]
         return result

@@ -8,11 +8,14 @@ what is there; a worker that dies has its episodes run again; Ctrl-C leaves a re
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
+
+import numpy as np
 
 from backends import make_backend
 from backends.scene import make_scene
@@ -44,12 +47,13 @@ class ObjectSource:
 
 @dataclass(frozen=True)
 class Task:
-    """One episode to run: which engine, robot, object and candidate."""
+    """One episode to run: which engine, robot, object and candidate, and whether to trace it."""
 
     backend: str
     robot: str
     source: ObjectSource
     candidate: Candidate
+    trace: bool = False
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -90,13 +94,29 @@ def _protocol_for(task: Task) -> Protocol:
     return _WORKER_CACHE[key]
 
 
-def run_task(task: Task) -> dict:
+@dataclass(frozen=True)
+class TaskOutput:
+    """A finished episode: its record for episodes.jsonl, and, when traced, what recordings need.
+
+    Attributes:
+        record: The JSON-ready episode record.
+        frames: The episode's frames (protocol.Frame), when the task asked for a trace.
+        image: The pre-grasp camera image, when the task asked for a trace.
+    """
+
+    record: dict
+    frames: list | None = None
+    image: np.ndarray | None = None
+
+
+def run_task(task: Task) -> TaskOutput:
     """Run one episode and return its record (an engine error is a sim_unstable episode)."""
     started = time.perf_counter()
     protocol = _protocol_for(task)
     record = _record_header(task)
+    result = None
     try:
-        result = protocol.episode(task.candidate.grasp)
+        result = protocol.episode(task.candidate.grasp, with_image=task.trace, trace=task.trace)
         record.update(
             grasp_success=result.success,
             reason=result.reason,
@@ -107,7 +127,9 @@ def run_task(task: Task) -> dict:
         record.update(grasp_success=False, reason="sim_unstable", error=f"{type(exc).__name__}: {exc}",
                       pushes={}, sim_steps=protocol.sim_steps)
     record["wall_s"] = time.perf_counter() - started
-    return record
+    if result is None:
+        return TaskOutput(record)
+    return TaskOutput(record, result.trace, result.image)
 
 
 # -- the parent side ------------------------------------------------------------------------
@@ -119,8 +141,17 @@ def pending_tasks(tasks: list[Task], run_dir: Path) -> list[Task]:
     return [t for t in tasks if t.key not in done]
 
 
-def execute(tasks: list[Task], run_dir: Path, workers: int, progress_bar=None) -> Progress:
+def execute(
+    tasks: list[Task],
+    run_dir: Path,
+    workers: int,
+    progress_bar=None,
+    on_output: Callable[[TaskOutput], None] | None = None,
+) -> Progress:
     """Run `tasks` on `workers` processes, appending each record as it arrives.
+
+    `on_output`, if given, also receives every finished episode (with its trace, for tasks that
+    asked for one), in the parent process, after its record is in the log.
 
     A pool whose worker dies is rebuilt and its unfinished tasks are submitted again, up to
     MAX_TASK_ATTEMPTS times each; after that the episode is recorded with reason worker_died.
@@ -144,11 +175,13 @@ def execute(tasks: list[Task], run_dir: Path, workers: int, progress_bar=None) -
                     for future in finished:
                         task = futures[future]
                         try:
-                            record = future.result()
+                            output = future.result()
                         except BrokenProcessPool:
                             broken = True
                             continue
-                        log.append(record)
+                        log.append(output.record)
+                        if on_output is not None:
+                            on_output(output)
                         remaining.remove(task)
                         progress.done += 1
                         if progress_bar is not None:
@@ -163,6 +196,8 @@ def execute(tasks: list[Task], run_dir: Path, workers: int, progress_bar=None) -
                 progress.retried += len(remaining)
                 for task in [t for t in remaining if attempts[t.key] >= MAX_TASK_ATTEMPTS]:
                     log.append(_worker_died_record(task))
+                    if on_output is not None:
+                        on_output(TaskOutput(_worker_died_record(task)))
                     remaining.remove(task)
                     progress.done += 1
                     if progress_bar is not None:

@@ -82,6 +82,11 @@ class Workspace:
         )
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # numpy.cross costs ~40 us per call on 3-vectors; IK calls it thousands of times per plan.
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def top_down_rotation(theta: float) -> np.ndarray:
     """Tool orientation for a top-down grasp: fingers pointing down, closing along theta."""
     closing = np.array([math.cos(theta), math.sin(theta), 0.0])
@@ -144,7 +149,7 @@ class Planner:
         for _ in range(IK_ITERATIONS):
             tool, jacobian = self._tool_and_jacobian(q)
             position_error = position - tool[:3, 3]
-            angle_error = 0.5 * sum(np.cross(tool[:3, i], rotation[:, i]) for i in range(3))
+            angle_error = 0.5 * sum(_cross(tool[:3, i], rotation[:, i]) for i in range(3))
             if np.linalg.norm(position_error) < IK_POSITION_TOL_M and np.linalg.norm(angle_error) < IK_ANGLE_TOL_RAD:
                 return q
             error = np.concatenate([position_error, angle_error])
@@ -166,6 +171,6 @@ class Planner:
             if joint.kind == "prismatic":
                 jacobian[:3, column] = axis
             else:
-                jacobian[:3, column] = np.cross(axis, point - frame[:3, 3])
+                jacobian[:3, column] = _cross(axis, point - frame[:3, 3])
                 jacobian[3:, column] = axis
         return tool, jacobian

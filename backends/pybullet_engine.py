@@ -156,9 +156,14 @@ class PybulletBackend(Backend):
             info = call(pybullet.getJointInfo, self.robot, i)
             self._joint_index[info[1].decode()] = i
             self._link_index[info[12].decode()] = i
+        # Damping is a base-only property in changeDynamics: passing it for a link makes PyBullet
+        # drop the whole call, friction included, without a word. The robot's base is fixed.
         for index in self._link_index.values():
             call(pybullet.changeDynamics, self.robot, index, lateralFriction=settings.lateral_friction_robot,
-                 spinningFriction=0.0, rollingFriction=0.0, linearDamping=0.0, angularDamping=0.0)
+                 spinningFriction=0.0, rollingFriction=0.0)
+        for index in self._link_index.values():
+            if call(pybullet.getDynamicsInfo, self.robot, index)[1] != settings.lateral_friction_robot:
+                raise RuntimeError("PyBullet did not take the robot's friction")
         for name, index in self._joint_index.items():
             call(pybullet.changeDynamics, self.robot, index, jointDamping=robot.joint(name).damping)
             # Disable PyBullet's default velocity motors; the commanded joints get theirs below.

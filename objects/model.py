@@ -123,16 +123,37 @@ def load_mesh_object(
         raise ObjectError(f"mesh {path} is degenerate: it does not enclose a volume")
     lo, hi = mesh.bounds
     mesh.apply_translation((-(lo[0] + hi[0]) / 2.0, -(lo[1] + hi[1]) / 2.0, -lo[2]))
+    return make_object(path.stem, mesh, mass_kg, params=params)
+
+
+def make_object(
+    name: str,
+    mesh: trimesh.Trimesh,
+    mass_kg: float,
+    friction: float = DEFAULT_USER_FRICTION,
+    params: CoacdParams = CoacdParams(),
+) -> ObjectModel:
+    """An object from a watertight mesh resting on z = 0 (procedural objects, analytic checks).
+
+    It gets the study-like defaults of a user's mesh for its push magnitudes and alpha.
+
+    Raises:
+        ObjectError: If the mass or friction is not a positive number or the mesh has no volume.
+    """
+    _require_positive("mass", mass_kg)
+    _require_positive("friction", friction)
+    if not mesh.is_volume:
+        raise ObjectError(f"mesh of {name!r} is degenerate: it does not enclose a volume")
     spec = ObjectSpec(
-        name=path.stem,
+        name=name,
         build_mesh=lambda: mesh,
         mass_kg=mass_kg,
-        friction=DEFAULT_USER_FRICTION,
+        friction=friction,
         push_force_n=DEFAULT_USER_PUSH_N,
         push_down_force_n=DEFAULT_USER_DOWN_PUSH_N,
         alpha=DEFAULT_USER_ALPHA,
     )
-    return _build(path.stem, mesh, spec, params)
+    return _build(name, mesh, spec, params)
 
 
 def _require_positive(option: str, value: float) -> None:

@@ -1,0 +1,154 @@
+"""python -m benchmarks.perf: how fast each engine runs the protocol, side by side, in one run.
+
+For each engine and robot it times episodes (a grasp plus six pushes) on grasps planned
+beforehand, counts physics steps, and steps the same model the same number of steps in a tight
+loop (MuJoCo's mj_step with nstep, PyBullet's stepSimulation) from the post-lift state. The
+ratio of the two is the protocol's overhead over raw stepping. It also times the camera render,
+the grasp planner, one grasp-network decision, and the speedup of the suite from 1 to
+--workers processes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from adversaries.pushes import PUSH_DIRECTIONS
+from backends import BackendError, make_backend, parse_backends
+from backends.planner import Grasp
+from backends.scene import make_scene
+from benchmarks.protocol import Protocol, grasp_height
+from benchmarks.records import write_json
+from benchmarks.suite import ObjectSource, Task, build_candidates, execute
+from objects.model import load_study_object
+
+PERF_OBJECT = "stick"
+ROBOTS = ("baxter", "gripper")
+
+
+def _grasps(robot_name: str, count: int) -> list[Grasp]:
+    """Grasps across the stick's middle: they lift it, so every episode runs its six pushes."""
+    z = grasp_height(make_scene(robot_name, load_study_object(PERF_OBJECT)).robot)
+    xs = np.linspace(-0.03, 0.03, count)
+    return [Grasp(float(x), 0.0, math.pi / 2 + 0.05 * (i % 3 - 1), z) for i, x in enumerate(xs)]
+
+
+def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
+    """Protocol and raw stepping speed, and render time, for one engine and robot."""
+    scene = make_scene(robot_name, load_study_object(PERF_OBJECT))
+    backend = make_backend(backend_name, scene)
+    protocol = Protocol(backend)
+    plans = [(g, protocol.planner.plan(g)) for g in _grasps(robot_name, episodes)]
+    protocol.episode(plans[0][0])  # warm-up
+    steps, lifted = 0, 0
+    started = time.perf_counter()
+    for grasp, plan in plans:
+        result = protocol.grasp(grasp, plan=plan)
+        if result.success:
+            lifted += 1
+            for direction in PUSH_DIRECTIONS:
+                protocol.push(result, direction)
+        steps += result.sim_steps
+    protocol_s = time.perf_counter() - started
+
+    # Raw stepping: the same model, the same number of steps, from a held object.
+    result = protocol.grasp(*plans[0])
+    if result.lift_state is not None:
+        backend.restore_state(result.lift_state)
+    started = time.perf_counter()
+    backend.step(steps)
+    raw_s = time.perf_counter() - started
+
+    backend.set_configuration(scene.park_q, scene.robot.finger_open)
+    backend.render()  # the first frame sets up the renderer
+    renders = 10
+    started = time.perf_counter()
+    for _ in range(renders):
+        backend.render()
+    render_ms = (time.perf_counter() - started) / renders * 1000.0
+
+    started = time.perf_counter()
+    for grasp, _ in plans:
+        protocol.planner.plan(grasp)
+    planning_ms = (time.perf_counter() - started) / len(plans) * 1000.0
+    backend.close()
+    return {
+        "episodes": len(plans),
+        "episodes_lifted": lifted,
+        "episodes_per_s": len(plans) / protocol_s,
+        "steps": steps,
+        "steps_per_s": steps / protocol_s,
+        "raw_steps_per_s": steps / raw_s,
+        "protocol_to_raw_ratio": protocol_s / raw_s,
+        "render_ms": render_ms,
+        "planning_ms": planning_ms,
+    }
+
+
+def measure_scaling(backend_names: tuple[str, ...], workers: int, candidates: int, scratch: Path) -> dict:
+    """Wall time of the same suite tasks on 1 and on `workers` processes."""
+    source = ObjectSource(PERF_OBJECT)
+    tasks = [
+        Task(b, "baxter", source, c) for b in backend_names for c in build_candidates(source, "baxter", candidates, 7)
+    ]
+    timings = {}
+    for n in sorted({1, workers}):
+        run_dir = scratch / f"workers-{n}"
+        run_dir.mkdir(parents=True, exist_ok=True)
+        (run_dir / "episodes.jsonl").unlink(missing_ok=True)
+        started = time.perf_counter()
+        execute(tasks, run_dir, n)
+        timings[n] = time.perf_counter() - started
+    return {
+        "workers": workers,
+        "episodes": len(tasks),
+        "seconds": {str(k): v for k, v in timings.items()},
+        "speedup": timings[1] / timings[workers],
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.perf", description=__doc__.splitlines()[0])
+    parser.add_argument("--backend", default="all", help="mujoco, pybullet or all (default all)")
+    parser.add_argument("--json", required=True, metavar="FILE", help="where to write the figures")
+    parser.add_argument("--episodes", type=int, default=12, help="timed episodes per engine and robot (default 12)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes for the scaling test")
+    parser.add_argument("--scaling-candidates", type=int, default=16,
+                        help="candidates per engine in the scaling test (default 16)")
+    try:
+        args = parser.parse_args(argv)
+        backends = parse_backends(args.backend)
+        if args.episodes < 1 or args.workers < 1 or args.scaling_candidates < 1:
+            raise ValueError("--episodes, --workers and --scaling-candidates must be at least 1")
+        out = Path(args.json)
+        if not out.parent.exists():
+            raise ValueError(f"the folder of --json {out} does not exist")
+    except (BackendError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    figures: dict = {}
+    for backend in backends:
+        for robot in ROBOTS:
+            print(f"timing {backend} / {robot} ...", file=sys.stderr)
+            figures.setdefault(backend, {})[robot] = measure_engine(backend, robot, args.episodes)
+    print("timing scaling ...", file=sys.stderr)
+    with tempfile.TemporaryDirectory() as scratch:
+        figures["scaling"] = measure_scaling(backends, args.workers, args.scaling_candidates, Path(scratch))
+    from grasp_net.model import time_decision
+
+    figures["grasp_net"] = {"decision_ms_one_thread": time_decision(n_patches=128, threads=1)}
+    write_json(out, figures)
+    print(json.dumps(figures, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

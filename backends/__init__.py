@@ -5,6 +5,7 @@ Engines are imported on first use, so naming one does not load the other.
 
 from __future__ import annotations
 
+from dataclasses import fields, replace
 from types import ModuleType
 
 from backends.base import Backend, BackendError
@@ -23,18 +24,51 @@ def _engine_module(name: str) -> ModuleType:
     return module
 
 
-def make_backend(name: str, scene: Scene) -> Backend:
-    """Build `scene` in the named engine with its converged default settings.
+def make_backend(name: str, scene: Scene, overrides: dict | None = None) -> Backend:
+    """Build `scene` in the named engine, with its converged default settings except `overrides`.
 
     Raises:
-        BackendError: If the name is not a known backend.
+        BackendError: If the name is not a known backend or an override is not a setting.
     """
-    return _engine_module(name).ENGINE(scene)
+    module = _engine_module(name)
+    return module.ENGINE(scene, _settings(module, name, overrides))
 
 
-def engine_settings(name: str) -> dict:
-    """The named engine's default settings and version, as results files record them."""
-    return _engine_module(name).describe_settings()
+def engine_settings(name: str, overrides: dict | None = None) -> dict:
+    """The named engine's settings (defaults except `overrides`) and version, for results files."""
+    module = _engine_module(name)
+    return module.describe_settings(_settings(module, name, overrides))
+
+
+def _settings(module: ModuleType, name: str, overrides: dict | None):
+    defaults = module.SETTINGS()
+    valid = {f.name: f.type for f in fields(defaults)}
+    for key, value in (overrides or {}).items():
+        if key not in valid:
+            raise BackendError(f"{name} has no setting {key!r}; choose from {', '.join(valid)}")
+        if isinstance(getattr(defaults, key), (int, float)) and not isinstance(value, (int, float)):
+            raise BackendError(f"{name} setting {key} must be a number, got {value!r}")
+    return replace(defaults, **(overrides or {}))
+
+
+def parse_setting(text: str) -> tuple[str, str, float | int | str]:
+    """Parse ENGINE.KEY=VALUE (for --set), the value as an int, a float or a string.
+
+    Raises:
+        BackendError: If the text is not of that form or names an unknown engine.
+    """
+    head, sep, raw = text.partition("=")
+    engine, dot, key = head.partition(".")
+    if not (sep and dot and key):
+        raise BackendError(f"--set takes ENGINE.KEY=VALUE, for example mujoco.timestep_s=0.001; got {text!r}")
+    if engine not in BACKEND_NAMES:
+        raise BackendError(f"unknown backend {engine!r} in --set; choose from {', '.join(BACKEND_NAMES)}")
+    for convert in (int, float):
+        try:
+            return engine, key, convert(raw)
+        except ValueError:
+            continue
+    return engine, key, raw
 
 
 def parse_backends(value: str) -> tuple[str, ...]:
@@ -50,4 +84,6 @@ def parse_backends(value: str) -> tuple[str, ...]:
     return (value,)
 
 
-__all__ = ["BACKEND_NAMES", "Backend", "BackendError", "engine_settings", "make_backend", "parse_backends"]
+__all__ = [
+    "BACKEND_NAMES", "Backend", "BackendError", "engine_settings", "make_backend", "parse_backends", "parse_setting",
+]

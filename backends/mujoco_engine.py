@@ -310,3 +310,4 @@ class MujocoBackend(Backend):
 
 
 ENGINE = MujocoBackend
+SETTINGS = MujocoSettings

@@ -311,3 +311,4 @@ class PybulletBackend(Backend):
 
 
 ENGINE = PybulletBackend
+SETTINGS = PybulletSettings

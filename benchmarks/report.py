@@ -87,13 +87,13 @@ def build_results(run: dict, records: list[dict]) -> dict:
             o: {"pair": [first, second], **paired_agreement(grouped.get((o, first), []), grouped.get((o, second), []))}
             for o in objects
         }
-        pooled = [_renumbered([r for o in objects for r in grouped.get((o, b), [])]) for b in (first, second)]
+        pooled = [pool_candidates([r for o in objects for r in grouped.get((o, b), [])]) for b in (first, second)]
         section["overall"] = {"pair": [first, second], **paired_agreement(*pooled)}
         results["agreement"] = section
     return results
 
 
-def _renumbered(records: list[dict]) -> list[dict]:
+def pool_candidates(records: list[dict]) -> list[dict]:
     """Records with candidate keys unique across objects, for pooling."""
     return [{**r, "candidate": f"{r['object']}/{r['candidate']}"} for r in records]
 
@@ -159,8 +159,8 @@ def results_markdown(results: dict) -> str:
             if grasp["n"] == 0:
                 continue
             lines.append(
-                f"| {name} | {grasp['agreement']:.2f} | {_fmt_num(grasp['kappa'])} | {grasp['mcnemar_p']:.3g} | "
-                f"{grasp['rate_delta']:+.2f} | {push['agreement']:.2f} | {_fmt_num(push['kappa'])} | "
+                f"| {name} | {grasp['agreement']:.2f} | {fmt_num(grasp['kappa'])} | {grasp['mcnemar_p']:.3g} | "
+                f"{grasp['rate_delta']:+.2f} | {push['agreement']:.2f} | {fmt_num(push['kappa'])} | "
                 f"{push['mcnemar_p']:.3g} |"
             )
         lines.append("")
@@ -168,5 +168,5 @@ def results_markdown(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _fmt_num(value: float | None) -> str:
+def fmt_num(value: float | None) -> str:
     return "-" if value is None else f"{value:.2f}"

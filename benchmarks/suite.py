@@ -54,6 +54,7 @@ class Task:
     source: ObjectSource
     candidate: Candidate
     trace: bool = False
+    overrides: tuple[tuple[str, float | int | str], ...] = ()
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -83,14 +84,14 @@ def build_candidates(source: ObjectSource, robot: str, count: int, seed: int) ->
 
 # -- the worker side ------------------------------------------------------------------------
 
-_WORKER_CACHE: dict[tuple[str, str, ObjectSource], Protocol] = {}
+_WORKER_CACHE: dict[tuple, Protocol] = {}
 
 
 def _protocol_for(task: Task) -> Protocol:
-    key = (task.backend, task.robot, task.source)
+    key = (task.backend, task.robot, task.source, task.overrides)
     if key not in _WORKER_CACHE:
         scene = make_scene(task.robot, task.source.load())
-        _WORKER_CACHE[key] = Protocol(make_backend(task.backend, scene))
+        _WORKER_CACHE[key] = Protocol(make_backend(task.backend, scene, dict(task.overrides)))
     return _WORKER_CACHE[key]
 
 

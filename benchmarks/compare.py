@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--backend-a", default=None)
     parser.add_argument("--backend-b", default=None)
     parser.add_argument("--json", default=None, metavar="FILE")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)
     try:
         side_a = load_side(args.run_a, args.backend_a)
         side_b = load_side(args.run_b or args.run_a, args.backend_b)

@@ -7,6 +7,7 @@ what is there; a worker that dies has its episodes run again; Ctrl-C leaves a re
 
 from __future__ import annotations
 
+import signal
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -110,6 +111,12 @@ class TaskOutput:
     image: np.ndarray | None = None
 
 
+def _worker_init() -> None:
+    # Ctrl-C reaches the whole process group; only the parent handles it, by stopping the pool
+    # and letting running episodes finish, so workers ignore it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_task(task: Task) -> TaskOutput:
     """Run one episode and return its record (an engine error is a sim_unstable episode)."""
     started = time.perf_counter()
@@ -167,7 +174,7 @@ def execute(
             for task in remaining:
                 attempts[task.key] += 1
             broken = False
-            executor = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+            executor = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init)
             try:
                 futures = {executor.submit(run_task, t): t for t in remaining}
                 unfinished = set(futures)

@@ -3,13 +3,18 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 import trimesh
 
 from adversaries.pushes import DIRECTION_NAMES
 from objects.catalog import OBJECT_NAMES
-from tests.conftest import run_cli
+from tests.conftest import REPO_ROOT, run_cli
 
 RATE_KEYS = {"rate", "ci95", "n"}
 
@@ -126,3 +131,61 @@ def test_a_user_mesh_runs_through_the_cli(tmp_path):
                    "--candidates", "2", "--workers", "1", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert list(json.loads((out / "results.json").read_text())["objects"]) == ["block"]
+
+
+def _children(pid: int) -> list[int]:
+    path = f"/proc/{pid}/task/{pid}/children"
+    try:
+        with open(path) as handle:
+            return [int(p) for p in handle.read().split()]
+    except OSError:
+        return []
+
+
+def _wait_for_lines(log, count: int, timeout_s: float = 120.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if log.exists() and len(log.read_text().splitlines()) >= count:
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"{log} never reached {count} lines")
+
+
+def _start_run(out, *extra):
+    return subprocess.Popen(
+        [sys.executable, "-m", "benchmarks.run", "--backend", "pybullet", "--objects", "stick,bottle",
+         "--candidates", "6", "--out", str(out), *extra],
+        cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+
+
+def test_a_worker_that_dies_has_its_episodes_run_again(tmp_path):
+    out = tmp_path / "run"
+    process = _start_run(out, "--workers", "2")
+    _wait_for_lines(out / "episodes.jsonl", 2)
+    # The pool's workers are the run's children, beside multiprocessing's resource tracker.
+    victims = [p for p in _children(process.pid) if "resource_tracker" not in open(f"/proc/{p}/cmdline").read()]
+    os.kill(victims[-1], signal.SIGKILL)
+    _, stderr = process.communicate(timeout=300)
+    assert process.returncode == 0, stderr
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert sorted((r["object"], r["candidate"]) for r in records) == sorted(
+        (o, c) for o in ("stick", "bottle") for c in range(6)
+    )
+    assert not any(r["reason"] == "worker_died" for r in records)
+
+
+def test_ctrl_c_stops_cleanly_and_the_run_resumes(tmp_path):
+    out = tmp_path / "run"
+    process = _start_run(out, "--workers", "1")
+    _wait_for_lines(out / "episodes.jsonl", 2)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130
+    assert "continue with --resume" in stderr and "Traceback" not in stderr
+    finished = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert 2 <= len(finished) < 12
+    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "2")
+    assert resumed.returncode == 0, resumed.stderr
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert len(records) == 12 and len({(r["object"], r["candidate"]) for r in records}) == 12

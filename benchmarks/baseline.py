@@ -1,0 +1,142 @@
+"""The regression sweep, its committed baseline, and the tolerances the tests hold it to.
+
+A small fixed sweep (every study object, REGRESSION_CANDIDATES seeded candidates, both
+engines, the Baxter) is run by the tests and compared twice:
+- across engines: agreement and rate difference within CROSS_ENGINE tolerances;
+- against benchmarks/baselines/regression.json: per engine, the share of candidates whose
+  outcome changed stays within the noise floor (WITHIN_ENGINE tolerances).
+
+Refresh the baseline on purpose, after a change that is meant to move results:
+
+    python -m benchmarks.baseline --refresh
+
+Where the tolerances come from (measured with this project's code; see the README):
+- Within one engine, two converged settings (MuJoCo 2 ms vs 1 ms; PyBullet 1/240 s with 150
+  iterations vs 1/480 s with 100) changed 2-10% of grasp outcomes and up to about 10% of push
+  outcomes on the standard sweep. A rerun of unchanged code on the same machine changes
+  nothing (both engines are deterministic); so the baseline check allows 15% of candidates to
+  change their grasp outcome and 15% of (candidate, push) pairs, the floor plus slack for
+  other machines' floating point.
+- Across engines, the standard sweep (200 candidates) agreed on 84% of grasps and 85% of
+  (candidate, push) pairs, with an overall success-rate difference under 0.1. With the
+  regression sweep's 40 candidates the 95% interval of an agreement near 0.84 is about
+  +-0.11, so the test asks for at least 0.70 on both and a rate difference of at most 0.20.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from importlib.metadata import version
+from pathlib import Path
+
+from adversaries.pushes import DIRECTION_NAMES
+from backends import BACKEND_NAMES
+from benchmarks.records import read_episodes, write_json
+from benchmarks.report import paired_agreement, pool_candidates
+from benchmarks.suite import ObjectSource, Task, build_candidates, execute
+from objects.catalog import OBJECT_NAMES
+
+BASELINE_PATH = Path(__file__).resolve().parent / "baselines" / "regression.json"
+REGRESSION_CANDIDATES = 8
+REGRESSION_SEED = 2026
+REGRESSION_ROBOT = "baxter"
+
+CROSS_ENGINE = {"min_grasp_agreement": 0.70, "min_push_agreement": 0.70, "max_rate_delta": 0.20}
+WITHIN_ENGINE = {"max_grasp_changed": 0.15, "max_push_changed": 0.15}
+
+
+def run_sweep(workers: int = 2) -> list[dict]:
+    """Run the regression sweep in both engines and return its episode records."""
+    tasks = []
+    for name in OBJECT_NAMES:
+        source = ObjectSource(name)
+        for candidate in build_candidates(source, REGRESSION_ROBOT, REGRESSION_CANDIDATES, REGRESSION_SEED):
+            tasks += [Task(backend, REGRESSION_ROBOT, source, candidate) for backend in BACKEND_NAMES]
+    with tempfile.TemporaryDirectory() as scratch:
+        execute(tasks, Path(scratch), workers)
+        return read_episodes(Path(scratch))
+
+
+def _outcomes(records: list[dict]) -> dict:
+    table: dict = {}
+    for r in records:
+        held = [bool(r["grasp_success"] and r["pushes"].get(d, {}).get("held")) for d in DIRECTION_NAMES]
+        table.setdefault(r["backend"], {}).setdefault(r["object"], {})[str(r["candidate"])] = {
+            "grasp": bool(r["grasp_success"]),
+            "held": held,
+        }
+    return table
+
+
+def cross_engine(records: list[dict]) -> dict:
+    """Pooled agreement between the two engines on the sweep."""
+    sides = [pool_candidates([r for r in records if r["backend"] == b]) for b in BACKEND_NAMES]
+    return paired_agreement(*sides)
+
+
+def make_baseline(records: list[dict]) -> dict:
+    return {
+        "sweep": {"objects": list(OBJECT_NAMES), "candidates": REGRESSION_CANDIDATES, "seed": REGRESSION_SEED,
+                  "robot": REGRESSION_ROBOT},
+        "versions": {name: version(name) for name in ("mujoco", "pybullet")},
+        "outcomes": _outcomes(records),
+        "cross_engine": cross_engine(records),
+    }
+
+
+def cross_engine_violations(records: list[dict]) -> list[str]:
+    """What in the sweep's cross-engine agreement is outside CROSS_ENGINE."""
+    grasp, push = (cross_engine(records)[part] for part in ("grasp", "push"))
+    problems = []
+    if grasp["agreement"] < CROSS_ENGINE["min_grasp_agreement"]:
+        problems.append(f"grasp agreement {grasp['agreement']:.2f} < {CROSS_ENGINE['min_grasp_agreement']}")
+    if push["agreement"] < CROSS_ENGINE["min_push_agreement"]:
+        problems.append(f"push agreement {push['agreement']:.2f} < {CROSS_ENGINE['min_push_agreement']}")
+    if abs(grasp["rate_delta"]) > CROSS_ENGINE["max_rate_delta"]:
+        problems.append(f"grasp rate delta {grasp['rate_delta']:+.2f} beyond ±{CROSS_ENGINE['max_rate_delta']}")
+    return problems
+
+
+def baseline_violations(records: list[dict], baseline: dict) -> list[str]:
+    """Per engine, what moved past the noise floor against the baseline."""
+    now, then = _outcomes(records), baseline["outcomes"]
+    problems = []
+    for backend in BACKEND_NAMES:
+        pairs = [
+            (then[backend][obj][cand], now[backend][obj][cand])
+            for obj in then[backend]
+            for cand in then[backend][obj]
+        ]
+        grasp_changed = sum(a["grasp"] != b["grasp"] for a, b in pairs) / len(pairs)
+        push_changed = sum(x != y for a, b in pairs for x, y in zip(a["held"], b["held"], strict=True)) / (
+            len(pairs) * len(DIRECTION_NAMES)
+        )
+        if grasp_changed > WITHIN_ENGINE["max_grasp_changed"]:
+            problems.append(f"{backend}: {grasp_changed:.0%} of grasp outcomes changed since the baseline")
+        if push_changed > WITHIN_ENGINE["max_push_changed"]:
+            problems.append(f"{backend}: {push_changed:.0%} of push outcomes changed since the baseline")
+    return problems
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.baseline", description=__doc__.splitlines()[0])
+    parser.add_argument("--refresh", action="store_true", help=f"rerun the sweep and rewrite {BASELINE_PATH.name}")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args(argv)
+    records = run_sweep(args.workers)
+    problems = cross_engine_violations(records)
+    if args.refresh:
+        write_json(BASELINE_PATH, make_baseline(records))
+        print(f"wrote {BASELINE_PATH}")
+    else:
+        problems += baseline_violations(records, json.loads(BASELINE_PATH.read_text()))
+    for problem in problems:
+        print(f"regression: {problem}", file=sys.stderr)
+    return 1 if problems and not args.refresh else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

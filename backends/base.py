@@ -21,12 +21,21 @@ class BackendError(ValueError):
 
 @dataclass(frozen=True)
 class Contacts:
-    """Which robot parts touch the object, and whether the object touches the table."""
+    """Which robot parts touch the object, and whether the object touches the table.
+
+    Attributes:
+        left_finger: A left-finger part touches the object.
+        right_finger: A right-finger part touches it.
+        table: The object touches the table.
+        points: World positions of all the object's contacts.
+        finger_normals: Unit contact normals (sign free) of the finger-object contacts.
+    """
 
     left_finger: bool
     right_finger: bool
     table: bool
     points: tuple[tuple[float, float, float], ...] = ()
+    finger_normals: tuple[tuple[float, float, float], ...] = ()
 
 
 class Backend(ABC):

@@ -280,16 +280,19 @@ class MujocoBackend(Backend):
     def contacts(self) -> Contacts:
         model, data = self.model, self.data
         left = right = table = False
-        points = []
+        points, normals = [], []
         for contact in data.contact[: data.ncon]:
             bodies = {model.geom_bodyid[contact.geom1], model.geom_bodyid[contact.geom2]}
             if self._object_body not in bodies:
                 continue
             points.append(tuple(float(v) for v in contact.pos))
-            left |= self._left_body in bodies
-            right |= self._right_body in bodies
+            on_left, on_right = self._left_body in bodies, self._right_body in bodies
+            if on_left or on_right:
+                normals.append(tuple(float(v) for v in contact.frame[:3]))
+            left |= on_left
+            right |= on_right
             table |= self._table_geom in (contact.geom1, contact.geom2)
-        return Contacts(left, right, table, tuple(points))
+        return Contacts(left, right, table, tuple(points), tuple(normals))
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         return {

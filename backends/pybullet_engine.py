@@ -272,14 +272,17 @@ class PybulletBackend(Backend):
     def contacts(self) -> Contacts:
         call = self._call
         left = right = False
-        points = []
+        points, normals = [], []
         for contact in call(pybullet.getContactPoints, bodyA=self.object, bodyB=self.robot):
             points.append(tuple(contact[5]))
-            left |= contact[4] in self._left_links
-            right |= contact[4] in self._right_links
+            on_left, on_right = contact[4] in self._left_links, contact[4] in self._right_links
+            if on_left or on_right:
+                normals.append(tuple(contact[7]))
+            left |= on_left
+            right |= on_right
         table_contacts = call(pybullet.getContactPoints, bodyA=self.object, bodyB=self.table)
         points += [tuple(c[5]) for c in table_contacts]
-        return Contacts(left, right, bool(table_contacts), tuple(points))
+        return Contacts(left, right, bool(table_contacts), tuple(points), tuple(normals))
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         call = self._call

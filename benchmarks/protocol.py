@@ -27,6 +27,8 @@ LIFT_THRESHOLD_M = 0.05
 # Fingertip centres this far above the table plus the tips' half-length: the tips stop 4 mm
 # short of the table.
 TIP_CLEARANCE_M = 0.004
+# A finger contact whose normal is this close to vertical (cos 45 deg) is a finger landing on top.
+LANDING_NORMAL_Z = math.cos(math.radians(45.0))
 # A pushed object this far from where it was held has left the hand: the push stops.
 RELEASE_DISTANCE_M = 0.03
 # An object farther than this from the table centre, or faster, was flung by a numerical
@@ -102,8 +104,8 @@ class EpisodeResult:
     Attributes:
         grasp: The candidate.
         success: Whether the grasp lifted the object with both fingers on it.
-        reason: Why it failed ("" on success): ik_failed, out_of_workspace, not_lifted,
-            one_finger, sim_unstable.
+        reason: Why it failed ("" on success): ik_failed, out_of_workspace, finger_landed
+            (a finger touched the object on the way down), not_lifted, one_finger, sim_unstable.
         pushes: One outcome per push direction, after a successful grasp.
         sim_steps: Physics steps taken, pushes included.
         image: The pre-grasp camera image, when asked for.
@@ -133,9 +135,20 @@ def grasp_height(robot: RobotModel) -> float:
 class Protocol:
     """Runs grasps and pushes on one backend."""
 
-    def __init__(self, backend: Backend, timing: Timing = Timing()):
+    def __init__(self, backend: Backend, timing: Timing = Timing(), abort_on_landing: bool = True):
+        """
+        Args:
+            backend: The engine holding the scene.
+            timing: Phase durations.
+            abort_on_landing: Stop the descent and fail the grasp ("finger_landed") when a finger
+                comes down on top of the object before the fingers close, as a robot with contact
+                sensing would. Off, the arm keeps descending: MuJoCo's soft contact then shoves the
+                object aside and often grasps it, while PyBullet's stiff contact leaves the
+                gripper standing on it, which was the largest source of disagreement.
+        """
         self.backend = backend
         self.timing = timing
+        self.abort_on_landing = abort_on_landing
         self.planner = backend.scene.planner()
         self._steps_per_control = max(1, round(timing.control_dt_s / backend.timestep_s))
         self.sim_steps = 0
@@ -183,8 +196,15 @@ class Protocol:
     def _run(self, duration_s: float) -> None:
         self._advance(max(1, round(duration_s / self.backend.timestep_s)))
 
-    def _follow(self, start: np.ndarray, knots: tuple[np.ndarray, ...], duration_s: float) -> None:
-        """Track the piecewise-linear joint path start -> knots over duration_s."""
+    def _follow(
+        self, start: np.ndarray, knots: tuple[np.ndarray, ...], duration_s: float, stop_on_touch: bool = False
+    ) -> bool:
+        """Track the piecewise-linear joint path start -> knots over duration_s.
+
+        Returns:
+            False if stop_on_touch was set and a finger touched the object on the way (the arm
+            then holds where it is), else True.
+        """
         path = np.vstack([start, *knots])
         updates = max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
         for i in range(1, updates + 1):
@@ -193,6 +213,10 @@ class Protocol:
             target = path[k] + (s - k) * (path[k + 1] - path[k])
             self.backend.command_arm(target)
             self._advance(self._steps_per_control)
+            if stop_on_touch and self._finger_landed():
+                self.backend.command_arm(self.backend.arm_positions())
+                return False
+        return True
 
     def _push_while_held(self, force_n: np.ndarray, duration_s: float) -> None:
         """Apply the push for duration_s, or until the object has left the hand.
@@ -209,6 +233,15 @@ class Protocol:
             if np.linalg.norm(backend.object_pose()[0] - held_at) > RELEASE_DISTANCE_M:
                 break
         self._set_force(np.zeros(3))
+
+    def _finger_landed(self) -> bool:
+        """A finger touches the object from above (a contact normal within 45 degrees of vertical).
+
+        Brushing the object's side on the way down is part of grasping; coming down on top of
+        it is not.
+        """
+        normals = self.backend.contacts().finger_normals
+        return any(abs(n[2]) > LANDING_NORMAL_Z for n in normals)
 
     def _close(self, opening: float, duration_s: float) -> None:
         updates = max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
@@ -260,7 +293,10 @@ class Protocol:
             return EpisodeResult(grasp, False, plan.reason, image=image)
         backend.set_configuration(plan.approach, robot.finger_open)
         self._run(timing.settle_s)
-        self._follow(plan.approach, plan.descent, timing.descend_s)
+        if not self._follow(plan.approach, plan.descent, timing.descend_s, stop_on_touch=self.abort_on_landing):
+            self._run(timing.hold_s)
+            return EpisodeResult(grasp, False, "finger_landed", sim_steps=self.sim_steps, image=image,
+                                 trace=self._trace)
         self._close(robot.finger_open, timing.close_s)
         self._follow(plan.descent[-1], plan.lift, timing.lift_s)
         self._run(timing.hold_s)

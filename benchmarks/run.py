@@ -2,8 +2,8 @@
 
 For each object, a seeded set of grasp candidates goes through the protocol in every chosen
 engine; each grasp that lifts the object is pushed in all six directions from its saved
-post-lift state. Writes episodes.jsonl (as episodes finish), results.json and results.md
-under --out, and prints the tables.
+post-lift state. Writes episodes.jsonl (as episodes finish), results.json, results.md and,
+unless --no-rrd, recording.rrd (benchmarks.recording) under --out, and prints the tables.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from backends import BACKEND_NAMES, BackendError, engine_settings, parse_backend
 from backends.planner import Grasp
 from backends.robot import ROBOTS
 from benchmarks.candidates import Candidate
+from benchmarks.recording import RECORDING_FILE, Recorder, RecordingError
 from benchmarks.records import RUN_FILE, read_episodes, write_atomic, write_json
 from benchmarks.report import build_results, results_markdown
 from benchmarks.suite import ObjectSource, Task, build_candidates, execute, pending_tasks
@@ -80,6 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="worker processes (default: the number of cores)")
     parser.add_argument("--resume", default=None, metavar="DIR", help="finish an interrupted run in DIR")
+    parser.add_argument("--no-rrd", action="store_true",
+                        help=f"do not write {RECORDING_FILE} (the Rerun recording of every episode)")
     return parser
 
 
@@ -169,14 +172,14 @@ def _load_run(directory: str) -> tuple[dict, Path]:
     return run, out
 
 
-def _tasks(run: dict) -> list[Task]:
+def _tasks(run: dict, trace: bool) -> list[Task]:
     sources = {s["name"]: ObjectSource(**s) for s in run["object_sources"]}
     tasks = []
     for backend in run["backends"]:
         for name, candidates in run["candidate_sets"].items():
             for c in candidates:
                 candidate = Candidate(c["index"], Grasp(**c["grasp"]), c["angle_bin"], c["finger_on_object"])
-                tasks.append(Task(backend, run["robot"], sources[name], candidate))
+                tasks.append(Task(backend, run["robot"], sources[name], candidate, trace=trace))
     return tasks
 
 
@@ -184,10 +187,20 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         run, out = _load_run(args.resume) if args.resume else _new_run(args)
-    except (UsageError, BackendError, ObjectError, ValueError) as exc:
+        # Opened before any episode runs, so that an unwritable recording fails here, in one line.
+        recorder = None if args.no_rrd else Recorder(out / RECORDING_FILE, run, finished=read_episodes(out))
+    except (UsageError, BackendError, ObjectError, RecordingError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    tasks = pending_tasks(_tasks(run), out)
+    try:
+        return _execute(args, run, out, recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
+
+
+def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder | None) -> int:
+    tasks = pending_tasks(_tasks(run, trace=recorder is not None), out)
     print(f"hagbench: {len(tasks)} episodes to run in {out} ({', '.join(run['backends'])}, robot {run['robot']})",
           file=sys.stderr)
     from tqdm import tqdm
@@ -195,7 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     workers = max(1, min(args.workers, len(tasks))) if tasks else 1
     try:
         with tqdm(total=len(tasks), unit="ep", desc="episodes", file=sys.stderr) as bar:
-            execute(tasks, out, workers, bar)
+            execute(tasks, out, workers, bar, on_output=recorder.add if recorder is not None else None)
     except KeyboardInterrupt:
         print(f"\ninterrupted: finished episodes are in {out / 'episodes.jsonl'}; "
               f"continue with --resume {out}", file=sys.stderr)
@@ -203,7 +216,8 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     results = _write_results(run, out)
     print(results_markdown(results))
-    print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)
+    written = [out / "results.json", out / "results.md", *([out / RECORDING_FILE] if recorder is not None else [])]
+    print(f"wrote {', '.join(map(str, written[:-1]))} and {written[-1]}", file=sys.stderr)
     return 0
 
 

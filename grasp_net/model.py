@@ -264,6 +264,35 @@ def time_decision_runs(
     return times_ms
 
 
+DECISION_BUDGET_MS = 50.0
+"""The most one grasp decision (128 patches, one CPU thread) may take (issue 5)."""
+
+
+def decision_timing(n_patches: int = N_PATCHES, threads: int = 1, repeats: int = 10) -> dict:
+    """The grasp decision's timing for benchmarks.perf: median and worst of `repeats` decisions.
+
+    Args:
+        n_patches: Candidates per decision.
+        threads: torch intra-op threads during the measurement.
+        repeats: Timed decisions, after 3 untimed ones.
+
+    Returns:
+        {n_patches, threads, repeats, median_ms, max_ms, budget_ms, within_budget}; the budget is
+        met when the median is at most DECISION_BUDGET_MS.
+    """
+    times_ms = time_decision_runs(n_patches, threads, repeats)
+    median_ms = statistics.median(times_ms)
+    return {
+        "n_patches": n_patches,
+        "threads": threads,
+        "repeats": repeats,
+        "median_ms": round(median_ms, 3),
+        "max_ms": round(max(times_ms), 3),
+        "budget_ms": DECISION_BUDGET_MS,
+        "within_budget": median_ms <= DECISION_BUDGET_MS,
+    }
+
+
 def time_decision(n_patches: int = N_PATCHES, threads: int = 1) -> float:
     """Median wall time of one grasp decision over 10 runs after 3 warm-up runs.
 

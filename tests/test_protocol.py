@@ -11,7 +11,7 @@ from adversaries.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS
 from backends import BACKEND_NAMES, make_backend
 from backends.planner import Grasp
 from backends.scene import make_scene
-from benchmarks.protocol import Protocol, ProtocolError, grasp_height
+from benchmarks.protocol import LIFT_THRESHOLD_M, Protocol, ProtocolError, grasp_height
 from benchmarks.suite import ObjectSource, build_candidates
 from objects.catalog import OBJECT_NAMES
 from objects.model import load_study_object
@@ -43,7 +43,7 @@ def test_the_sweep_finds_a_grasp_that_lifts_each_object(engine, object_name):
         result = protocol.grasp(candidate.grasp)
         if result.success:
             lifted = protocol.backend.object_pose()[0][2] - protocol.backend.scene.object_position[2]
-            assert lifted > 0.1, "a successful grasp lifts the object most of the 15 cm"
+            assert lifted > LIFT_THRESHOLD_M
             contacts = protocol.backend.contacts()
             assert contacts.left_finger and contacts.right_finger and not contacts.table
             break

@@ -33,12 +33,15 @@ COUPLING_FORCE_N = 1000.0
 
 @dataclass(frozen=True)
 class PybulletSettings:
-    """PyBullet's solver settings; the defaults are converged for this protocol (PROBE.md).
+    """PyBullet's solver settings; the defaults are converged for this protocol.
+
+    On the Baxter, 1/480 s with 100 iterations agreed with a 1 ms step on 96% of grasp and
+    push outcomes (the standard sweep, 200 candidates); PyBullet's default 1/240 s, even with
+    150 iterations (which sufficed for the feasibility probe's floating gripper), agreed on 86%.
 
     Attributes:
-        timestep_s: Physics step (PyBullet's default 1/240 s).
-        solver_iterations: Constraint-solver iterations; the default 50 changes ~15% of grasp
-            outcomes against a 1 ms step, 150 converges.
+        timestep_s: Physics step (PyBullet's default is 1/240 s).
+        solver_iterations: Constraint-solver iterations (PyBullet's default is 50).
         lateral_friction_robot: Friction of robot and table, multiplied with the object's.
         linear_damping: Object linear damping (PyBullet's default is 0.04; MuJoCo has none).
         angular_damping: Object angular damping (likewise).
@@ -46,8 +49,8 @@ class PybulletSettings:
         arm_velocity_gain: Velocity gain of those motors.
     """
 
-    timestep_s: float = 1.0 / 240.0
-    solver_iterations: int = 150
+    timestep_s: float = 1.0 / 480.0
+    solver_iterations: int = 100
     lateral_friction_robot: float = 1.0
     linear_damping: float = 0.0
     angular_damping: float = 0.0

@@ -1,0 +1,27 @@
+"""benchmarks.perf writes the figures it promises (small settings; the real run is a benchmark)."""
+
+from __future__ import annotations
+
+import json
+
+from tests.conftest import run_cli
+
+
+def test_perf_writes_every_figure(tmp_path):
+    out = tmp_path / "perf.json"
+    done = run_cli("benchmarks.perf", "--backend", "mujoco", "--json", str(out), "--episodes", "1",
+                   "--workers", "2", "--scaling-candidates", "2")
+    assert done.returncode == 0, done.stderr
+    figures = json.loads(out.read_text())
+    for robot in ("baxter", "gripper"):
+        entry = figures["mujoco"][robot]
+        for key in ("episodes_per_s", "steps_per_s", "raw_steps_per_s", "protocol_to_raw_ratio", "render_ms"):
+            assert entry[key] > 0, (robot, key)
+        assert entry["steps"] > 0 and entry["episodes_lifted"] == entry["episodes"]
+    assert figures["scaling"]["workers"] == 2 and figures["scaling"]["speedup"] > 0
+    assert 0 < figures["grasp_net"]["decision_ms_one_thread"] < 1000
+
+
+def test_perf_refuses_bad_options(tmp_path):
+    done = run_cli("benchmarks.perf", "--backend", "ode", "--json", str(tmp_path / "x.json"))
+    assert done.returncode == 2 and "unknown backend 'ode'" in done.stderr

@@ -33,11 +33,15 @@ COUPLING_FORCE_N = 1000.0
 
 @dataclass(frozen=True)
 class PybulletSettings:
-    """PyBullet's solver settings; the defaults are converged for this protocol.
+    """PyBullet's solver settings, chosen against friction creep rather than by step size alone.
 
-    On the Baxter, 1/480 s with 100 iterations agreed with a 1 ms step on 96% of grasp and
-    push outcomes (the standard sweep, 200 candidates); PyBullet's default 1/240 s, even with
-    150 iterations (which sufficed for the feasibility probe's floating gripper), agreed on 86%.
+    PyBullet does not converge as its step shrinks on this protocol: a held object creeps down
+    between the pads, more the smaller the step (over one lift: 0.6 cm at 1/240 s, 3.5 cm at
+    1/480 s, 7 cm at 1 ms, for a bottle weighing 1.5 N in pads that hold 9.6 N). Friction anchors
+    cut the creep but not its growth, so finer steps drop more grasps (bottle success 0.35 at
+    1/240 s, 0.17 at 1/480 s, 0.03 at 1 ms; MuJoCo 0.30, the same at 2 ms and 1 ms). 1/240 s
+    with 150 iterations and anchors holds the analytic 2 mu N friction limit and agrees best
+    with MuJoCo (88-90% of grasp outcomes on the bottle and the stick).
 
     Attributes:
         timestep_s: Physics step (PyBullet's default is 1/240 s).
@@ -45,15 +49,19 @@ class PybulletSettings:
         lateral_friction_robot: Friction of robot and table, multiplied with the object's.
         linear_damping: Object linear damping (PyBullet's default is 0.04; MuJoCo has none).
         angular_damping: Object angular damping (likewise).
+        friction_anchor: Positional friction correction on the object and the robot. Without it,
+            a held object creeps down between the pads under loads far below 2 mu N, and creeps
+            more the smaller the step (3.5 cm over a lift at 1/480 s).
         arm_position_gain: Position gain of the arm's joint motors (PyBullet's ERP-like gain).
         arm_velocity_gain: Velocity gain of those motors.
     """
 
-    timestep_s: float = 1.0 / 480.0
-    solver_iterations: int = 100
+    timestep_s: float = 1.0 / 240.0
+    solver_iterations: int = 150
     lateral_friction_robot: float = 1.0
     linear_damping: float = 0.0
     angular_damping: float = 0.0
+    friction_anchor: bool = True
     arm_position_gain: float = 0.3
     arm_velocity_gain: float = 1.0
 
@@ -143,7 +151,8 @@ class PybulletBackend(Backend):
         call(pybullet.changeVisualShape, self.object, -1, rgbaColor=obj.rgba)
         call(pybullet.changeDynamics, self.object, -1, mass=obj.mass_kg, localInertiaDiagonal=list(obj.inertia_diag),
              lateralFriction=obj.friction, spinningFriction=_line_contact_spin(obj.friction, scene),
-             rollingFriction=0.0, linearDamping=settings.linear_damping, angularDamping=settings.angular_damping)
+             rollingFriction=0.0, linearDamping=settings.linear_damping, angularDamping=settings.angular_damping,
+             frictionAnchor=int(settings.friction_anchor))
         call(pybullet.changeDynamics, self.table, -1, lateralFriction=settings.lateral_friction_robot,
              spinningFriction=0.0, rollingFriction=0.0)
 
@@ -163,7 +172,7 @@ class PybulletBackend(Backend):
         # drop the whole call, friction included, without a word. The robot's base is fixed.
         for index in self._link_index.values():
             call(pybullet.changeDynamics, self.robot, index, lateralFriction=settings.lateral_friction_robot,
-                 spinningFriction=0.0, rollingFriction=0.0)
+                 spinningFriction=0.0, rollingFriction=0.0, frictionAnchor=int(settings.friction_anchor))
         for index in self._link_index.values():
             if call(pybullet.getDynamicsInfo, self.robot, index)[1] != settings.lateral_friction_robot:
                 raise RuntimeError("PyBullet did not take the robot's friction")

@@ -208,7 +208,10 @@ class Protocol:
         path = np.vstack([start, *knots])
         updates = max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
         for i in range(1, updates + 1):
-            s = i / updates * (len(path) - 1)
+            u = i / updates
+            # Smoothstep timing: the arm starts and stops at rest instead of jerking into motion,
+            # which made the held object slip in PyBullet.
+            s = (3.0 * u**2 - 2.0 * u**3) * (len(path) - 1)
             k = min(int(s), len(path) - 2)
             target = path[k] + (s - k) * (path[k + 1] - path[k])
             self.backend.command_arm(target)

@@ -10,17 +10,19 @@ Refresh the baseline on purpose, after a change that is meant to move results:
 
     python -m benchmarks.baseline --refresh
 
-Where the tolerances come from (measured with this project's code; see the README):
+Where the tolerances come from (measured with this project's code, standard sweep: 40
+candidates x 5 objects, Baxter):
 - Within one engine, two converged settings (MuJoCo 2 ms vs 1 ms; PyBullet 1/240 s with 150
-  iterations vs 1/480 s with 100) changed 2-10% of grasp outcomes and up to about 10% of push
-  outcomes on the standard sweep. A rerun of unchanged code on the same machine changes
-  nothing (both engines are deterministic); so the baseline check allows 15% of candidates to
-  change their grasp outcome and 15% of (candidate, push) pairs, the floor plus slack for
-  other machines' floating point.
-- Across engines, the standard sweep (200 candidates) agreed on 84% of grasps and 85% of
-  (candidate, push) pairs, with an overall success-rate difference under 0.1. With the
-  regression sweep's 40 candidates the 95% interval of an agreement near 0.84 is about
-  +-0.11, so the test asks for at least 0.70 on both and a rate difference of at most 0.20.
+  iterations vs 1/480 s with 100) changed 2% (MuJoCo) and 7% (PyBullet) of grasp outcomes and
+  2% / 6% of (candidate, push) outcomes. A rerun of unchanged code on the same machine changes
+  nothing (both engines are deterministic). So the baseline check allows 15% of candidates to
+  change their grasp outcome and 15% of (candidate, push) pairs: twice PyBullet's floor, for
+  other machines' floating point and the small sample.
+- Across engines, the standard sweep agreed on 89% of grasps and 89% of (candidate, push)
+  pairs (90% / 90% on the floating gripper), with an overall success-rate difference of 0.01.
+  With the regression sweep's 40 candidates the 95% interval of an agreement near 0.89 is
+  about +-0.10, so the test asks for at least 0.70 on both (per-object agreement ranges down
+  to 0.82) and a rate difference of at most 0.20.
 """
 
 from __future__ import annotations

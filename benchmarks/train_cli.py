@@ -1,0 +1,92 @@
+"""python -m benchmarks.train_cli: one training condition (Algorithm 1 against an adversary), then
+the test protocol; see benchmarks/learning.py.
+
+    python -m benchmarks.train_cli --backend mujoco --object bottle --adversary learned --seed 0
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+from adversaries.human_logs import HumanLogsError
+from adversaries.simple import ADVERSARY_CHOICES, AdversaryError
+from backends import BACKEND_NAMES, BackendError
+from benchmarks.learning import PRESETS, TrainSuiteError, run_train_suite
+from objects.catalog import OBJECT_NAMES
+from objects.errors import ObjectError
+
+
+class UsageError(Exception):
+    """A bad option: reported in one line with exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="python -m benchmarks.train_cli",
+                     description="Train the grasp network against an adversary (Algorithm 1), then test it.")
+    parser.add_argument("--backend", required=True, help=f"engine: {', '.join(BACKEND_NAMES)}")
+    parser.add_argument("--object", required=True, help=f"study object: {', '.join(OBJECT_NAMES)}")
+    parser.add_argument("--adversary", required=True, help=ADVERSARY_CHOICES)
+    parser.add_argument("--batches", type=int, default=None, help="B, batches (default: preset; standard 5)")
+    parser.add_argument("--episodes-per-batch", type=int, default=None,
+                        help="M, episodes per batch (default: preset; standard 9)")
+    parser.add_argument("--validation-episodes", type=int, default=None,
+                        help="validation episodes per checkpoint, for early stopping (default: preset; standard 20)")
+    parser.add_argument("--test-episodes", type=int, default=None, help="test episodes (default: preset; standard 50)")
+    parser.add_argument("--pretrain-episodes", type=int, default=None,
+                        help="pretraining episodes (default: preset; standard 600)")
+    parser.add_argument("--alpha", type=float, default=None,
+                        help="adversary weight (default: the object's study value)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the condition (default 0)")
+    parser.add_argument("--preset", default="standard", help=f"{', '.join(PRESETS)} (default standard)")
+    parser.add_argument("--out", default=None, help="output folder (default runs/train-<UTC time>/)")
+    parser.add_argument("--random-pose", action="store_true", help="a random object pose every episode")
+    parser.add_argument("--robot", default="baxter", help="baxter (default) or gripper")
+    parser.add_argument("--human-logs", default=None, metavar="DIR",
+                        help="folder holding the study's logs/ (replay and human-model adversaries)")
+    parser.add_argument("--pretrain-cache", default=None, metavar="DIR",
+                        help="folder of cached pretrained networks (default $HAGBENCH_CACHE/pretrained)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        out = Path(args.out) if args.out else Path("runs") / (
+            "train-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        )
+        run_train_suite(
+            backend=args.backend,
+            object_name=args.object,
+            adversary=args.adversary,
+            batches=args.batches,
+            episodes_per_batch=args.episodes_per_batch,
+            alpha=args.alpha,
+            seed=args.seed,
+            preset=args.preset,
+            out=out,
+            random_pose=args.random_pose,
+            robot=args.robot,
+            validation_episodes=args.validation_episodes,
+            test_episodes=args.test_episodes,
+            pretrain_episodes=args.pretrain_episodes,
+            logs_dir=args.human_logs,
+            pretrain_dir=None if args.pretrain_cache is None else Path(args.pretrain_cache),
+            echo=lambda line: print(line, file=sys.stderr),
+        )
+    except (UsageError, TrainSuiteError, AdversaryError, BackendError, ObjectError, HumanLogsError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out / 'results.json'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,224 @@
+"""The learning loop (Algorithm 1), its adversaries, and its CLI, in the real engines."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from adversaries.base import PostLiftObservation
+from adversaries.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS
+from adversaries.replay import HumanModelAdversary, ReplayAdversary
+from adversaries.simple import (
+    AdversaryError,
+    AdversarySchedule,
+    LearnedAdversary,
+    NoAdversary,
+    RandomAdversary,
+    make_adversary,
+)
+from backends.camera import TopDownCamera
+from benchmarks.learning import PRESETS, SELECTION_CRITERION, run_train_suite
+from benchmarks.records import read_episodes
+from benchmarks.train_cli import main as train_main
+from grasp_net.checkpoint import load_checkpoint
+from grasp_net.model import decision_timing
+from tests.conftest import run_cli
+
+SMOKE = PRESETS["smoke"]
+LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
+UNKNOWN_ADVERSARY = (
+    "error: unknown adversary 'sneaky'; choose from none, random, learned, replay:<session> or human-model:<object>"
+)
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(previous)
+
+
+@pytest.fixture(scope="module")
+def pretrain_dir(tmp_path_factory) -> Path:
+    """A pretrained-network cache of this module's own, so pretraining really runs here."""
+    return tmp_path_factory.mktemp("pretrained")
+
+
+@pytest.fixture(scope="module")
+def mujoco_cli_run(tmp_path_factory, pretrain_dir) -> Path:
+    out = tmp_path_factory.mktemp("train") / "mujoco"
+    done = run_cli("benchmarks.train_cli", "--backend", "mujoco", "--object", "bottle", "--adversary", "learned",
+                   "--preset", "smoke", "--out", str(out), "--pretrain-cache", str(pretrain_dir))
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def _check_condition(out: Path, key: str, backend: str, condition: str) -> dict:
+    """The shape every condition's outputs must have; returns its results entry."""
+    entry = json.loads((out / "results.json").read_text())["conditions"][key]
+    for when in ("before", "after"):
+        summary = entry["test"][when]
+        assert set(summary) == {"rate", "ci95", "n"} and summary["n"] == SMOKE.test_episodes
+        assert summary["ci95"][0] <= summary["rate"] <= summary["ci95"][1]
+    assert entry["test"]["after"]["rate"] <= entry["test"]["before"]["rate"]
+    assert [row["batch"] for row in entry["training_curve"]] == list(range(1, SMOKE.batches + 1))
+    assert entry["validation"]["criterion"] == SELECTION_CRITERION
+    assert 1 <= entry["chosen_batch"] <= SMOKE.batches
+    run_dir = out / entry["run_dir"]
+    for batch in range(SMOKE.batches + 1):
+        loaded = load_checkpoint(run_dir / "checkpoints" / f"batch-{batch}.safetensors")
+        assert loaded.info.engine == backend and loaded.info.condition == condition
+        assert loaded.info.episodes_seen == batch * SMOKE.episodes_per_batch
+    assert (out / entry["chosen_checkpoint"]).is_file()
+    phases = [record["phase"] for record in read_episodes(run_dir)]
+    assert phases.count("train") == SMOKE.batches * SMOKE.episodes_per_batch
+    assert phases.count("validation") == (SMOKE.batches + 1) * SMOKE.validation_episodes
+    assert phases.count("test") == SMOKE.test_episodes
+    return entry
+
+
+def test_a_smoke_loop_runs_end_to_end_in_mujoco_from_the_cli(mujoco_cli_run, pretrain_dir):
+    entry = _check_condition(mujoco_cli_run, "mujoco/bottle/learned/seed0", "mujoco", "learned")
+    assert entry["alpha"] == 0.2 and not entry["pretrained"]["from_cache"]
+    assert len(entry["pretrained"]["objects"]) == 3
+    run_dir = mujoco_cli_run / entry["run_dir"]
+    adversary = load_checkpoint(run_dir / "checkpoints" / f"adversary-batch-{SMOKE.batches}.safetensors")
+    assert adversary.config.n_outputs == len(PUSH_DIRECTIONS)
+    summaries = list(pretrain_dir.glob("mujoco-baxter-*/pretrain.json"))
+    assert len(summaries) == 1
+    assert json.loads(summaries[0].read_text())["episodes"] == SMOKE.pretrain.episodes
+
+
+def test_a_smoke_loop_runs_end_to_end_in_pybullet(tmp_path, pretrain_dir):
+    entry = run_train_suite("pybullet", "stick", "random", preset="smoke", out=tmp_path, pretrain_dir=pretrain_dir)
+    assert entry == _check_condition(tmp_path, "pybullet/stick/random/seed0", "pybullet", "random")
+    train = [r for r in read_episodes(tmp_path / entry["run_dir"]) if r["phase"] == "train"]
+    for record in train:
+        # The random adversary pushes after every lift, and the target follows the outcome.
+        assert (record["push"] is not None) == record["lifted"]
+        expected = 0.0 if not record["lifted"] else (1.0 if record["held"] else 0.8)
+        assert math.isclose(record["target"], expected)
+
+
+def _episodes(out: Path, entry: dict) -> list[dict]:
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in read_episodes(out / entry["run_dir"])]
+
+
+def test_seeds_repeat_and_differ(tmp_path, pretrain_dir, mujoco_cli_run):
+    runs = {}
+    for name, adversary, seed in (("a", "random", 0), ("b", "random", 0), ("c", "random", 1), ("d", "none", 0)):
+        out = tmp_path / name
+        entry = run_train_suite("mujoco", "bottle", adversary, seed=seed, preset="smoke", out=out,
+                                pretrain_dir=pretrain_dir)
+        assert entry["pretrained"]["from_cache"], "every condition starts from the one cached pretraining"
+        runs[name] = (_episodes(out, entry), entry)
+    assert runs["a"][0] == runs["b"][0]
+    assert runs["a"][1]["test"] == runs["b"][1]["test"]
+    assert [r["world"] for r in runs["a"][0]] != [r["world"] for r in runs["c"][0]]
+    # Conditions run with the same seed face the same world states and the same test episodes.
+    worlds = {name: [(r["phase"], r["world"]) for r in runs[name][0]] for name in ("a", "d")}
+    assert worlds["a"] == worlds["d"]
+    assert all(r["push"] is None for r in runs["d"][0] if r["phase"] == "train")
+
+
+def _observation(theta: float = 0.3, lift_index: int = 0) -> PostLiftObservation:
+    image = np.full((224, 224, 3), 155, dtype=np.uint8)
+    rows, cols = np.mgrid[:224, :224]
+    image[(rows - 112) ** 2 + (cols - 112) ** 2 < 14**2] = (40, 90, 170)
+    return PostLiftObservation(image, np.array([0.0, 0.0, 0.15]), np.array([1.0, 0.0, 0.0, 0.0]), (0.0, 0.0),
+                               theta, lift_index)
+
+
+def test_learned_adversary_estimate_rises_after_repeated_snatches():
+    adversary = LearnedAdversary(TopDownCamera(), 0.02, seed=0)
+    left = PUSH_DIRECTIONS.index(DIRECTION_BY_NAME["left"])
+    right = PUSH_DIRECTIONS.index(DIRECTION_BY_NAME["right"])
+    observation = _observation()
+    before = adversary.snatch_probabilities(observation)
+    for _ in range(6):
+        adversary.learn(observation, DIRECTION_BY_NAME["left"], dropped=True)
+        adversary.learn(observation, DIRECTION_BY_NAME["right"], dropped=False)
+    after = adversary.snatch_probabilities(observation)
+    assert 0.4 < before[left] < 0.6 and 0.4 < before[right] < 0.6
+    assert after[left] > before[left] + 0.3
+    assert after[right] < before[right] - 0.3
+    # Once exploration has decayed it exploits what it learnt.
+    greedy = LearnedAdversary(TopDownCamera(), 0.02, seed=0, schedule=AdversarySchedule(0.0, 0.0, 1))
+    greedy.model.load_state_dict(adversary.model.state_dict())
+    assert greedy.choose(observation, np.random.default_rng(0)) == DIRECTION_BY_NAME["left"]
+
+
+def test_learned_adversary_sees_the_grasp_angle():
+    adversary = LearnedAdversary(TopDownCamera(), 0.02, seed=0)
+    across, along = adversary.observation_patch(_observation(0.0)), adversary.observation_patch(_observation(1.5))
+    assert not torch.equal(across, along)
+    assert float(across.min()) == 0.0, "the finger marks are black"
+
+
+def test_simple_adversaries():
+    rng = np.random.default_rng(0)
+    assert NoAdversary().choose(_observation(), rng) is None
+    pushes = [RandomAdversary().choose(_observation(), rng) for _ in range(600)]
+    counts = [pushes.count(direction) for direction in PUSH_DIRECTIONS]
+    assert min(counts) > 70, counts
+
+
+def test_make_adversary_builds_each_kind_and_refuses_unknown_names():
+    camera = TopDownCamera()
+    assert isinstance(make_adversary("none", camera, 0.02, 0), NoAdversary)
+    assert isinstance(make_adversary("random", camera, 0.02, 0), RandomAdversary)
+    assert isinstance(make_adversary("learned", camera, 0.02, 0), LearnedAdversary)
+    with pytest.raises(AdversaryError) as caught:
+        make_adversary("sneaky", camera, 0.02, 0)
+    assert f"error: {caught.value}" == UNKNOWN_ADVERSARY
+    with pytest.raises(AdversaryError, match="the session must be a number"):
+        make_adversary("replay:first", camera, 0.02, 0, logs_dir=LOGS)
+
+
+@pytest.mark.skipif(not LOGS.is_dir(), reason=f"the study's public logs are not at {LOGS}")
+def test_make_adversary_reads_the_human_logs():
+    camera = TopDownCamera()
+    replay = make_adversary("replay:101", camera, 0.02, 0, logs_dir=LOGS)
+    assert isinstance(replay, ReplayAdversary) and replay.name == "replay:101"
+    model = make_adversary("human-model:bottle", camera, 0.02, 0, logs_dir=LOGS)
+    assert isinstance(model, HumanModelAdversary) and model.name == "human-model:bottle"
+
+
+def test_cli_refuses_an_unknown_adversary_in_one_line(tmp_path):
+    done = run_cli("benchmarks.train_cli", "--backend", "mujoco", "--object", "bottle", "--adversary", "sneaky",
+                   "--preset", "smoke", "--out", str(tmp_path / "out"))
+    assert done.returncode == 2
+    assert done.stderr.strip() == UNKNOWN_ADVERSARY
+    assert not (tmp_path / "out" / "results.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        (["--alpha", "1.5"], "error: --alpha must lie in [0, 1], got 1.5"),
+        (["--batches", "0"], "error: --batches must be at least 1, got 0"),
+        (["--preset", "huge"], "error: unknown preset 'huge'; choose from smoke, standard, paper"),
+        (["--object", "teapot"], "error: unknown object 'teapot'; choose from bottle, t-shape, half-nut, round-nut, "
+                                 "stick"),
+        (["--backend", "bullet"], "error: unknown backend 'bullet'; choose from mujoco, pybullet"),
+    ],
+)
+def test_cli_refuses_bad_options_with_exit_code_2(option, message, tmp_path, capsys):
+    arguments = {"--backend": "mujoco", "--object": "bottle", "--adversary": "none", "--preset": "smoke"}
+    arguments[option[0]] = option[1]
+    argv = [item for pair in arguments.items() for item in pair] + ["--out", str(tmp_path)]
+    assert train_main(argv) == 2
+    assert capsys.readouterr().err.strip() == message
+
+
+def test_decision_timing_reports_the_budget():
+    timing = decision_timing(repeats=3)
+    assert timing["n_patches"] == 128 and timing["threads"] == 1 and timing["budget_ms"] == 50.0
+    assert 0.0 < timing["median_ms"] <= timing["max_ms"]
+    assert timing["within_budget"] == (timing["median_ms"] <= 50.0)

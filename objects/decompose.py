@@ -9,13 +9,18 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import multiprocessing
 import os
 import tempfile
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import trimesh
+
+from objects.errors import ObjectError
 
 log = logging.getLogger(__name__)
 
@@ -69,17 +74,29 @@ def decompose(mesh: trimesh.Trimesh, params: CoacdParams = CoacdParams()) -> Dec
     parts = _read_entry(path)
     if parts is not None:
         return Decomposition(parts, path, from_cache=True)
-    parts = _run_coacd(mesh, params)
+    parts = _run_coacd_isolated(mesh, params)
     _write_entry(path, parts)
     return Decomposition(parts, path, from_cache=False)
 
 
-def _run_coacd(mesh: trimesh.Trimesh, params: CoacdParams) -> tuple[trimesh.Trimesh, ...]:
+def _run_coacd_isolated(mesh: trimesh.Trimesh, params: CoacdParams) -> tuple[trimesh.Trimesh, ...]:
+    """Run CoACD in a child process: on some meshes it aborts the whole process (a C++
+    logic_error), which must become a clear error about the mesh, not a dead benchmark."""
+    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+    with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+        try:
+            hulls = pool.submit(_run_coacd, np.asarray(mesh.vertices), np.asarray(mesh.faces), params).result()
+        except BrokenProcessPool:
+            raise ObjectError("CoACD crashed on this mesh; repair or simplify it and try again") from None
+    return tuple(trimesh.Trimesh(v, f) for v, f in hulls)
+
+
+def _run_coacd(vertices: np.ndarray, faces: np.ndarray, params: CoacdParams) -> list[tuple[np.ndarray, np.ndarray]]:
     import coacd
 
     coacd.set_log_level("error")
     result = coacd.run_coacd(
-        coacd.Mesh(np.asarray(mesh.vertices), np.asarray(mesh.faces)),
+        coacd.Mesh(vertices, faces),
         threshold=params.threshold,
         max_convex_hull=params.max_convex_hull,
         preprocess_resolution=params.preprocess_resolution,
@@ -87,7 +104,7 @@ def _run_coacd(mesh: trimesh.Trimesh, params: CoacdParams) -> tuple[trimesh.Trim
     )
     # CoACD returns hulls; take trimesh's hull of each so every part is a clean convex solid.
     hulls = [trimesh.Trimesh(np.asarray(v), np.asarray(f)).convex_hull for v, f in result]
-    return tuple(h for h in hulls if h.volume > 0.0)
+    return [(np.asarray(h.vertices), np.asarray(h.faces)) for h in hulls if h.volume > 0.0]
 
 
 def _read_entry(path: Path) -> tuple[trimesh.Trimesh, ...] | None:

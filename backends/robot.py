@@ -464,12 +464,29 @@ def baxter_right_arm() -> RobotModel:
         kept, moving, home = _reduce_tree(links, selected, ARM_ROOT)
     except (KeyError, StopIteration, IndexError) as exc:
         raise RobotModelError(f"Baxter's URDF lacks the right arm or gripper part {exc}") from None
+    return _with_gripper(
+        "baxter", kept, moving, ARM_JOINTS, home, (tool_in_base, tip_half, gap_closed, travel),
+        arm_gains=(800.0, 800.0, 400.0, 400.0, 150.0, 150.0, 150.0),
+    )
+
+
+def _with_gripper(
+    name: str,
+    links: list[Link],
+    joints: list[Joint],
+    arm_joints: tuple[str, ...],
+    home: dict[str, tuple[str, np.ndarray]],
+    facts: tuple[np.ndarray, float, float, float],
+    arm_gains: tuple[float, ...],
+) -> RobotModel:
+    """A robot model carrying Baxter's electric gripper, its tool frame and finger facts."""
+    tool_in_base, tip_half, gap_closed, travel = facts
     owner, base_in_owner = home[GRIPPER_BASE]
     return RobotModel(
-        name="baxter",
-        links=tuple(kept),
-        joints=tuple(moving),
-        arm_joints=ARM_JOINTS,
+        name=name,
+        links=tuple(links),
+        joints=tuple(joints),
+        arm_joints=arm_joints,
         left_finger=LEFT_FINGER_JOINT,
         right_finger=RIGHT_FINGER_JOINT,
         finger_open=travel,
@@ -478,7 +495,7 @@ def baxter_right_arm() -> RobotModel:
         finger_links=(LEFT_FINGER_LINK, RIGHT_FINGER_LINK),
         tip_half_length=tip_half,
         tip_gap_closed=gap_closed,
-        arm_gains=(800.0, 800.0, 400.0, 400.0, 150.0, 150.0, 150.0),
+        arm_gains=arm_gains,
     )
 
 
@@ -493,11 +510,10 @@ def floating_gripper() -> RobotModel:
     joints = [j for j, _ in joint_elements]
     hand_joint = next(j for j in joints if j.child == GRIPPER_BASE)
     selected = [hand_joint, *_subtree(joints, GRIPPER_BASE)]
-    tool_in_base, tip_half, gap_closed, travel = _gripper_facts(links, joints)
+    facts = _gripper_facts(links, joints)
     _segment_fingertips(links, joints)
     kept, moving, home = _reduce_tree(links, selected, hand_joint.parent)
     palm_name = kept[0].name
-    owner, base_in_owner = home[GRIPPER_BASE]
     # The palm hangs from a world mount so that a tool frame at rest points its fingers down.
     flip = make_transform(rpy_to_matrix(math.pi, 0.0, 0.0), np.zeros(3))
     carriage = [
@@ -516,19 +532,8 @@ def floating_gripper() -> RobotModel:
         Joint("yaw", "revolute", "carriage_z", palm_name, flip, np.array([0, 0, -1.0]),
               -2 * math.pi, 2 * math.pi, 50.0, 4.0),
     ]
-    return RobotModel(
-        name="gripper",
-        links=tuple(carriage + kept),
-        joints=tuple(slides + moving),
-        arm_joints=("slide_x", "slide_y", "slide_z", "yaw"),
-        left_finger=LEFT_FINGER_JOINT,
-        right_finger=RIGHT_FINGER_JOINT,
-        finger_open=travel,
-        tool_link=owner,
-        tool_offset=base_in_owner @ tool_in_base,
-        finger_links=(LEFT_FINGER_LINK, RIGHT_FINGER_LINK),
-        tip_half_length=tip_half,
-        tip_gap_closed=gap_closed,
+    return _with_gripper(
+        "gripper", carriage + kept, slides + moving, ("slide_x", "slide_y", "slide_z", "yaw"), home, facts,
         arm_gains=(2000.0, 2000.0, 2000.0, 50.0),
     )
 

@@ -12,6 +12,7 @@ import argparse
 import json
 import os
 import sys
+import uuid
 from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
@@ -133,6 +134,8 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
         "object_sources": [asdict(s) for s in sources],
         "settings": {b: engine_settings(b) for b in backends},
         "versions": _versions(backends),
+        # Names the run's Rerun recording, so that a resumed session adds to the same one.
+        "recording_id": str(uuid.uuid4()),
     }
     run["candidate_sets"] = {
         s.name: [_candidate_json(c) for c in build_candidates(s, args.robot, candidates, args.seed)] for s in sources

@@ -279,20 +279,26 @@ class MujocoBackend(Backend):
 
     def contacts(self) -> Contacts:
         model, data = self.model, self.data
-        left = right = table = False
-        points, normals = [], []
-        for contact in data.contact[: data.ncon]:
-            bodies = {model.geom_bodyid[contact.geom1], model.geom_bodyid[contact.geom2]}
-            if self._object_body not in bodies:
-                continue
-            points.append(tuple(float(v) for v in contact.pos))
-            on_left, on_right = self._left_body in bodies, self._right_body in bodies
-            if on_left or on_right:
-                normals.append(tuple(float(v) for v in contact.frame[:3]))
-            left |= on_left
-            right |= on_right
-            table |= self._table_geom in (contact.geom1, contact.geom2)
-        return Contacts(left, right, table, tuple(points), tuple(normals))
+        n = data.ncon
+        if n == 0:
+            return Contacts(False, False, False)
+        # Column access over all contacts at once: a Python loop over them dominated traced runs.
+        geoms = np.stack([data.contact.geom1[:n], data.contact.geom2[:n]], axis=1)
+        bodies = model.geom_bodyid[geoms]
+        mine = (bodies == self._object_body).any(axis=1)
+        if not mine.any():
+            return Contacts(False, False, False)
+        bodies, geoms = bodies[mine], geoms[mine]
+        on_left = (bodies == self._left_body).any(axis=1)
+        on_right = (bodies == self._right_body).any(axis=1)
+        on_finger = on_left | on_right
+        return Contacts(
+            left_finger=bool(on_left.any()),
+            right_finger=bool(on_right.any()),
+            table=bool((geoms == self._table_geom).any()),
+            points=tuple(map(tuple, data.contact.pos[:n][mine])),
+            finger_normals=tuple(map(tuple, data.contact.frame[:n, :3][mine][on_finger])),
+        )
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         return {

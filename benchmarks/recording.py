@@ -46,21 +46,17 @@ from backends.robot import RobotModel, baxter_urdf_path
 from backends.scene import FINGER_RGBA, ROBOT_RGBA, Scene, make_scene
 from backends.transforms import make_transform, matrix_to_quat, rpy_to_matrix
 from benchmarks.candidates import footprint
-from benchmarks.protocol import Frame, Timing
+from benchmarks.protocol import Timing
 from benchmarks.suite import ObjectSource, TaskOutput
+from benchmarks.trace import PUSH_SLOT_S, Track, pack
 
 RECORDING_FILE = "recording.rrd"
 # A resumed run records into this segment, merged into RECORDING_FILE when it closes.
 SEGMENT_FILE = "recording.resume.rrd"
 APPLICATION_ID = "hagbench"
 
-# Every FRAME_STRIDE-th frame of the protocol's 50 Hz control-rate trace is recorded (plus the
-# last frame of each grasp or push and every frame where a push force starts or stops).
-FRAME_STRIDE = 2
 _TIMING = Timing()
 GRASP_S = _TIMING.settle_s + _TIMING.descend_s + _TIMING.close_s + _TIMING.lift_s + _TIMING.hold_s
-# A push's slot holds the push, its settling, and a pause showing the judged state.
-PUSH_SLOT_S = _TIMING.push_s + _TIMING.push_settle_s + 0.2
 EPISODE_WINDOW_S = float(math.ceil(GRASP_S + len(DIRECTION_NAMES) * PUSH_SLOT_S) + 1)
 
 ARROW_M_PER_N = 0.04
@@ -168,7 +164,7 @@ class Recorder:
         backend, name, index = record["backend"], record["object"], record["candidate"]
         episode = self._episode_of[(name, index)]
         view = self._objects[name]
-        self._log_frames(backend, episode, index, view.scene, output.frames or [])
+        self._log_frames(backend, episode, index, view.scene, output.frames)
         self._set_time(episode, index, 0.0)
         if output.image is not None:
             self._log_image(backend, output.image, view, record)
@@ -272,7 +268,7 @@ class Recorder:
         self._stream.set_time("candidate", sequence=candidate)
         self._stream.set_time("sim_time", duration=episode * EPISODE_WINDOW_S + t_s)
 
-    def _log_frames(self, backend: str, episode: int, candidate: int, scene: Scene, frames: list[Frame]) -> None:
+    def _log_frames(self, backend: str, episode: int, candidate: int, scene: Scene, track: Track | None) -> None:
         """Link and object poses, contacts and push arrows, from the parked start to the last push.
 
         The first row is the scene as the camera saw it (arm parked, object at rest), from the
@@ -280,7 +276,8 @@ class Recorder:
         """
         robot = scene.robot
         names = [link.name for link in robot.links]
-        track = _Track.of(_thin(frames), names)
+        if track is None:
+            track = pack([], names)
         times = np.concatenate([[0.0], track.times_s]) + episode * EPISODE_WINDOW_S
         n = len(times)
 
@@ -410,67 +407,6 @@ def outcome_markdown(record: dict, episode: int) -> str:
                 held = "held" if push["held"] else f"dropped ({push['reason']})"
                 lines.append(f"| {name} | {push['force_n']:.1f} N | {held} |")
     return "\n".join(lines)
-
-
-def _thin(frames: list[Frame]) -> list[Frame]:
-    """Every FRAME_STRIDE-th frame, plus each segment's last and each push force change."""
-    segments = [f.segment for f in frames]
-    pushing = [bool(f.force_n.any()) for f in frames]
-    kept = []
-    for i, frame in enumerate(frames):
-        last_of_segment = i + 1 == len(frames) or segments[i + 1] != segments[i]
-        force_changes = i > 0 and segments[i - 1] == segments[i] and pushing[i - 1] != pushing[i]
-        if i % FRAME_STRIDE == 0 or last_of_segment or force_changes:
-            kept.append(frame)
-    return kept
-
-
-@dataclass(frozen=True)
-class _Track:
-    """An episode's frames as arrays, one row per frame, on the episode's display clock.
-
-    Attributes:
-        times_s: Seconds from the episode's start: the grasp as simulated, then each push in its
-            own PUSH_SLOT_S slot (they all start from the same post-lift state).
-        push_slots: Index of the push direction in DIRECTION_NAMES, or -1 during the grasp.
-        link_positions: (frames, links, 3) world positions of the robot links.
-        link_quaternions: (frames, links, 4) their orientations, w x y z.
-        object_positions: (frames, 3).
-        object_quaternions: (frames, 4), w x y z.
-        forces_n: (frames, 3) the push force acting.
-        contact_counts: Contact points per frame.
-        contact_points: (all contacts, 3), frame after frame.
-    """
-
-    times_s: np.ndarray
-    push_slots: np.ndarray
-    link_positions: np.ndarray
-    link_quaternions: np.ndarray
-    object_positions: np.ndarray
-    object_quaternions: np.ndarray
-    forces_n: np.ndarray
-    contact_counts: np.ndarray
-    contact_points: np.ndarray
-
-    @classmethod
-    def of(cls, frames: list[Frame], link_names: list[str]) -> _Track:
-        slots = np.array([-1 if f.segment == "grasp" else DIRECTION_NAMES.index(f.segment.split(":", 1)[1])
-                          for f in frames], dtype=int)
-        t_s = np.array([f.t_s for f in frames], dtype=float)
-        links = len(link_names)
-        poses = [[f.links[name] for name in link_names] for f in frames]
-        return cls(
-            # A push's frames count from the end of the grasp, so its slot just shifts them.
-            times_s=t_s + np.maximum(slots, 0) * PUSH_SLOT_S,
-            push_slots=slots,
-            link_positions=np.array([[p for p, _ in row] for row in poses], dtype=float).reshape(-1, links, 3),
-            link_quaternions=np.array([[q for _, q in row] for row in poses], dtype=float).reshape(-1, links, 4),
-            object_positions=np.array([f.object_position for f in frames], dtype=float).reshape(-1, 3),
-            object_quaternions=np.array([f.object_quaternion for f in frames], dtype=float).reshape(-1, 4),
-            forces_n=np.array([f.force_n for f in frames], dtype=float).reshape(-1, 3),
-            contact_counts=np.array([len(f.contact_points) for f in frames], dtype=int),
-            contact_points=np.array([p for f in frames for p in f.contact_points], dtype=float).reshape(-1, 3),
-        )
 
 
 def _parts_mesh(scene: Scene) -> rr.Mesh3D:

@@ -23,6 +23,7 @@ from backends.scene import make_scene
 from benchmarks.candidates import Candidate, make_candidates
 from benchmarks.protocol import Protocol, grasp_height
 from benchmarks.records import EpisodeLog, read_episodes
+from benchmarks.trace import Track, pack
 from objects.model import ObjectModel, load_mesh_object, load_study_object
 
 # A task whose worker died this many times is recorded as failed instead of run again.
@@ -102,12 +103,12 @@ class TaskOutput:
 
     Attributes:
         record: The JSON-ready episode record.
-        frames: The episode's frames (protocol.Frame), when the task asked for a trace.
+        frames: The episode's frames, thinned and packed (benchmarks.trace), when traced.
         image: The pre-grasp camera image, when the task asked for a trace.
     """
 
     record: dict
-    frames: list | None = None
+    frames: Track | None = None
     image: np.ndarray | None = None
 
 
@@ -135,9 +136,10 @@ def run_task(task: Task) -> TaskOutput:
         record.update(grasp_success=False, reason="sim_unstable", error=f"{type(exc).__name__}: {exc}",
                       pushes={}, sim_steps=protocol.sim_steps)
     record["wall_s"] = time.perf_counter() - started
-    if result is None:
-        return TaskOutput(record)
-    return TaskOutput(record, result.trace, result.image)
+    if result is None or result.trace is None:
+        return TaskOutput(record, image=None if result is None else result.image)
+    links = [link.name for link in protocol.backend.scene.robot.links]
+    return TaskOutput(record, pack(result.trace, links), result.image)
 
 
 # -- the parent side ------------------------------------------------------------------------

@@ -1,0 +1,90 @@
+"""An episode's traced frames, thinned and packed into arrays in the worker that ran it.
+
+Recordings need the robot's and the object's poses over an episode, but shipping every
+protocol.Frame (a dict of small arrays, 50 per simulated second) from a worker to the parent
+costs more than the recording itself; `pack` keeps what a viewer needs, as a few arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adversaries.pushes import DIRECTION_NAMES
+from benchmarks.protocol import Frame, Timing
+
+# Every FRAME_STRIDE-th frame of the protocol's 50 Hz control-rate trace is kept (plus the
+# last frame of each grasp or push and every frame where a push force starts or stops).
+FRAME_STRIDE = 2
+_TIMING = Timing()
+# A push's slot holds the push, its settling, and a pause showing the judged state.
+PUSH_SLOT_S = _TIMING.push_s + _TIMING.push_settle_s + 0.2
+
+
+def thin(frames: list[Frame]) -> list[Frame]:
+    """Every FRAME_STRIDE-th frame, plus each segment's last and each push force change."""
+    segments = [f.segment for f in frames]
+    pushing = [bool(f.force_n.any()) for f in frames]
+    kept = []
+    for i, frame in enumerate(frames):
+        last_of_segment = i + 1 == len(frames) or segments[i + 1] != segments[i]
+        force_changes = i > 0 and segments[i - 1] == segments[i] and pushing[i - 1] != pushing[i]
+        if i % FRAME_STRIDE == 0 or last_of_segment or force_changes:
+            kept.append(frame)
+    return kept
+
+
+@dataclass(frozen=True)
+class Track:
+    """An episode's frames as arrays, one row per frame, on the episode's display clock.
+
+    Attributes:
+        times_s: Seconds from the episode's start: the grasp as simulated, then each push in its
+            own PUSH_SLOT_S slot (they all start from the same post-lift state).
+        push_slots: Index of the push direction in DIRECTION_NAMES, or -1 during the grasp.
+        link_positions: (frames, links, 3) world positions of the robot links.
+        link_quaternions: (frames, links, 4) their orientations, w x y z.
+        object_positions: (frames, 3).
+        object_quaternions: (frames, 4), w x y z.
+        forces_n: (frames, 3) the push force acting.
+        contact_counts: Contact points per frame.
+        contact_points: (all contacts, 3), frame after frame.
+    """
+
+    times_s: np.ndarray
+    push_slots: np.ndarray
+    link_positions: np.ndarray
+    link_quaternions: np.ndarray
+    object_positions: np.ndarray
+    object_quaternions: np.ndarray
+    forces_n: np.ndarray
+    contact_counts: np.ndarray
+    contact_points: np.ndarray
+
+    @classmethod
+    def of(cls, frames: list[Frame], link_names: list[str]) -> Track:
+        slots = np.array([-1 if f.segment == "grasp" else DIRECTION_NAMES.index(f.segment.split(":", 1)[1])
+                          for f in frames], dtype=int)
+        t_s = np.array([f.t_s for f in frames], dtype=float)
+        links = len(link_names)
+        poses = [[f.links[name] for name in link_names] for f in frames]
+        return cls(
+            # A push's frames count from the end of the grasp, so its slot just shifts them.
+            times_s=t_s + np.maximum(slots, 0) * PUSH_SLOT_S,
+            push_slots=slots,
+            link_positions=np.array([[p for p, _ in row] for row in poses], dtype=float).reshape(-1, links, 3),
+            link_quaternions=np.array([[q for _, q in row] for row in poses], dtype=float).reshape(-1, links, 4),
+            object_positions=np.array([f.object_position for f in frames], dtype=float).reshape(-1, 3),
+            object_quaternions=np.array([f.object_quaternion for f in frames], dtype=float).reshape(-1, 4),
+            forces_n=np.array([f.force_n for f in frames], dtype=float).reshape(-1, 3),
+            contact_counts=np.array([len(f.contact_points) for f in frames], dtype=int),
+            contact_points=np.array([p for f in frames for p in f.contact_points], dtype=float).reshape(-1, 3),
+        )
+
+
+
+
+def pack(frames: list[Frame], link_names: list[str]) -> Track:
+    """The frames a recording keeps, as one Track."""
+    return Track.of(thin(frames), link_names)

@@ -27,6 +27,8 @@ LIFT_THRESHOLD_M = 0.05
 # Fingertip centres this far above the table plus the tips' half-length: the tips stop 4 mm
 # short of the table.
 TIP_CLEARANCE_M = 0.004
+# When tracing, a frame is kept after every TRACE_STRIDE-th control interval (25 Hz).
+TRACE_STRIDE = 2
 # A finger contact whose normal is this close to vertical (cos 45 deg) is a finger landing on top.
 LANDING_NORMAL_Z = math.cos(math.radians(45.0))
 # A pushed object this far from where it was held has left the hand: the push stops.
@@ -161,7 +163,8 @@ class Protocol:
     # -- stepping ---------------------------------------------------------------------------
 
     def _advance(self, n_steps: int) -> None:
-        """Step the engine; when tracing, in control intervals with one frame after each."""
+        """Step the engine; when tracing, in control intervals, with a frame after every
+        TRACE_STRIDE-th (a recording at 25 Hz shows the motion; each frame costs queries)."""
         if self._trace is None:
             self.backend.step(n_steps)
             self.sim_steps += n_steps
@@ -173,6 +176,13 @@ class Protocol:
             self.sim_steps += chunk
             remaining -= chunk
             self._segment_time_s += chunk * self.backend.timestep_s
+            self._chunks += 1
+            if self._chunks % TRACE_STRIDE == 0:
+                self._trace.append(self._frame())
+
+    def _mark(self) -> None:
+        """A frame now, when tracing: at a push's start and end and at the end of each segment."""
+        if self._trace is not None:
             self._trace.append(self._frame())
 
     def _frame(self) -> Frame:
@@ -188,6 +198,7 @@ class Protocol:
         )
 
     def _set_force(self, force_n: np.ndarray) -> None:
+        self._mark()
         self._force = np.asarray(force_n, dtype=float)
         self.backend.apply_object_force(self._force)
 
@@ -285,7 +296,7 @@ class Protocol:
         backend, robot, timing = self.backend, self.backend.scene.robot, self.timing
         self.sim_steps = 0
         self._trace = [] if trace else None
-        self._segment, self._segment_time_s, self._force = "grasp", 0.0, np.zeros(3)
+        self._segment, self._segment_time_s, self._force, self._chunks = "grasp", 0.0, np.zeros(3), 0
         plan = plan if plan is not None else self.planner.plan(grasp)
         backend.reset()
         image = None
@@ -298,12 +309,14 @@ class Protocol:
         self._run(timing.settle_s)
         if not self._follow(plan.approach, plan.descent, timing.descend_s, stop_on_touch=self.abort_on_landing):
             self._run(timing.hold_s)
+            self._mark()
             return EpisodeResult(grasp, False, "finger_landed", sim_steps=self.sim_steps, image=image,
                                  trace=self._trace)
         self._close(robot.finger_open, timing.close_s)
         self._follow(plan.descent[-1], plan.lift, timing.lift_s)
         self._run(timing.hold_s)
         self._hold_q = plan.lift[-1]
+        self._mark()
         success, reason = self._judge()
         result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image, trace=self._trace)
         result.lift_time_s = self._segment_time_s
@@ -331,12 +344,13 @@ class Protocol:
         backend, timing = self.backend, self.timing
         steps_before = self.sim_steps
         self._trace = result.trace
-        self._segment, self._segment_time_s = f"push:{direction.name}", result.lift_time_s
+        self._segment, self._segment_time_s, self._chunks = f"push:{direction.name}", result.lift_time_s, 0
         backend.restore_state(result.lift_state)
         backend.command_arm(self._hold_q)
         backend.command_fingers(FINGER_CLOSE_TARGET)
         self._push_while_held(direction.vector * magnitude, timing.push_s)
         self._run(timing.push_settle_s)
+        self._mark()
         held, reason = self._judge()
         result.sim_steps += self.sim_steps - steps_before
         return PushOutcome(direction.name, float(magnitude), held, reason)

@@ -1,8 +1,8 @@
 """An episode's traced frames, thinned and packed into arrays in the worker that ran it.
 
-Recordings need the robot's and the object's poses over an episode, but shipping every
-protocol.Frame (a dict of small arrays, 50 per simulated second) from a worker to the parent
-costs more than the recording itself; `pack` keeps what a viewer needs, as a few arrays.
+Recordings need the robot's and the object's poses over an episode, but shipping
+protocol.Frame objects (each a dict of small arrays) from a worker to the parent costs more
+than the recording itself; `pack` turns them into a few arrays.
 """
 
 from __future__ import annotations
@@ -14,25 +14,9 @@ import numpy as np
 from adversaries.pushes import DIRECTION_NAMES
 from benchmarks.protocol import Frame, Timing
 
-# Every FRAME_STRIDE-th frame of the protocol's 50 Hz control-rate trace is kept (plus the
-# last frame of each grasp or push and every frame where a push force starts or stops).
-FRAME_STRIDE = 2
 _TIMING = Timing()
 # A push's slot holds the push, its settling, and a pause showing the judged state.
 PUSH_SLOT_S = _TIMING.push_s + _TIMING.push_settle_s + 0.2
-
-
-def thin(frames: list[Frame]) -> list[Frame]:
-    """Every FRAME_STRIDE-th frame, plus each segment's last and each push force change."""
-    segments = [f.segment for f in frames]
-    pushing = [bool(f.force_n.any()) for f in frames]
-    kept = []
-    for i, frame in enumerate(frames):
-        last_of_segment = i + 1 == len(frames) or segments[i + 1] != segments[i]
-        force_changes = i > 0 and segments[i - 1] == segments[i] and pushing[i - 1] != pushing[i]
-        if i % FRAME_STRIDE == 0 or last_of_segment or force_changes:
-            kept.append(frame)
-    return kept
 
 
 @dataclass(frozen=True)
@@ -86,5 +70,5 @@ class Track:
 
 
 def pack(frames: list[Frame], link_names: list[str]) -> Track:
-    """The frames a recording keeps, as one Track."""
-    return Track.of(thin(frames), link_names)
+    """An episode's frames (the protocol keeps one per TRACE_STRIDE control steps) as one Track."""
+    return Track.of(frames, link_names)

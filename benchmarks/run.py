@@ -18,7 +18,7 @@ from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-from backends import BACKEND_NAMES, BackendError, engine_settings, parse_backends
+from backends import BACKEND_NAMES, BackendError, engine_settings, parse_backends, parse_setting
 from backends.planner import Grasp
 from backends.robot import ROBOTS
 from benchmarks.candidates import Candidate
@@ -48,7 +48,9 @@ PRESETS: dict[str, Preset] = {
     "standard": Preset(40, "the default: a few minutes per engine"),
     "paper": Preset(150, "the full protocol: 150 candidates per object, as the feasibility probe"),
 }
-SUITES = ("protocol",)
+SUITES = ("protocol", "train")
+# Suites other than the protocol suite have their own options; their CLI modules take over.
+DELEGATED_SUITES = {"train": "benchmarks.train_cli"}
 
 
 class UsageError(Exception):
@@ -84,6 +86,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--resume", default=None, metavar="DIR", help="finish an interrupted run in DIR")
     parser.add_argument("--no-rrd", action="store_true",
                         help=f"do not write {RECORDING_FILE} (the Rerun recording of every episode)")
+    parser.add_argument("--set", action="append", default=[], metavar="ENGINE.KEY=VALUE",
+                        help="override an engine setting, e.g. --set mujoco.timestep_s=0.001 (repeatable)")
+    parser.epilog = (
+        "--suite train runs Algorithm 1 and the test protocol for one object and adversary; it takes "
+        "--object, --adversary {none,random,learned,replay:<session>,human-model:<object>}, --batches, "
+        "--episodes-per-batch, --alpha, --random-pose, --human-logs (see python -m benchmarks.train_cli --help)."
+    )
     return parser
 
 
@@ -112,6 +121,13 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
     if args.workers < 1:
         raise UsageError(f"--workers must be at least 1, got {args.workers}")
     sources = _object_sources(args)
+    overrides: dict[str, dict] = {b: {} for b in backends}
+    for text in args.set:
+        engine, key, value = parse_setting(text)
+        if engine not in overrides:
+            raise UsageError(f"--set {text}: {engine} is not among the backends of this run")
+        overrides[engine][key] = value
+    settings = {b: engine_settings(b, overrides[b]) for b in backends}  # validates the overrides
     out = Path(args.out) if args.out else Path("runs") / (
         datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{args.backend}"
     )
@@ -132,7 +148,8 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
         "candidates": candidates,
         "objects": [s.name for s in sources],
         "object_sources": [asdict(s) for s in sources],
-        "settings": {b: engine_settings(b) for b in backends},
+        "settings": settings,
+        "overrides": overrides,
         "versions": _versions(backends),
         # Names the run's Rerun recording, so that a resumed session adds to the same one.
         "recording_id": str(uuid.uuid4()),
@@ -182,11 +199,40 @@ def _tasks(run: dict, trace: bool) -> list[Task]:
         for name, candidates in run["candidate_sets"].items():
             for c in candidates:
                 candidate = Candidate(c["index"], Grasp(**c["grasp"]), c["angle_bin"], c["finger_on_object"])
-                tasks.append(Task(backend, run["robot"], sources[name], candidate, trace=trace))
+                overrides = tuple(sorted(run.get("overrides", {}).get(backend, {}).items()))
+                tasks.append(Task(backend, run["robot"], sources[name], candidate, trace=trace, overrides=overrides))
     return tasks
 
 
+def _delegate(argv: list[str]) -> int | None:
+    """Hand a suite with its own options to its CLI, once per backend; None for the protocol suite."""
+    probe = argparse.ArgumentParser(add_help=False)
+    probe.add_argument("--suite", default="protocol")
+    probe.add_argument("--backend", default="all")
+    known, rest = probe.parse_known_args(argv)
+    if known.suite not in DELEGATED_SUITES:
+        return None
+    import importlib
+
+    try:
+        backends = parse_backends(known.backend)
+    except BackendError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    cli = importlib.import_module(DELEGATED_SUITES[known.suite])
+    for backend in backends:
+        status = cli.main([*rest, "--backend", backend])
+        if status != 0:
+            return status
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if "-h" not in argv and "--help" not in argv:
+        delegated = _delegate(argv)
+        if delegated is not None:
+            return delegated
     try:
         args = build_parser().parse_args(argv)
         run, out = _load_run(args.resume) if args.resume else _new_run(args)

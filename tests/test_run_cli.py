@@ -189,3 +189,24 @@ def test_ctrl_c_stops_cleanly_and_the_run_resumes(tmp_path):
     assert resumed.returncode == 0, resumed.stderr
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert len(records) == 12 and len({(r["object"], r["candidate"]) for r in records}) == 12
+
+
+def test_an_engine_setting_can_be_overridden_and_a_wrong_one_is_refused(tmp_path):
+    out = tmp_path / "run"
+    done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1", "--no-rrd",
+                   "--workers", "1", "--set", "mujoco.timestep_s=0.001", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert json.loads((out / "results.json").read_text())["settings"]["mujoco"]["timestep_s"] == 0.001
+    bad = run_cli("benchmarks.run", "--backend", "mujoco", "--set", "mujoco.step=1", "--out", str(tmp_path / "b"))
+    assert bad.returncode == 2 and "mujoco has no setting 'step'; choose from timestep_s" in bad.stderr
+    assert not (tmp_path / "b").exists()
+
+
+def test_the_train_suite_runs_through_benchmarks_run(tmp_path):
+    out = tmp_path / "train"
+    done = run_cli("benchmarks.run", "--suite", "train", "--backend", "mujoco", "--object", "stick",
+                   "--adversary", "random", "--preset", "smoke", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    results = json.loads((out / "results.json").read_text())
+    entry = results["conditions"]["mujoco/stick/random/seed0"]
+    assert {"before", "after"} <= set(entry["test"]) and set(entry["test"]["after"]) >= {"rate", "ci95", "n"}

@@ -210,3 +210,16 @@ def test_the_train_suite_runs_through_benchmarks_run(tmp_path):
     results = json.loads((out / "results.json").read_text())
     entry = results["conditions"]["mujoco/stick/random/seed0"]
     assert {"before", "after"} <= set(entry["test"]) and set(entry["test"]["after"]) >= {"rate", "ci95", "n"}
+
+
+def test_a_simulation_that_blows_up_is_a_sim_unstable_episode_and_the_run_goes_on(tmp_path):
+    # A 0.2 s explicit-Euler step makes MuJoCo diverge for real: no mock, no injected fault.
+    out = tmp_path / "run"
+    done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2", "--no-rrd",
+                   "--workers", "1", "--set", "mujoco.timestep_s=0.2", "--set", "mujoco.integrator=Euler",
+                   "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
+    assert [r["reason"] for r in records] == ["sim_unstable", "sim_unstable"]
+    summary = json.loads((out / "results.json").read_text())["objects"]["stick"]["mujoco"]
+    assert summary["failure_reasons"] == {"sim_unstable": 2} and summary["grasp_success"]["rate"] == 0.0

@@ -82,7 +82,9 @@ def decompose(mesh: trimesh.Trimesh, params: CoacdParams = CoacdParams()) -> Dec
 def _run_coacd_isolated(mesh: trimesh.Trimesh, params: CoacdParams) -> tuple[trimesh.Trimesh, ...]:
     """Run CoACD in a child process: on some meshes it aborts the whole process (a C++
     logic_error), which must become a clear error about the mesh, not a dead benchmark."""
-    context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
+    # Spawn, not fork: forking a process that already runs threads (a renderer, a recorder)
+    # can leave the child deadlocked on a lock one of those threads held.
+    context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
         try:
             hulls = pool.submit(_run_coacd, np.asarray(mesh.vertices), np.asarray(mesh.faces), params).result()

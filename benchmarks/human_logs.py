@@ -28,6 +28,7 @@ from adversaries.human_logs import (
     summarize,
 )
 from adversaries.pushes import DIRECTION_NAMES
+from adversaries.session_log import read_questionnaires, summarize_questionnaires
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -69,9 +70,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise UsageError(
                 f"PATH {args.path} and --human-logs {args.human_logs} differ; give the logs folder once"
             )
-        logs = read_human_logs(resolve_logs_dir(args.path or args.human_logs))
+        root = resolve_logs_dir(args.path or args.human_logs)
+        logs = read_human_logs(root)
         summary = summarize(logs)
+        answers = read_questionnaires(root)
+        if answers:
+            summary["questionnaires"] = summarize_questionnaires(answers)
         print(format_tables(summary))
+        if answers:
+            print(format_questionnaires(summary["questionnaires"]))
         if args.json is not None:
             write_json_atomically(summary, args.json)
             print(f"\nwrote {args.json}")
@@ -141,6 +148,28 @@ def format_tables(summary: dict[str, Any]) -> str:
     for issue in issues:
         where = f"{issue['file']}:{issue['line']}" if issue["line"] is not None else issue["file"]
         lines.append(f"  {where}: {issue['why']}")
+    return "\n".join(lines)
+
+
+# -- the end-of-session answers of this project's keyboard sessions (adversaries.session_log) --------
+
+
+def format_questionnaires(summary: dict[str, Any]) -> str:
+    """The agreement items' means and answers, Cronbach's alpha over the sessions, the comments."""
+    low, high = summary["scale"]
+    lines = ["", f"End-of-session answers ({low} strongly disagree .. {high} strongly agree), "
+             f"sessions {', '.join(map(str, summary['sessions']))}"]
+    for item in summary["items"].values():
+        mean = "-" if item["mean"] is None else f"{item['mean']:.2f}"
+        lines.append(f"  {item['text']:<55} n {item['n']:>3}  mean {mean:>5}  answers {item['answers']}")
+    alpha = summary["cronbach_alpha"]
+    if alpha is None:
+        lines.append("  Cronbach's alpha: - (needs two or more sessions answering both items, with some spread)")
+    else:
+        lo, hi = alpha["ci95"]
+        lines.append(f"  Cronbach's alpha: {alpha['value']:.3f} [{lo:.3f}, {hi:.3f}] over {alpha['n_sessions']} "
+                     "sessions (pingouin)")
+    lines += [f"  comment {session_id}: {text}" for session_id, text in summary["comments"].items()]
     return "\n".join(lines)
 
 

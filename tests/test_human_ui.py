@@ -1,0 +1,318 @@
+"""A person as the adversary: the keyboard adversary, its session logs, and the real MuJoCo viewer.
+
+The session tests run the real engine. Keys come from a script (HeadlessView) or, in the viewer
+test, from xdotool under an Xvfb server that the test starts itself; the window is closed by
+sending it WM_DELETE_WINDOW, as a window manager's close button does.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from adversaries.human import (
+    KEY_DIRECTIONS,
+    HeadlessView,
+    KeyboardAdversary,
+    SessionConfig,
+    ask_questionnaire,
+    live_backend,
+    run_session,
+)
+from adversaries.human_logs import read_human_logs
+from adversaries.pushes import DIRECTION_BY_NAME
+from adversaries.replay import ReplayAdversary
+from adversaries.session_log import (
+    FIRST_SESSION_ID,
+    Questionnaire,
+    SessionInfo,
+    SessionWriter,
+    read_questionnaires,
+    summarize_questionnaires,
+)
+from benchmarks.human_logs import main as human_logs_main
+from grasp_net.checkpoint import CheckpointInfo, save_checkpoint
+from grasp_net.model import build_grasp_net
+from objects.catalog import get_spec
+from objects.model import load_study_object
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def start_checkpoint(tmp_path_factory) -> Path:
+    """A freshly initialised grasp network: a session needs a start, not a good one."""
+    path = tmp_path_factory.mktemp("start") / "start.safetensors"
+    save_checkpoint(path, build_grasp_net(0), CheckpointInfo("none", "untrained", "mujoco", 0, 0))
+    return path
+
+
+def _headless(view: HeadlessView):
+    def opener(ui: str, backend: str, scene, speed: float):
+        engine = live_backend(backend, scene)
+        engine.view = view
+        return engine, view
+    return opener
+
+
+def _config(out: Path, start: Path, **changes) -> SessionConfig:
+    fields = dict(backend="mujoco", object_name="bottle", batches=2, episodes_per_batch=3, practice=1,
+                  response_s=0.3, speed=0.0, out=out, pretrained=start, record=False, ask=False)
+    return SessionConfig(**(fields | changes))
+
+
+# -- the adversary's logic -------------------------------------------------------------------------
+
+
+def test_first_direction_key_in_the_window_is_the_push():
+    view = HeadlessView(script=["x7 5", "3"])
+    adversary = KeyboardAdversary(view, response_s=2.0)
+    assert adversary.choose(None, np.random.default_rng(0)) == DIRECTION_BY_NAME["up"]
+    assert adversary.choose(None, np.random.default_rng(0)) == DIRECTION_BY_NAME["right"]
+    assert adversary.waited_s < 1.0
+
+
+def test_keys_before_the_window_do_not_count_and_no_key_is_no_push():
+    view = HeadlessView(script=[""])
+    view.keys.press("2")  # pressed while the robot was still grasping
+    adversary = KeyboardAdversary(view, response_s=0.2)
+    started = time.monotonic()
+    assert adversary.choose(None, np.random.default_rng(0)) is None
+    assert 0.2 <= time.monotonic() - started < 1.5
+
+
+def test_a_closed_window_is_no_push():
+    view = HeadlessView(close_after=0)
+    adversary = KeyboardAdversary(view, response_s=30.0)
+    started = time.monotonic()
+    assert adversary.choose(None, np.random.default_rng(0)) is None
+    assert time.monotonic() - started < 1.0
+
+
+def test_q_ends_the_session_like_closing_the_window():
+    view = HeadlessView(script=["q3"])
+    adversary = KeyboardAdversary(view, response_s=30.0)
+    assert adversary.choose(None, np.random.default_rng(0)) is None
+    assert view.quit_requested and not view.is_open
+
+
+def test_keys_are_the_logs_action_indices():
+    assert {key: d.index for key, d in KEY_DIRECTIONS.items()} == {str(i): i for i in range(1, 7)}
+
+
+# -- a scripted session in the real engine ------------------------------------------------------
+
+
+def test_session_logs_read_back_identically(tmp_path, start_checkpoint):
+    view = HeadlessView(script=["4", "x2", "", "6", "1", "3", "5"])
+    writer = run_session(_config(tmp_path, start_checkpoint), view_opener=_headless(view), echo=lambda line: None)
+    assert writer.session_id == FIRST_SESSION_ID
+    assert writer.ended_by == "finished"
+    logs = read_human_logs(tmp_path)
+    assert logs.issues == ()
+    (session,) = logs.sessions
+    obj = load_study_object("bottle")
+    assert (session.session_id, session.object_name, session.model_file, session.is_pilot) == (
+        FIRST_SESSION_ID, "bottle", get_spec("bottle").study_model_file, False)
+    assert (session.alpha, session.force_n, session.down_force_n) == (obj.alpha, obj.push_force_n,
+                                                                       obj.push_down_force_n)
+    # The reward log: every learning episode, none of the practice.
+    assert [(r.episode, r.grasp_success, r.reward) for r in session.episodes] == [
+        (e["episode"], e["lifted"], e["reward"]) for e in writer.episodes]
+    assert len(session.episodes) == 6 and len(writer.practice) == 1
+    # The error log: one line per push, as the person chose it.
+    pushed = [e for e in writer.episodes if e["push"] is not None]
+    assert [(p.episode, p.robot_kept, p.direction.name) for p in session.pushes] == [
+        (e["episode"], e["held"], e["push"]) for e in pushed]
+    assert pushed, "the scripted session should have pushed at least once"
+    # The script's keys, in window order (practice first, "" = no push), gave exactly these pushes.
+    chosen = [KEY_DIRECTIONS[c].name for keys in view.script[: view.windows]
+              for c in [next((k for k in keys if k in KEY_DIRECTIONS), None)] if c]
+    practice_pushes = [p["push"] for p in writer.practice if p["push"]]
+    assert practice_pushes + [e["push"] for e in pushed] == chosen
+    # replay: accepts the session and plays the same pushes.
+    replay = ReplayAdversary(logs.sessions, FIRST_SESSION_ID)
+    assert [d.name for d in replay.pushes] == [e["push"] for e in pushed]
+    sidecar = json.loads(writer.sidecar_path.read_text())
+    assert sidecar["ended_by"] == "finished" and sidecar["backend"] == "mujoco"
+    assert len(sidecar["episodes"]) == 6 and len(sidecar["practice"]) == 1
+    assert (tmp_path / "sessions" / f"session_{FIRST_SESSION_ID}-checkpoints" / "batch-2.safetensors").exists()
+
+
+def test_closing_the_window_keeps_what_was_done(tmp_path, start_checkpoint):
+    view = HeadlessView(script=["1"], close_after=1)
+    said: list[str] = []
+    writer = run_session(_config(tmp_path, start_checkpoint, practice=0, batches=5, episodes_per_batch=9, record=True),
+                         view_opener=_headless(view), echo=said.append)
+    assert not [line for line in said if line.startswith("recording stopped")]
+    assert writer.ended_by == "window_closed"
+    (session,) = read_human_logs(tmp_path).sessions
+    assert 1 <= len(session.episodes) < 45
+    assert [(r.episode, r.grasp_success) for r in session.episodes] == [
+        (e["episode"], e["lifted"]) for e in writer.episodes]
+    assert json.loads(writer.sidecar_path.read_text())["ended_by"] == "window_closed"
+    assert writer.recording_path.stat().st_size > 0
+
+
+# -- the questions ----------------------------------------------------------------------------------
+
+
+def test_questionnaire_reprompts_and_skips():
+    replies = iter(["9", "six", "6", "", "it pushed back"])
+    said = []
+    answers = ask_questionnaire(read=lambda prompt: next(replies), write=said.append)
+    assert answers == Questionnaire(robot_learned=6, performance_improved=None, comment="it pushed back")
+    assert sum("please answer a whole number 1..7" in line for line in said) == 2
+
+
+def test_questionnaire_summary_and_cronbach_alpha(tmp_path, capsys):
+    answers = [(6, 5, "it learned"), (3, 4, ""), (7, 7, "much better"), (2, 1, "")]
+    info = SessionInfo("bottle", "bottle.xml", "mujoco", 0.2, 3.5, 1.0, 128, 9)
+    for learned, improved, comment in answers:
+        writer = SessionWriter(tmp_path, info)
+        writer.add_episode(0, True, DIRECTION_BY_NAME["left"], True)
+        writer.finish("finished", Questionnaire(learned, improved, comment))
+    read = read_questionnaires(tmp_path)
+    assert sorted(read) == [FIRST_SESSION_ID + i for i in range(4)]
+    summary = summarize_questionnaires(read)
+    items = np.array([[a, b] for a, b, _ in answers], dtype=float)
+    k = items.shape[1]
+    by_hand = k / (k - 1) * (1 - items.var(axis=0, ddof=1).sum() / items.sum(axis=1).var(ddof=1))
+    assert summary["cronbach_alpha"]["value"] == pytest.approx(by_hand, abs=1e-4)
+    assert summary["cronbach_alpha"]["n_sessions"] == 4
+    assert summary["items"]["robot_learned"]["mean"] == pytest.approx(4.5)
+    assert summary["comments"] == {str(FIRST_SESSION_ID): "it learned", str(FIRST_SESSION_ID + 2): "much better"}
+    # benchmarks.human_logs summarises the folder's sessions and their answers.
+    out = tmp_path / "summary.json"
+    assert human_logs_main([str(tmp_path), "--json", str(out)]) == 0
+    written = json.loads(out.read_text())
+    assert written["questionnaires"]["cronbach_alpha"]["value"] == pytest.approx(by_hand, abs=1e-4)
+    assert written["total"]["sessions"] == 4
+    assert "Cronbach's alpha" in capsys.readouterr().out
+
+
+# -- the real MuJoCo viewer under Xvfb, driven by xdotool ------------------------------------------
+
+
+def _close_window(display: str, window: int) -> None:
+    """Ask a window to close with WM_DELETE_WINDOW, as a window manager's close button does."""
+    xlib = ctypes.cdll.LoadLibrary("libX11.so.6")
+    xlib.XOpenDisplay.restype = ctypes.c_void_p
+    xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    xlib.XInternAtom.restype = ctypes.c_ulong
+    xlib.XInternAtom.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_int]
+    xlib.XSendEvent.argtypes = [ctypes.c_void_p, ctypes.c_ulong, ctypes.c_int, ctypes.c_long, ctypes.c_void_p]
+    xlib.XFlush.argtypes = xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
+
+    class ClientMessage(ctypes.Structure):
+        _fields_ = [("type", ctypes.c_int), ("serial", ctypes.c_ulong), ("send_event", ctypes.c_int),
+                    ("display", ctypes.c_void_p), ("window", ctypes.c_ulong), ("message_type", ctypes.c_ulong),
+                    ("format", ctypes.c_int), ("data", ctypes.c_long * 5), ("pad", ctypes.c_long * 12)]
+
+    connection = xlib.XOpenDisplay(display.encode())
+    assert connection, f"cannot open X display {display}"
+    event = ClientMessage(type=33, window=window, format=32)  # 33: ClientMessage
+    event.message_type = xlib.XInternAtom(connection, b"WM_PROTOCOLS", 0)
+    event.data[0] = xlib.XInternAtom(connection, b"WM_DELETE_WINDOW", 0)
+    xlib.XSendEvent(connection, window, 0, 0, ctypes.byref(event))
+    xlib.XFlush(connection)
+    xlib.XCloseDisplay(connection)
+
+
+@pytest.fixture
+def xvfb():
+    """A private Xvfb server; skips when Xvfb or xdotool is not installed (.ci/run installs both)."""
+    missing = [tool for tool in ("Xvfb", "xdotool") if shutil.which(tool) is None]
+    if missing:
+        pytest.skip(f"{' and '.join(missing)} not installed (apt-get install xvfb xdotool)")
+    read_end, write_end = os.pipe()
+    server = subprocess.Popen(["Xvfb", "-displayfd", str(write_end), "-screen", "0", "1024x768x24", "-nolisten",
+                               "tcp"], pass_fds=(write_end,), stderr=subprocess.DEVNULL)
+    os.close(write_end)
+    with os.fdopen(read_end) as pipe:
+        number = pipe.readline().strip()
+    if not number:
+        server.kill()
+        pytest.skip("Xvfb did not start")
+    yield f":{number}"
+    server.terminate()
+    server.wait(timeout=10)
+
+
+def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, window_name: str,
+                   end_with: str) -> tuple[subprocess.Popen, str]:
+    """Run the CLI in the engine's window; push right at the first lift, then end the session.
+
+    end_with: "close" sends the window WM_DELETE_WINDOW, "q" presses q.
+    """
+    # The session runs in tmp_path: MuJoCo writes MUJOCO_LOG.TXT into the working folder on a warning.
+    env = os.environ | {"DISPLAY": display, "PYTHONPATH": str(ROOT)}
+    command = [sys.executable, "-m", "adversaries.human", "--backend", backend, "--object", "bottle",
+               "--batches", "1", "--episodes-per-batch", "9", "--practice", "0", "--response-s", "20",
+               "--speed", "0", "--out", str(tmp_path), "--pretrained", str(start), "--no-recording"]
+    session = subprocess.Popen(command, cwd=tmp_path, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    lifted = threading.Event()
+
+    def read_stdout() -> None:
+        for line in session.stdout:
+            lines.append(line)
+            if line.startswith("lifted:"):
+                lifted.set()
+
+    threading.Thread(target=read_stdout, daemon=True).start()
+    try:
+        assert lifted.wait(90), f"no lift announced; stdout: {''.join(lines)}"
+        found = subprocess.run(["xdotool", "search", "--sync", "--name", window_name], env=env, capture_output=True,
+                               text=True, timeout=20)
+        window = int(found.stdout.split()[0])
+        subprocess.run(["xdotool", "windowfocus", "--sync", str(window), "key", "3"], env=env, check=True,
+                       timeout=20)
+        # The push is logged as its episode ends; then the session is ended from the window.
+        error_log = tmp_path / "logs" / "human" / f"human_error_log{FIRST_SESSION_ID}.txt"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not error_log.read_text().strip():
+            time.sleep(0.1)
+        if end_with == "close":
+            _close_window(display, window)
+        else:
+            subprocess.run(["xdotool", "windowfocus", "--sync", str(window), "key", "q"], env=env, check=True,
+                           timeout=20)
+        _, stderr = session.communicate("5\n6\nthe robot held on\n", timeout=60)
+    finally:
+        if session.poll() is None:
+            session.kill()
+    return session, stderr
+
+
+def _check_driven_session(tmp_path: Path, ended_by: str) -> None:
+    (pushed,) = read_human_logs(tmp_path).sessions[0].pushes
+    assert pushed.direction.name == "right"
+    sidecar = json.loads((tmp_path / "sessions" / f"session_{FIRST_SESSION_ID}.json").read_text())
+    assert sidecar["ended_by"] == ended_by
+    assert len(sidecar["episodes"]) < 9
+    assert sidecar["questionnaire"] == {"robot_learned": 5, "performance_improved": 6, "comment": "the robot held on"}
+
+
+def test_real_mujoco_viewer_driven_by_xdotool(tmp_path, start_checkpoint, xvfb):
+    session, stderr = _drive_session(tmp_path, start_checkpoint, xvfb, "mujoco", "^MuJoCo", end_with="close")
+    assert session.returncode == 0, stderr
+    _check_driven_session(tmp_path, "window_closed")
+
+
+def test_real_pybullet_gui_driven_by_xdotool(tmp_path, start_checkpoint, xvfb):
+    # PyBullet's window ignores WM_DELETE_WINDOW (see adversaries/human.py), so q ends this one.
+    session, stderr = _drive_session(tmp_path, start_checkpoint, xvfb, "pybullet", "^Bullet Physics", end_with="q")
+    assert session.returncode == 0, stderr
+    _check_driven_session(tmp_path, "quit_key")

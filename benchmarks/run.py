@@ -48,9 +48,12 @@ PRESETS: dict[str, Preset] = {
     "standard": Preset(40, "the default: a few minutes per engine"),
     "paper": Preset(150, "the full protocol: 150 candidates per object, as the feasibility probe"),
 }
-SUITES = ("protocol", "train")
-# Suites other than the protocol suite have their own options; their CLI modules take over.
-DELEGATED_SUITES = {"train": "benchmarks.train_cli"}
+SUITES = ("protocol", "train", "study", "multi-object")
+# Suites other than the protocol suite have their own options; their CLI modules take over,
+# the training CLI once per backend, the study CLI with all of them (it compares engines).
+DELEGATED_SUITES = {"train": "benchmarks.train_cli", "study": "benchmarks.study_cli",
+                    "multi-object": "benchmarks.study_cli"}
+PER_BACKEND_SUITES = ("train",)
 
 
 class UsageError(Exception):
@@ -91,7 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.epilog = (
         "--suite train runs Algorithm 1 and the test protocol for one object and adversary; it takes "
         "--object, --adversary {none,random,learned,replay:<session>,human-model:<object>}, --batches, "
-        "--episodes-per-batch, --alpha, --random-pose, --human-logs (see python -m benchmarks.train_cli --help)."
+        "--episodes-per-batch, --alpha, --random-pose, --human-logs (see python -m benchmarks.train_cli --help). "
+        "--suite study and --suite multi-object reproduce the study (options: --preset, --out, --seed, "
+        "--human-logs, --resume, --workers; see benchmarks/study_cli.py)."
     )
     return parser
 
@@ -220,6 +225,8 @@ def _delegate(argv: list[str]) -> int | None:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     cli = importlib.import_module(DELEGATED_SUITES[known.suite])
+    if known.suite not in PER_BACKEND_SUITES:
+        return cli.main([*rest, "--suite", known.suite, "--backend", known.backend])
     for backend in backends:
         status = cli.main([*rest, "--backend", backend])
         if status != 0:

@@ -1,0 +1,279 @@
+"""The multi-object experiment: one network trained on all five objects at random poses.
+
+Each episode draws one of the five study objects (uniformly) at a random position and yaw
+(benchmarks.learning.draw_world_state with random_pose). One engine instance per object is
+built once and the episode picks its object's; each condition trains the shared pretrained
+network for the preset's episodes against its adversary, updating every `multi_update_every`
+episodes on everything recorded so far, then the final network is tested on the same test
+episodes for every condition: greedy grasp, one uniformly random push, success before and after.
+There is no early stopping here (the study reports the model after its 200 episodes).
+
+Conditions: self-trained, the learned adversary (one network over all objects), the random
+adversary, and the human model (each push drawn from the pooled participants' choices on the
+object of that episode). Every condition sees the same object and pose sequence (paired).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from tqdm import tqdm
+
+from adversaries.base import Adversary
+from adversaries.human_logs import read_human_logs, resolve_logs_dir
+from adversaries.pushes import PUSH_DIRECTIONS
+from adversaries.replay import HumanModelAdversary
+from adversaries.simple import LearnedAdversary, NoAdversary, RandomAdversary
+from backends import BACKEND_NAMES, BackendError, make_backend
+from backends.scene import make_scene
+from benchmarks.learning import (
+    attempt_grasp,
+    draw_world_state,
+    ensure_pretrained,
+    post_lift_observation,
+    push_lifted,
+    resolve_settings,
+    stream,
+)
+from benchmarks.protocol import Protocol, grasp_height
+from benchmarks.records import EpisodeLog, write_atomic, write_json
+from benchmarks.stats import rate
+from benchmarks.study import study_preset
+from benchmarks.study_stats import analyse_counts
+from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
+from grasp_net.model import GRASP_CONFIG
+from grasp_net.policy import EpsilonSchedule, GraspPolicy
+from grasp_net.train import grasp_record, grasp_target, make_optimizer, update
+from objects.catalog import OBJECT_NAMES
+from objects.model import load_study_object
+
+MULTI_CONDITIONS: tuple[str, ...] = ("self-trained", "learned", "random", "human-model")
+"""The rows of the multi-object table."""
+
+UPDATE_EPOCHS = 5
+"""Passes over all records at each update (as a study session's batch update)."""
+
+
+class _PerObjectHumanModel(Adversary):
+    """Pushes drawn from the participants' choices on the object of the current episode."""
+
+    name = "human-model"
+
+    def __init__(self, models: dict[str, HumanModelAdversary]) -> None:
+        self.models = models
+        self.current = next(iter(models))
+
+    def choose(self, observation, rng):
+        return self.models[self.current].choose(observation, rng)
+
+
+def _adversary(condition: str, camera, z_m: float, seed: int, human_logs: Path | None) -> Adversary:
+    if condition == "self-trained":
+        return NoAdversary()
+    if condition == "random":
+        return RandomAdversary()
+    if condition == "learned":
+        return LearnedAdversary(camera, z_m, seed)
+    logs = read_human_logs(resolve_logs_dir(None if human_logs is None else str(human_logs)))
+    return _PerObjectHumanModel({name: HumanModelAdversary(logs.sessions, name) for name in OBJECT_NAMES})
+
+
+def _run_condition(protocols: dict[str, Protocol], condition: str, pretrained: Path, train_episodes: int,
+                   test_episodes: int, update_every: int, seed: int, human_logs: Path | None, run_dir: Path,
+                   learning_rate: float, bar: tqdm) -> dict:
+    """Train one condition on random objects, then test it; returns its results entry."""
+    started = time.perf_counter()
+    first = next(iter(protocols.values())).backend.scene
+    z = grasp_height(first.robot)
+    opponent = _adversary(condition, first.camera, z, seed, human_logs)
+    model = load_checkpoint(pretrained, GRASP_CONFIG).model
+    optimizer = make_optimizer(model, learning_rate)
+    schedule = EpsilonSchedule(decay_episodes=train_episodes)
+    policies = {name: GraspPolicy(model, p.backend.scene.camera, schedule) for name, p in protocols.items()}
+    alphas = {name: p.backend.scene.obj.alpha for name, p in protocols.items()}
+    world_rng, policy_rng = stream(seed, "multi-object", "train-world"), stream(seed, "multi-object", "train-policy")
+    adversary_rng = stream(seed, "multi-object", "train-adversary")
+    names = list(protocols)
+    records, curve, lifts = [], [], 0
+    run_dir.mkdir(parents=True, exist_ok=True)
+    with EpisodeLog(run_dir) as log:
+        window = []
+        for episode in range(train_episodes):
+            name = names[int(world_rng.integers(len(names)))]
+            protocol = protocols[name]
+            world = draw_world_state(world_rng, True)
+            attempt = attempt_grasp(protocol, policies[name], world, policy_rng, training=True, episode=episode)
+            push, held = None, None
+            if attempt.lifted:
+                observation = post_lift_observation(protocol, attempt, lifts)
+                if isinstance(opponent, _PerObjectHumanModel):
+                    opponent.current = name
+                push = opponent.choose(observation, adversary_rng)
+                if push is not None:
+                    held, _ = push_lifted(protocol, attempt, push)
+                    opponent.learn(observation, push, not held)
+                lifts += 1
+            target = grasp_target(attempt.lifted, attempt.lifted and held is False, alphas[name])
+            records.append(grasp_record(attempt.candidates, attempt.choice, target))
+            window.append(target)
+            log.append({"phase": "train", "episode": episode, "object": name, **attempt.record(),
+                        "push": None if push is None else push.name, "held": held, "target": target})
+            if (episode + 1) % update_every == 0 or episode == train_episodes - 1:
+                loss = update(model, optimizer, records, GRASP_CONFIG.n_outputs, seed=seed * 1_000_003 + episode,
+                              epochs=UPDATE_EPOCHS)
+                curve.append({"episodes_seen": episode + 1, "mean_target": round(sum(window) / len(window), 4),
+                              "train_loss": round(loss, 5)})
+                window = []
+            bar.update()
+        save_checkpoint(run_dir / "final.safetensors", model,
+                        CheckpointInfo("multi-object", condition, next(iter(protocols.values())).backend.name,
+                                       seed, train_episodes))
+        test_policies = {name: GraspPolicy(model, p.backend.scene.camera) for name, p in protocols.items()}
+        before, after, objects = [], [], []
+        for index in range(test_episodes):
+            rng = stream(seed, "multi-object", "test", index)
+            name = names[int(rng.integers(len(names)))]
+            protocol = protocols[name]
+            attempt = attempt_grasp(protocol, test_policies[name], draw_world_state(rng, True), rng, training=False)
+            direction = PUSH_DIRECTIONS[int(rng.integers(len(PUSH_DIRECTIONS)))]
+            held = push_lifted(protocol, attempt, direction)[0] if attempt.lifted else False
+            before.append(attempt.lifted)
+            after.append(attempt.lifted and held)
+            objects.append(name)
+            log.append({"phase": "test", "episode": index, "object": name, **attempt.record(),
+                        "push": direction.name if attempt.lifted else None, "held": held if attempt.lifted else None})
+            bar.update()
+    per_object = {name: {"before": rate([b for b, o in zip(before, objects, strict=True) if o == name]),
+                         "after": rate([a for a, o in zip(after, objects, strict=True) if o == name])}
+                  for name in names}
+    return {"before": rate(before), "after": rate(after), "per_object": per_object,
+            "test_outcomes": {"object": objects, "before": before, "after": after},
+            "training_curve": curve, "run_dir": run_dir.name, "wall_s": round(time.perf_counter() - started, 2)}
+
+
+def run_multi_object(
+    backends: tuple[str, ...],
+    preset: str,
+    out: Path,
+    seed: int = 0,
+    human_logs: Path | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    pretrain_dir: Path | None = None,
+    echo: Callable[[str], None] | None = None,
+    pretrained: dict[str, Path] | None = None,
+) -> dict:
+    """Run the multi-object experiment in each engine and write results.json and results.md.
+
+    Args:
+        backends: Engines.
+        preset: "smoke", "standard" or "paper" (STUDY_PRESETS: multi_train_episodes,
+            multi_test_episodes; paper trains and tests 200 episodes).
+        out: Run folder.
+        seed: Seed of the object draws, poses, policy and adversaries.
+        human_logs: Folder holding the study's logs/ (for the human model).
+        resume: Keep conditions already recorded in out/results.json with the same preset and seed.
+        progress: Show a progress bar.
+        pretrain_dir: Cache folder of pretrained networks.
+        echo: Receives progress lines.
+        pretrained: Per engine, a pretrained checkpoint to start from instead of the cache's (e.g.
+            the one a study pinned in its pretrained.json, so both experiments share one start).
+
+    Returns:
+        The results written to out/results.json.
+    """
+    started = time.perf_counter()
+    settings = study_preset(preset)
+    for backend in backends:
+        if backend not in BACKEND_NAMES:
+            raise BackendError(f"unknown backend {backend!r}; choose from {', '.join(BACKEND_NAMES)}")
+    say = echo or (lambda line: None)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = {"suite": "multi-object", "preset": preset, "seed": seed, "backends": list(backends),
+               "settings": {"train_episodes": settings.multi_train_episodes,
+                            "test_episodes": settings.multi_test_episodes,
+                            "update_every": settings.multi_update_every, "update_epochs": UPDATE_EPOCHS},
+               "conditions": {c: {} for c in MULTI_CONDITIONS}}
+    path = out / "results.json"
+    if resume and path.exists():
+        previous = json.loads(path.read_text())
+        if previous.get("preset") == preset and previous.get("seed") == seed:
+            for condition, by_backend in previous.get("conditions", {}).items():
+                results["conditions"].setdefault(condition, {}).update(
+                    {b: e for b, e in by_backend.items() if b in backends})
+    train = resolve_settings(settings.train_preset)
+    per_episode = settings.multi_train_episodes + settings.multi_test_episodes
+    pending = [(b, c) for b in backends for c in MULTI_CONDITIONS if b not in results["conditions"][c]]
+    bar = tqdm(total=len(pending) * per_episode, desc=f"multi-object {preset}", unit="episode",
+               disable=not progress, dynamic_ncols=True)
+    try:
+        for backend in backends:
+            todo = [c for b, c in pending if b == backend]
+            if not todo:
+                continue
+            start = (pretrained or {}).get(backend) or ensure_pretrained(backend, "baxter", train.pretrain,
+                                                                          pretrain_dir, echo).path
+            results["pretrained"] = {**results.get("pretrained", {}), backend: str(start)}
+            protocols = {name: Protocol(make_backend(backend, make_scene("baxter", load_study_object(name))))
+                         for name in OBJECT_NAMES}
+            try:
+                for condition in todo:
+                    bar.set_postfix_str(f"{backend}/{condition}")
+                    entry = _run_condition(protocols, condition, start, settings.multi_train_episodes,
+                                           settings.multi_test_episodes, settings.multi_update_every, seed,
+                                           human_logs, out / f"{backend}-{condition}", train.learning_rate, bar)
+                    results["conditions"][condition][backend] = entry
+                    write_json(path, results)
+                    say(f"{backend}/{condition}: before {entry['before']['rate']:.0%}, "
+                        f"after {entry['after']['rate']:.0%}")
+            finally:
+                for protocol in protocols.values():
+                    protocol.backend.close()
+    finally:
+        bar.close()
+    results["statistics"] = {b: analyse_counts(_counts(results, b)) for b in backends}
+    results["wall_s"] = round(time.perf_counter() - started, 2)
+    write_json(path, results)
+    write_atomic(out / "results.md", multi_object_markdown(results))
+    return results
+
+
+def _counts(results: dict, backend: str) -> dict[tuple[str, str], tuple[int, int]]:
+    counts = {}
+    for condition, by_backend in results["conditions"].items():
+        outcomes = by_backend[backend]["test_outcomes"]
+        for name in OBJECT_NAMES:
+            after = [a for a, o in zip(outcomes["after"], outcomes["object"], strict=True) if o == name]
+            if after:
+                counts[(name, condition)] = (sum(after), len(after))
+    return counts
+
+
+def multi_object_markdown(results: dict) -> str:
+    s = results["settings"]
+    backends = results["backends"]
+    lines = ["# Multi-object experiment", "",
+             f"Each episode draws one of the five objects at a random position and yaw. Training: "
+             f"{s['train_episodes']} episodes from the shared pretrained network, an update every "
+             f"{s['update_every']} episodes; test: {s['test_episodes']} episodes (the same for every condition), "
+             "one uniformly random push each, final network. Cells: success without the push / with it.", "",
+             "| condition | " + " | ".join(backends) + " |", "| --- |" + " --- |" * len(backends)]
+    for condition, by_backend in results["conditions"].items():
+        cells = [f"{by_backend[b]['before']['rate']:.0%} / {by_backend[b]['after']['rate']:.0%}" for b in backends]
+        lines.append(f"| {condition} | " + " | ".join(cells) + " |")
+    lines += ["", "Against self-training under the same budget (held after the push; GLM adjusted for the "
+              "drawn object; Holm over the three comparisons):", ""]
+    for backend, analysis in results.get("statistics", {}).items():
+        for condition, e in analysis["overall"].items():
+            odds = "" if e.get("odds_ratio") is None else f", OR {e['odds_ratio']:.2f}"
+            p_holm = "n/a" if e["p_holm"] is None else f"{e['p_holm']:.3g}"
+            lines.append(f"- {backend}, {condition}: {e['diff'] * 100:+.0f} points "
+                         f"[{e['ci95'][0] * 100:+.0f}, {e['ci95'][1] * 100:+.0f}]{odds}, Holm p {p_holm}: "
+                         f"{e['conclusion']}")
+    lines += ["", f"Wall clock: {results.get('wall_s', 0):.0f} s.", ""]
+    return "\n".join(lines)
+

@@ -1,0 +1,70 @@
+"""The study suites' command line: `python -m benchmarks.run --suite study|multi-object ...`.
+
+    python -m benchmarks.run --suite study --backend all --preset standard
+    python -m benchmarks.run --suite multi-object --backend mujoco --preset smoke
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+from adversaries.human_logs import HumanLogsError
+from backends import BackendError, parse_backends
+from benchmarks.learning import TrainSuiteError
+from benchmarks.multi_object import run_multi_object
+from benchmarks.study import StudyError, run_study
+
+SUITES = ("study", "multi-object")
+
+
+class UsageError(Exception):
+    """A bad option: reported in one line with exit code 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="python -m benchmarks.run --suite study|multi-object",
+                     description="Reproduce the study in one or both engines.")
+    parser.add_argument("--suite", required=True, help=" or ".join(SUITES))
+    parser.add_argument("--backend", default="all", help="mujoco, pybullet or all (default all)")
+    parser.add_argument("--preset", default="standard", help="smoke, standard or paper (default standard)")
+    parser.add_argument("--out", default=None, help="run folder (default runs/<suite>-<UTC time>/)")
+    parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    parser.add_argument("--human-logs", default=None, metavar="DIR", help="folder holding the study's logs/")
+    parser.add_argument("--resume", default=None, metavar="DIR", help="finish an interrupted run in DIR")
+    parser.add_argument("--workers", type=int, default=1, help="worker processes over training runs (study)")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        if args.suite not in SUITES:
+            raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
+        backends = parse_backends(args.backend)
+        out = Path(args.resume or args.out or Path("runs") / (
+            f"{args.suite}-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")))
+        logs = None if args.human_logs is None else Path(args.human_logs)
+        echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
+        if args.suite == "study":
+            run_study(backends, args.preset, out, seed=args.seed, human_logs=logs, resume=args.resume is not None,
+                      workers=args.workers, echo=echo)
+        else:
+            run_multi_object(backends, args.preset, out, seed=args.seed, human_logs=logs,
+                             resume=args.resume is not None, echo=echo)
+    except (UsageError, StudyError, TrainSuiteError, BackendError, HumanLogsError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

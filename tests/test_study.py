@@ -1,0 +1,105 @@
+"""The study suite: its table's shape in both engines, resuming, and its statistics by hand."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import pytest
+from scipy import stats
+
+from benchmarks.study import CONDITIONS, run_study
+from benchmarks.study_stats import analyse_counts
+from objects.catalog import OBJECT_NAMES
+
+LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
+BACKENDS = ("mujoco", "pybullet")
+
+
+@pytest.fixture(scope="module")
+def smoke_study(tmp_path_factory) -> tuple[Path, dict, float]:
+    """One smoke study in both engines, two worker processes (the whole table, tiny counts)."""
+    out = tmp_path_factory.mktemp("study")
+    started = time.perf_counter()
+    results = run_study(BACKENDS, "smoke", out, seed=0, human_logs=LOGS, resume=False, progress=False, workers=2)
+    return out, results, time.perf_counter() - started
+
+
+def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
+    out, _, _ = smoke_study
+    results = json.loads((out / "results.json").read_text())
+    assert list(results["conditions"]) == list(CONDITIONS)
+    for condition in CONDITIONS:
+        for name in OBJECT_NAMES:
+            for backend in BACKENDS:
+                cell = results["conditions"][condition][name][backend]
+                for phase in ("before", "after"):
+                    assert set(cell[phase]) == {"rate", "ci95", "n"}
+                    assert cell[phase]["n"] == 2
+                    assert 0.0 <= cell[phase]["rate"] <= 1.0
+                assert cell["after"]["rate"] <= cell["before"]["rate"]
+    # Each User row replays that object's k-th public session, and says so.
+    assert results["conditions"]["user-1"]["bottle"]["mujoco"]["session"] == 101
+    assert results["conditions"]["user-5"]["t-shape"]["pybullet"]["session"] == 125
+    markdown = (out / "results.md").read_text()
+    assert "## mujoco" in markdown and "## pybullet" in markdown
+    assert "## Difference, mujoco minus pybullet" in markdown
+    assert "| User 1 (replay 101/106/120/110/115) |" in markdown
+    for name in results["figures"].values():
+        assert (out / name).stat().st_size > 10_000
+        assert f"]({name})" in markdown
+
+
+def test_resume_skips_recorded_runs(smoke_study):
+    out, first, _ = smoke_study
+    started = time.perf_counter()
+    again = run_study(BACKENDS, "smoke", out, seed=0, human_logs=LOGS, resume=True, progress=False)
+    assert time.perf_counter() - started < 30  # no run repeated: 90 runs would take minutes
+    assert again["conditions"]["learned"]["stick"]["pybullet"]["after"] == \
+        first["conditions"]["learned"]["stick"]["pybullet"]["after"]
+
+
+def test_statistics_match_a_hand_computed_table():
+    # Two objects, three conditions; "adv" has odds ratio 4 against "self" on both objects and
+    # "adv2" equals "self", so the additive logistic model fits exactly and every likelihood
+    # below has a closed form.
+    counts = {("A", "self"): (5, 10), ("A", "adv"): (8, 10), ("A", "adv2"): (5, 10),
+              ("B", "self"): (2, 10), ("B", "adv"): (5, 10), ("B", "adv2"): (2, 10)}
+    analysis = analyse_counts(counts, reference="self")
+
+    def loglik(groups: dict[tuple[str, str], float]) -> float:
+        return sum(stats.binom.logpmf(k, n, groups[key]) for key, (k, n) in counts.items())
+
+    saturated = loglik({key: k / n for key, (k, n) in counts.items()})
+    by_object = {"A": 18 / 30, "B": 9 / 30}
+    by_condition = {"self": 7 / 20, "adv": 13 / 20, "adv2": 7 / 20}
+    object_only = loglik({key: by_object[key[0]] for key in counts})
+    condition_only = loglik({key: by_condition[key[1]] for key in counts})
+    anova = analysis["anova"]
+    assert anova["condition"]["chi2"] == pytest.approx(2 * (saturated - object_only), rel=1e-6)
+    assert anova["condition"]["df"] == 2
+    assert anova["condition"]["p"] == pytest.approx(stats.chi2.sf(2 * (saturated - object_only), 2), rel=1e-5)
+    assert anova["object"]["chi2"] == pytest.approx(2 * (saturated - condition_only), rel=1e-6)
+    assert anova["condition:object"]["chi2"] == pytest.approx(0.0, abs=1e-6)
+    assert analysis["overall"]["adv"]["odds_ratio"] == pytest.approx(4.0, rel=1e-5)
+    assert analysis["overall"]["adv2"]["odds_ratio"] == pytest.approx(1.0, rel=1e-5)
+    assert analysis["overall"]["adv"]["diff"] == pytest.approx(0.3)
+
+    # Per object: Fisher's exact test, then Holm over the four object-condition pairs by hand.
+    raw = {(o, c): stats.fisher_exact([[counts[(o, c)][0], 10 - counts[(o, c)][0]],
+                                       [counts[(o, "self")][0], 10 - counts[(o, "self")][0]]])[1]
+           for o in ("A", "B") for c in ("adv", "adv2")}
+    ordered = sorted(raw, key=raw.get)
+    holm, running = {}, 0.0
+    for rank, key in enumerate(ordered):
+        running = max(running, min(1.0, (len(ordered) - rank) * raw[key]))
+        holm[key] = running
+    for (name, condition), p in raw.items():
+        entry = analysis["per_object"][name][condition]
+        assert entry["p"] == pytest.approx(p)
+        assert entry["p_holm"] == pytest.approx(holm[(name, condition)])
+    assert analysis["per_object"]["A"]["adv"]["diff"] == pytest.approx(0.3)
+    assert analysis["per_object"]["B"]["adv"]["odds_ratio"] == pytest.approx((5 * 8) / (5 * 2))
+    assert not math.isnan(analysis["overall"]["adv"]["p"])

@@ -11,7 +11,7 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
-from adversaries.human_logs import HumanLogsError
+from adversaries.human_logs import HumanLogsError, resolve_logs_dir
 from backends import BackendError, parse_backends
 from benchmarks.learning import TrainSuiteError
 from benchmarks.multi_object import run_multi_object
@@ -51,7 +51,8 @@ def main(argv: list[str] | None = None) -> int:
         backends = parse_backends(args.backend)
         out = Path(args.resume or args.out or Path("runs") / (
             f"{args.suite}-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")))
-        logs = None if args.human_logs is None else Path(args.human_logs)
+        # Every study suite has human-derived conditions: find the logs before anything runs.
+        logs = resolve_logs_dir(args.human_logs)
         echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
         if args.suite == "study":
             run_study(backends, args.preset, out, seed=args.seed, human_logs=logs, resume=args.resume is not None,

@@ -22,6 +22,7 @@ from backends import BACKEND_NAMES, BackendError, engine_settings, parse_backend
 from backends.planner import Grasp
 from backends.robot import ROBOTS
 from benchmarks.candidates import Candidate
+from benchmarks.cli import OneLineParser, UsageError
 from benchmarks.recording import RECORDING_FILE, Recorder, RecordingError
 from benchmarks.records import RUN_FILE, read_episodes, write_atomic, write_json
 from benchmarks.report import build_results, results_markdown
@@ -56,17 +57,8 @@ DELEGATED_SUITES = {"train": "benchmarks.train_cli", "study": "benchmarks.study_
 PER_BACKEND_SUITES = ("train",)
 
 
-class UsageError(Exception):
-    """A bad option or input: reported in one line with exit code 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
-        raise UsageError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = OneLineParser(
         prog="python -m benchmarks.run",
         description="Run the grasp-and-push benchmark in MuJoCo and/or PyBullet and compare the engines.",
     )

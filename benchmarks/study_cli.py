@@ -13,6 +13,7 @@ from pathlib import Path
 
 from adversaries.human_logs import HumanLogsError, resolve_logs_dir
 from backends import BackendError, parse_backends
+from benchmarks.cli import OneLineParser, UsageError
 from benchmarks.learning import TrainSuiteError
 from benchmarks.multi_object import run_multi_object
 from benchmarks.study import StudyError, run_study
@@ -20,17 +21,8 @@ from benchmarks.study import StudyError, run_study
 SUITES = ("study", "multi-object")
 
 
-class UsageError(Exception):
-    """A bad option: reported in one line with exit code 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
-        raise UsageError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m benchmarks.run --suite study|multi-object",
+    parser = OneLineParser(prog="python -m benchmarks.run --suite study|multi-object",
                      description="Reproduce the study in one or both engines.")
     parser.add_argument("--suite", required=True, help=" or ".join(SUITES))
     parser.add_argument("--backend", default="all", help="mujoco, pybullet or all (default all)")

@@ -14,22 +14,14 @@ from pathlib import Path
 from adversaries.human_logs import HumanLogsError
 from adversaries.simple import ADVERSARY_CHOICES, AdversaryError
 from backends import BACKEND_NAMES, BackendError
+from benchmarks.cli import OneLineParser, UsageError
 from benchmarks.learning import PRESETS, TrainSuiteError, run_train_suite
 from objects.catalog import OBJECT_NAMES
 from objects.errors import ObjectError
 
 
-class UsageError(Exception):
-    """A bad option: reported in one line with exit code 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
-        raise UsageError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="python -m benchmarks.train_cli",
+    parser = OneLineParser(prog="python -m benchmarks.train_cli",
                      description="Train the grasp network against an adversary (Algorithm 1), then test it.")
     parser.add_argument("--backend", required=True, help=f"engine: {', '.join(BACKEND_NAMES)}")
     parser.add_argument("--object", required=True, help=f"study object: {', '.join(OBJECT_NAMES)}")

@@ -337,31 +337,21 @@ def _mujoco_view_classes():
 def _pybullet_view_classes():
     import pybullet
 
-    from backends.base import Backend as BaseBackend
     from backends.pybullet_engine import PybulletBackend, PybulletSettings
 
     class GuiPybulletBackend(_LiveBackend, PybulletBackend):
-        """The PyBullet backend in a GUI client instead of DIRECT.
+        """The PyBullet backend in a GUI client instead of DIRECT."""
 
-        PybulletBackend connects in __init__ with no way to choose the mode, so this repeats its
-        few lines of set-up around a GUI connection (the one-line change that would make it
-        unnecessary: a class attribute `connection_mode = pybullet.DIRECT` read by __init__).
-        """
+        def _connect(self) -> int:
+            client = pybullet.connect(pybullet.GUI, options="--width=1024 --height=768")
+            if client < 0:
+                raise BackendError("PyBullet cannot open its GUI here (no display?); try --ui terminal")
+            # Nothing is drawn while the scene is built: it is much faster.
+            pybullet.configureDebugVisualizer(pybullet.COV_ENABLE_RENDERING, 0, physicsClientId=client)
+            return client
 
         def __init__(self, scene: Scene, settings: PybulletSettings = PybulletSettings()):
-            BaseBackend.__init__(self, scene)
-            self._settings = settings
-            self.timestep_s = settings.timestep_s
-            self.client = pybullet.connect(pybullet.GUI, options="--width=1024 --height=768")
-            if self.client < 0:
-                raise BackendError("PyBullet cannot open its GUI here (no display?); try --ui terminal")
-            self._call = lambda fn, *a, **k: fn(*a, physicsClientId=self.client, **k)
-            self._force = np.zeros(3)
-            self._states = []
-            # Nothing is drawn while the scene is built: it is much faster.
-            pybullet.configureDebugVisualizer(pybullet.COV_ENABLE_RENDERING, 0, physicsClientId=self.client)
-            self._build()
-            self._initial_state = self._call(pybullet.saveState)
+            super().__init__(scene, settings)
             for option in (pybullet.COV_ENABLE_GUI, pybullet.COV_ENABLE_SHADOWS,
                            pybullet.COV_ENABLE_KEYBOARD_SHORTCUTS):
                 pybullet.configureDebugVisualizer(option, 0, physicsClientId=self.client)

@@ -117,12 +117,16 @@ class PybulletBackend(Backend):
         super().__init__(scene)
         self._settings = settings
         self.timestep_s = settings.timestep_s
-        self.client = pybullet.connect(pybullet.DIRECT)
+        self.client = self._connect()
         self._call = lambda fn, *a, **k: fn(*a, physicsClientId=self.client, **k)
         self._force = np.zeros(3)
         self._states: list[int] = []
         self._build()
         self._initial_state = self._call(pybullet.saveState)
+
+    def _connect(self) -> int:
+        """A physics client for this backend: DIRECT (no window); a GUI variant overrides it."""
+        return pybullet.connect(pybullet.DIRECT)
 
     # -- building -------------------------------------------------------------------------
 

@@ -15,8 +15,9 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,7 @@ from backends.planner import Grasp
 from backends.scene import make_scene
 from benchmarks.protocol import Protocol, grasp_height
 from benchmarks.records import write_json
-from benchmarks.suite import ObjectSource, Task, build_candidates, execute
+from benchmarks.suite import ObjectSource, Task, build_candidates, prepare, run_task
 from objects.model import load_study_object
 
 PERF_OBJECT = "stick"
@@ -93,25 +94,56 @@ def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
     }
 
 
-def measure_scaling(backend_names: tuple[str, ...], workers: int, candidates: int, scratch: Path) -> dict:
-    """Wall time of the same suite tasks on 1 and on `workers` processes."""
-    source = ObjectSource(PERF_OBJECT)
-    tasks = [
-        Task(b, "baxter", source, c) for b in backend_names for c in build_candidates(source, "baxter", candidates, 7)
-    ]
-    timings = {}
-    for n in sorted({1, workers}):
-        run_dir = scratch / f"workers-{n}"
-        run_dir.mkdir(parents=True, exist_ok=True)
-        (run_dir / "episodes.jsonl").unlink(missing_ok=True)
+def _warm_worker(tasks: list[Task], barrier) -> int:
+    """Build this worker's engines for `tasks`, then wait until every worker has done the same."""
+    for task in tasks:
+        prepare(task)
+    barrier.wait()
+    return os.getpid()
+
+
+def _time_pool(tasks: list[Task], workers: int) -> dict:
+    """Seconds to start `workers` processes and build their engines, and then to run `tasks`."""
+    context = get_context("spawn")
+    kinds = list({(t.backend, t.robot, t.source): t for t in tasks}.values())
+    with context.Manager() as manager, ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        barrier = manager.Barrier(workers)
         started = time.perf_counter()
-        execute(tasks, run_dir, n)
-        timings[n] = time.perf_counter() - started
+        pids = set(pool.map(_warm_worker, [kinds] * workers, [barrier] * workers))
+        warmed = time.perf_counter()
+        for _ in pool.map(run_task, tasks):
+            pass
+        finished = time.perf_counter()
+    assert len(pids) == workers, "every worker must have built its engines before the clock starts"
+    return {"start_s": warmed - started, "run_s": finished - warmed}
+
+
+def measure_scaling(backend_names: tuple[str, ...], workers: int, candidates: int, repeats: int = 3) -> dict:
+    """Wall time of the same suite episodes on 1 and on `workers` processes, `repeats` times.
+
+    The speedup is that of running episodes: each pool first starts its processes and builds
+    their engines (timed apart, as `start_seconds`), so it measures what a long run gets. The
+    slower engine's episodes go first, so no worker is left alone with a long tail. The 1- and
+    the n-process runs alternate, so a change in the machine's load falls on both; the figure is
+    the median over the repeats.
+    """
+    source = ObjectSource(PERF_OBJECT)
+    order = {"pybullet": 0, "mujoco": 1}
+    backends = sorted(backend_names, key=lambda b: order.get(b, 2))
+    tasks = [Task(b, "baxter", source, c) for b in backends for c in build_candidates(source, "baxter", candidates, 7)]
+    counts = sorted({1, workers})
+    runs = [{n: _time_pool(tasks, n) for n in counts} for _ in range(repeats)]
+    speedups = [r[1]["run_s"] / r[workers]["run_s"] for r in runs]
+    with_start = [(r[1]["start_s"] + r[1]["run_s"]) / (r[workers]["start_s"] + r[workers]["run_s"]) for r in runs]
     return {
         "workers": workers,
         "episodes": len(tasks),
-        "seconds": {str(k): v for k, v in timings.items()},
-        "speedup": timings[1] / timings[workers],
+        "repeats": repeats,
+        "seconds": {str(n): [r[n]["run_s"] for r in runs] for n in counts},
+        "start_seconds": {str(n): [r[n]["start_s"] for r in runs] for n in counts},
+        "speedups": speedups,
+        "speedup": float(np.median(speedups)),
+        "speedup_with_start": float(np.median(with_start)),
     }
 
 
@@ -123,11 +155,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes for the scaling test")
     parser.add_argument("--scaling-candidates", type=int, default=16,
                         help="candidates per engine in the scaling test (default 16)")
+    parser.add_argument("--scaling-repeats", type=int, default=3,
+                        help="times the scaling test runs; it reports the median (default 3)")
     try:
         args = parser.parse_args(argv)
         backends = parse_backends(args.backend)
-        if args.episodes < 1 or args.workers < 1 or args.scaling_candidates < 1:
-            raise ValueError("--episodes, --workers and --scaling-candidates must be at least 1")
+        if args.episodes < 1 or args.workers < 1 or args.scaling_candidates < 1 or args.scaling_repeats < 1:
+            raise ValueError("--episodes, --workers, --scaling-candidates and --scaling-repeats must be at least 1")
         out = Path(args.json)
         if not out.parent.exists():
             raise ValueError(f"the folder of --json {out} does not exist")
@@ -140,8 +174,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"timing {backend} / {robot} ...", file=sys.stderr)
             figures.setdefault(backend, {})[robot] = measure_engine(backend, robot, args.episodes)
     print("timing scaling ...", file=sys.stderr)
-    with tempfile.TemporaryDirectory() as scratch:
-        figures["scaling"] = measure_scaling(backends, args.workers, args.scaling_candidates, Path(scratch))
+    figures["scaling"] = measure_scaling(backends, args.workers, args.scaling_candidates, args.scaling_repeats)
     from grasp_net.model import time_decision
 
     figures["grasp_net"] = {"decision_ms_one_thread": time_decision(n_patches=128, threads=1)}

@@ -89,7 +89,8 @@ def build_candidates(source: ObjectSource, robot: str, count: int, seed: int) ->
 _WORKER_CACHE: dict[tuple, Protocol] = {}
 
 
-def _protocol_for(task: Task) -> Protocol:
+def prepare(task: Task) -> Protocol:
+    """The worker's protocol for `task`'s engine, robot and object, built on first use."""
     key = (task.backend, task.robot, task.source, task.overrides)
     if key not in _WORKER_CACHE:
         scene = make_scene(task.robot, task.source.load())
@@ -121,7 +122,7 @@ def _worker_init() -> None:
 def run_task(task: Task) -> TaskOutput:
     """Run one episode and return its record (an engine error is a sim_unstable episode)."""
     started = time.perf_counter()
-    protocol = _protocol_for(task)
+    protocol = prepare(task)
     record = _record_header(task)
     result = None
     try:

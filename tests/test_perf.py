@@ -10,7 +10,7 @@ from tests.conftest import run_cli
 def test_perf_writes_every_figure(tmp_path):
     out = tmp_path / "perf.json"
     done = run_cli("benchmarks.perf", "--backend", "mujoco", "--json", str(out), "--episodes", "1",
-                   "--workers", "2", "--scaling-candidates", "2")
+                   "--workers", "2", "--scaling-candidates", "2", "--scaling-repeats", "1")
     assert done.returncode == 0, done.stderr
     figures = json.loads(out.read_text())
     for robot in ("baxter", "gripper"):

@@ -28,8 +28,10 @@ world states, the same validation episodes and the same test episodes (paired co
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import fcntl
+import multiprocessing
 import hashlib
 import json
 import math
@@ -64,8 +66,9 @@ from objects.catalog import get_spec
 from objects.decompose import cache_dir
 from objects.model import ObjectModel, load_study_object
 
-PRETRAIN_VERSION = 1
-"""Part of the pretraining cache key: bump it when the pretraining procedure changes meaning."""
+PRETRAIN_VERSION = 2
+"""Part of the pretraining cache key: bump it when the pretraining procedure changes meaning.
+(2: each episode draws from its own stream, so that episodes can run in parallel.)"""
 
 EPISODE_SOURCES = ("backends", "objects", "grasp_net", "benchmarks/protocol.py", "benchmarks/learning.py")
 """The code that shapes a pretraining episode and the network; its hash is part of the cache key,
@@ -397,6 +400,7 @@ def ensure_pretrained(
     settings: PretrainSettings,
     root: Path | None = None,
     echo: Callable[[str], None] | None = None,
+    workers: int = 1,
 ) -> Pretrained:
     """The pretrained network for these settings: read from the cache, or trained and cached.
 
@@ -406,6 +410,7 @@ def ensure_pretrained(
         settings: Pretraining settings; with backend and robot they form the cache key.
         root: Cache folder; default pretrain_cache_dir().
         echo: Receives progress lines.
+        workers: Processes that run the pretraining episodes; the network does not depend on it.
 
     Returns:
         The checkpoint's path and its pretraining summary.
@@ -424,7 +429,8 @@ def ensure_pretrained(
         if folder.exists():
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
-        summary = _pretrain(backend, robot, settings, folder, weights, cache_dir() / "pretrain-objects", echo)
+        summary = _pretrain(backend, robot, settings, folder, weights, cache_dir() / "pretrain-objects", echo,
+                            workers)
         write_json(summary_path, summary)
     return Pretrained(weights, summary, from_cache=False)
 
@@ -437,53 +443,37 @@ def _pretrain(
     weights: Path,
     objects_dir: Path,
     echo: Callable[[str], None] | None,
+    workers: int = 1,
 ) -> dict:
     started = time.perf_counter()
     built = build_pretrain_objects(settings.objects, objects_dir)
     if not built.objects:
         raise RuntimeError(f"no pretraining object could be built; rejected: {', '.join(built.rejected)}")
-    protocols = [Protocol(make_backend(backend, make_scene(robot, obj))) for obj in built.objects]
-    names = [obj.name for obj in built.objects]
     model = build_grasp_net(settings.seed)
     optimizer = make_optimizer(model)
     schedule = EpsilonSchedule(settings.epsilon_start, settings.epsilon_end, max(1, settings.episodes * 3 // 4))
-    world_rng = stream(settings.seed, "pretrain-world")
-    policy_rng = stream(settings.seed, "pretrain-policy")
     records: list[TrainingRecord] = []
     curve: list[dict] = []
     lifted: list[bool] = []
-    try:
-        before = _evaluate_pretraining(protocols, model, settings)
+    with _PretrainRunner(backend, robot, built.objects, settings, workers) as runner:
+        before = runner.evaluate(model)
         with EpisodeLog(folder) as log:
-            lifted_since_update: list[bool] = []
-            for episode in range(settings.episodes):
-                tick = time.perf_counter()
-                which = int(world_rng.integers(len(protocols)))
-                protocol = protocols[which]
-                policy = GraspPolicy(model, protocol.backend.scene.camera, schedule)
-                world = _pretrain_world(world_rng)
-                attempt = attempt_grasp(protocol, policy, world, policy_rng, training=True, episode=episode)
-                target = grasp_target(attempt.lifted, False, 0.0)
-                records.append(grasp_record(attempt.candidates, attempt.choice, target))
-                lifted_since_update.append(attempt.lifted)
-                lifted.append(attempt.lifted)
-                log.append({"phase": "pretrain", "episode": episode, "object": names[which], **attempt.record(),
-                            "target": target, "epsilon": round(schedule.epsilon(episode), 4),
-                            "wall_s": round(time.perf_counter() - tick, 4)})
-                last = episode == settings.episodes - 1
-                if (episode + 1) % settings.episodes_per_update == 0 or last:
-                    loss = update(model, optimizer, records, GRASP_CONFIG.n_outputs,
-                                  seed=settings.seed * 1_000_003 + len(curve), epochs=settings.epochs)
-                    curve.append({"episodes_seen": episode + 1, "grasp_success": rate(lifted_since_update),
-                                  "train_loss": round(loss, 5), "epsilon": round(schedule.epsilon(episode), 4)})
-                    if echo:
-                        echo(f"pretrain {episode + 1}/{settings.episodes}: "
-                             f"{sum(lifted_since_update)}/{len(lifted_since_update)} lifted, loss {loss:.3f}")
-                    lifted_since_update = []
-        after = _evaluate_pretraining(protocols, model, settings)
-    finally:
-        for protocol in protocols:
-            protocol.backend.close()
+            for first in range(0, settings.episodes, settings.episodes_per_update):
+                episodes = range(first, min(first + settings.episodes_per_update, settings.episodes))
+                lifted_since_update = []
+                for record, training_record in runner.episodes(model, schedule, episodes):
+                    records.append(training_record)
+                    lifted_since_update.append(record["lifted"])
+                    log.append(record)
+                lifted.extend(lifted_since_update)
+                loss = update(model, optimizer, records, GRASP_CONFIG.n_outputs,
+                              seed=settings.seed * 1_000_003 + len(curve), epochs=settings.epochs)
+                curve.append({"episodes_seen": episodes.stop, "grasp_success": rate(lifted_since_update),
+                              "train_loss": round(loss, 5), "epsilon": round(schedule.epsilon(episodes.stop - 1), 4)})
+                if echo:
+                    echo(f"pretrain {episodes.stop}/{settings.episodes}: "
+                         f"{sum(lifted_since_update)}/{len(lifted_since_update)} lifted, loss {loss:.3f}")
+        after = runner.evaluate(model)
     info = CheckpointInfo("pretrain-objects", "pretrained", backend, settings.seed, settings.episodes)
     save_checkpoint(weights, model, info)
     return {
@@ -497,6 +487,7 @@ def _pretrain(
         "greedy_success_before": rate(before),
         "greedy_success_after": rate(after),
         "curve": curve,
+        "workers": workers,
         "wall_s": round(time.perf_counter() - started, 2),
     }
 
@@ -506,15 +497,114 @@ def _pretrain_world(rng: np.random.Generator) -> WorldState:
     return WorldState(float(x), float(y), float(rng.uniform(0.0, 2.0 * math.pi)))
 
 
-def _evaluate_pretraining(protocols: list[Protocol], model: GraspNet, settings: PretrainSettings) -> list[bool]:
+# Pretraining episodes between two updates all use the same network, and each draws its object,
+# pose and choices from its own stream, so they run in any order, in any process, with the same
+# outcome: the runner spreads them over worker processes and hands them back in episode order.
+# Each worker builds every pretraining object's engine once.
+
+_PRETRAIN_WORKER: dict = {}
+"""A pretraining worker's engines (one protocol per object) and its copy of the network."""
+
+PRETRAIN_CHUNK = 5
+"""Episodes per task sent to a pretraining worker: small enough to balance the workers."""
+
+
+def _pretrain_worker_init(backend: str, robot: str, objects: list[ObjectModel], seed: int) -> None:
+    torch.set_num_threads(1)
+    _PRETRAIN_WORKER["protocols"] = [Protocol(make_backend(backend, make_scene(robot, obj))) for obj in objects]
+    _PRETRAIN_WORKER["model"] = build_grasp_net(seed)
+
+
+def _pretrain_worker_close() -> None:
+    for protocol in _PRETRAIN_WORKER.pop("protocols", []):
+        protocol.backend.close()
+    _PRETRAIN_WORKER.clear()
+
+
+def _worker_model(state: dict[str, np.ndarray]) -> GraspNet:
+    model = _PRETRAIN_WORKER["model"]
+    model.load_state_dict({name: torch.from_numpy(value) for name, value in state.items()})
+    return model
+
+
+def _pretrain_episodes(state: dict[str, np.ndarray], schedule: EpsilonSchedule, seed: int,
+                       episodes: list[int]) -> list[tuple[dict, TrainingRecord]]:
+    """Run pretraining episodes with the given weights: (log record, training record) each."""
+    protocols = _PRETRAIN_WORKER["protocols"]
+    model = _worker_model(state)
+    out = []
+    for episode in episodes:
+        tick = time.perf_counter()
+        rng = stream(seed, "pretrain-episode", episode)
+        protocol = protocols[int(rng.integers(len(protocols)))]
+        policy = GraspPolicy(model, protocol.backend.scene.camera, schedule)
+        attempt = attempt_grasp(protocol, policy, _pretrain_world(rng), rng, training=True, episode=episode)
+        target = grasp_target(attempt.lifted, False, 0.0)
+        record = {"phase": "pretrain", "episode": episode, "object": protocol.backend.scene.obj.name,
+                  **attempt.record(), "target": target, "epsilon": round(schedule.epsilon(episode), 4),
+                  "wall_s": round(time.perf_counter() - tick, 4)}
+        out.append((record, grasp_record(attempt.candidates, attempt.choice, target)))
+    return out
+
+
+def _pretrain_evaluation(state: dict[str, np.ndarray], seed: int, indices: list[int]) -> list[bool]:
     """Greedy grasp success on the pretraining objects, on the same episodes for every model."""
+    protocols = _PRETRAIN_WORKER["protocols"]
+    model = _worker_model(state)
     lifted = []
-    for index in range(settings.evaluation_episodes):
-        rng = stream(settings.seed, "pretrain-evaluation", index)
+    for index in indices:
+        rng = stream(seed, "pretrain-evaluation", index)
         protocol = protocols[index % len(protocols)]
         policy = GraspPolicy(model, protocol.backend.scene.camera)
         lifted.append(attempt_grasp(protocol, policy, _pretrain_world(rng), rng, training=False).lifted)
     return lifted
+
+
+class _PretrainRunner:
+    """Runs pretraining episodes in this process (workers=1) or over spawned worker processes."""
+
+    def __init__(self, backend: str, robot: str, objects: list[ObjectModel], settings: PretrainSettings,
+                 workers: int) -> None:
+        self.settings = settings
+        self.workers = workers
+        self.pool: concurrent.futures.ProcessPoolExecutor | None = None
+        init_args = (backend, robot, list(objects), settings.seed)
+        if workers == 1:
+            _pretrain_worker_init(*init_args)
+        else:
+            self.pool = concurrent.futures.ProcessPoolExecutor(
+                workers, mp_context=multiprocessing.get_context("spawn"), initializer=_pretrain_worker_init,
+                initargs=init_args)
+
+    def __enter__(self) -> _PretrainRunner:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        if self.pool is None:
+            _pretrain_worker_close()
+        else:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def _map(self, function: Callable, fixed: tuple, items: list[int]) -> list:
+        chunks = [items[k:k + PRETRAIN_CHUNK] for k in range(0, len(items), PRETRAIN_CHUNK)]
+        if self.pool is None:
+            parts = [function(*fixed, chunk) for chunk in chunks]
+        else:
+            parts = list(self.pool.map(function, *([value] * len(chunks) for value in fixed), chunks))
+        return [item for part in parts for item in part]
+
+    def episodes(self, model: GraspNet, schedule: EpsilonSchedule,
+                 episodes: range) -> list[tuple[dict, TrainingRecord]]:
+        return self._map(_pretrain_episodes, (_weights(model), schedule, self.settings.seed), list(episodes))
+
+    def evaluate(self, model: GraspNet) -> list[bool]:
+        return self._map(_pretrain_evaluation, (_weights(model), self.settings.seed),
+                         list(range(self.settings.evaluation_episodes)))
+
+
+def _weights(model: GraspNet) -> dict[str, np.ndarray]:
+    """The network's parameters and buffers as plain arrays (cheap to send to a worker)."""
+    return {name: value.detach().cpu().numpy().copy() for name, value in model.state_dict().items()}
 
 
 # -- one condition --------------------------------------------------------------------------
@@ -590,6 +680,8 @@ def run_train_suite(
     logs_dir: str | Path | None = None,
     pretrain_dir: Path | None = None,
     echo: Callable[[str], None] | None = None,
+    pretrained: Pretrained | None = None,
+    pretrain_workers: int = 1,
 ) -> dict:
     """Run one condition: pretraining (cached), Algorithm 1, early stopping, and the test protocol.
 
@@ -618,6 +710,10 @@ def run_train_suite(
         logs_dir: Folder holding the study's logs/, for replay and human-model adversaries.
         pretrain_dir: Cache folder of pretrained networks; default pretrain_cache_dir().
         echo: Receives progress lines.
+        pretrained: Start from this network instead of the cache's for these settings (a study
+            pins one start for all its runs, even if the code, and so the cache key, changes
+            while it runs).
+        pretrain_workers: Processes for the pretraining, if it has to run.
 
     Returns:
         The condition's results entry (as written to results.json).
@@ -646,7 +742,8 @@ def run_train_suite(
     except OSError as exc:
         raise TrainSuiteError(f"cannot create the output folder {out}: {exc.strerror or exc}") from None
 
-    pretrained = ensure_pretrained(backend, robot, settings.pretrain, pretrain_dir, echo)
+    if pretrained is None:
+        pretrained = ensure_pretrained(backend, robot, settings.pretrain, pretrain_dir, echo, pretrain_workers)
     pretrain_s = time.perf_counter() - started
     say(f"{key}: pretrained network {'from cache' if pretrained.from_cache else 'trained'} ({pretrained.path})")
 

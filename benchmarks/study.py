@@ -23,8 +23,7 @@ import json
 import multiprocessing
 import statistics
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -32,7 +31,6 @@ from tqdm import tqdm
 
 from adversaries.human_logs import read_human_logs, resolve_logs_dir
 from backends import BACKEND_NAMES, BackendError
-from benchmarks import learning
 from benchmarks.learning import (
     Pretrained,
     TrainSuiteError,
@@ -191,35 +189,16 @@ PINNED_FILE = "pretrained.json"
 """The study's record of the pretrained network each engine's runs start from."""
 
 
-@contextmanager
-def _pinned_pretraining(pretrained: Pretrained) -> Iterator[None]:
-    """Make run_train_suite start from `pretrained` whatever the pretraining cache key is now.
-
-    The cache key hashes the engine and network code, so an edit to that code during a long study
-    would otherwise give the later runs another pretrained start than the earlier ones; a study
-    compares conditions, so all of its runs (and a resumed run's) share one start. (A parameter of
-    run_train_suite would be cleaner; this keeps benchmarks/learning.py, and so every cache key,
-    unchanged.)
-    """
-    original = learning.ensure_pretrained
-    learning.ensure_pretrained = lambda *args, **kwargs: pretrained
-    try:
-        yield
-    finally:
-        learning.ensure_pretrained = original
-
-
 def _run_task(task: Task, preset: StudyPreset, runs_dir: Path, human_logs: Path | None,
               pretrained: Pretrained) -> tuple[str, dict]:
     """Run one task (in this process or a worker) from the pinned pretrained network."""
-    with _pinned_pretraining(pretrained):
-        entry = run_train_suite(task.backend, task.object_name, task.adversary, seed=task.seed, out=runs_dir,
-                                logs_dir=human_logs, **_settings_args(preset))
+    entry = run_train_suite(task.backend, task.object_name, task.adversary, seed=task.seed, out=runs_dir,
+                            logs_dir=human_logs, pretrained=pretrained, **_settings_args(preset))
     return task.key, _summarise_run(entry, runs_dir)
 
 
 def _pin_pretrained(out: Path, backends: tuple[str, ...], pretrain, pretrain_dir: Path | None, resume: bool,
-                    echo: Callable[[str], None] | None) -> dict[str, Pretrained]:
+                    echo: Callable[[str], None] | None, workers: int) -> dict[str, Pretrained]:
     """The pretrained network of each engine: the recorded one when resuming, else the cache's."""
     path = out / PINNED_FILE
     recorded = {}
@@ -235,7 +214,7 @@ def _pin_pretrained(out: Path, backends: tuple[str, ...], pretrain, pretrain_dir
         if weights.exists() and summary.exists():
             pinned[backend] = Pretrained(weights, json.loads(summary.read_text()), from_cache=True)
         else:
-            pinned[backend] = ensure_pretrained(backend, "baxter", pretrain, pretrain_dir, echo)
+            pinned[backend] = ensure_pretrained(backend, "baxter", pretrain, pretrain_dir, echo, workers)
     recorded.update({b: {"checkpoint": str(p.path)} for b, p in pinned.items()})
     write_json(path, recorded)
     return pinned
@@ -317,7 +296,7 @@ def run_study(
     say(f"pretraining (or reading the cached or recorded network) for {', '.join(backends)}")
     tick = time.perf_counter()
     pretrained = _pin_pretrained(out, backends, resolve_settings(**_settings_args(settings)).pretrain,
-                                 pretrain_dir, resume, echo)
+                                 pretrain_dir, resume, echo, workers)
     pretrain_s = round(time.perf_counter() - tick, 2)
     done = _recorded_runs(runs_dir, settings, pretrained) if resume else {}
     pending = [] if report_only else [task for task in tasks if task.key not in done]

@@ -22,11 +22,11 @@ from adversaries.simple import (
     make_adversary,
 )
 from backends.camera import TopDownCamera
-from benchmarks.learning import PRESETS, SELECTION_CRITERION, run_train_suite
+from benchmarks.learning import PRESETS, SELECTION_CRITERION, ensure_pretrained, run_train_suite
 from benchmarks.records import read_episodes
 from benchmarks.train_cli import main as train_main
 from grasp_net.checkpoint import load_checkpoint
-from grasp_net.model import decision_timing
+from grasp_net.model import GRASP_CONFIG, decision_timing
 from tests.conftest import run_cli
 
 SMOKE = PRESETS["smoke"]
@@ -222,3 +222,17 @@ def test_decision_timing_reports_the_budget():
     assert timing["n_patches"] == 128 and timing["threads"] == 1 and timing["budget_ms"] == 50.0
     assert 0.0 < timing["median_ms"] <= timing["max_ms"]
     assert timing["within_budget"] == (timing["median_ms"] <= 50.0)
+
+
+def test_pretraining_gives_the_same_network_on_one_and_on_two_workers(tmp_path):
+    """Each pretraining episode draws from its own stream, so the workers only change the speed."""
+    runs = {n: ensure_pretrained("mujoco", "baxter", SMOKE.pretrain, tmp_path / f"workers-{n}", workers=n)
+            for n in (1, 2)}
+    one, two = (load_checkpoint(runs[n].path, GRASP_CONFIG).model.state_dict() for n in (1, 2))
+    assert one.keys() == two.keys()
+    assert all(torch.equal(one[name], two[name]) for name in one)
+    episodes = {n: [(r["episode"], r["object"], r["grasp"], r["lifted"]) for r in read_episodes(runs[n].path.parent)]
+                for n in (1, 2)}
+    assert episodes[1] == episodes[2] and len(episodes[1]) == SMOKE.pretrain.episodes
+    assert runs[1].summary["curve"] == runs[2].summary["curve"]
+    assert runs[2].summary["workers"] == 2

@@ -9,23 +9,30 @@ episodes for every condition: greedy grasp, one uniformly random push, success b
 There is no early stopping here (the study reports the model after its 200 episodes).
 
 Conditions: self-trained, the learned adversary (one network over all objects), the random
-adversary, and the human model (each push drawn from the pooled participants' choices on the
-object of that episode). Every condition sees the same object and pose sequence (paired).
+adversary, the human model (each push drawn from the pooled participants' choices on the object
+of that episode), and "User k" for k = 1..5: on each object, the k-th public session of that
+object replayed (its person's j-th push at the robot's j-th lift of that object). Every condition
+sees the same object and pose sequence (paired). Conditions run in parallel over --workers
+processes, each with its own engines; each finished condition is saved at once (resumable).
 """
 
 from __future__ import annotations
 
+import concurrent.futures
+import dataclasses
 import json
+import multiprocessing
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+import torch
 from tqdm import tqdm
 
 from adversaries.base import Adversary
 from adversaries.human_logs import read_human_logs, resolve_logs_dir
 from adversaries.pushes import PUSH_DIRECTIONS
-from adversaries.replay import HumanModelAdversary
+from adversaries.replay import HumanModelAdversary, ReplayAdversary
 from adversaries.simple import LearnedAdversary, NoAdversary, RandomAdversary
 from backends import BACKEND_NAMES, BackendError, make_backend
 from backends.scene import make_scene
@@ -41,7 +48,8 @@ from benchmarks.learning import (
 from benchmarks.protocol import Protocol, grasp_height
 from benchmarks.records import EpisodeLog, write_atomic, write_json
 from benchmarks.stats import rate
-from benchmarks.study import study_preset
+from benchmarks.study import USERS, object_sessions, study_preset
+from benchmarks.study_figures import figure_multi_object
 from benchmarks.study_stats import analyse_counts
 from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
 from grasp_net.model import GRASP_CONFIG
@@ -50,24 +58,34 @@ from grasp_net.train import grasp_record, grasp_target, make_optimizer, update
 from objects.catalog import OBJECT_NAMES
 from objects.model import load_study_object
 
-MULTI_CONDITIONS: tuple[str, ...] = ("self-trained", "learned", "random", "human-model")
+MULTI_CONDITIONS: tuple[str, ...] = ("self-trained", "learned", "random", "human-model") + tuple(
+    f"user-{k}" for k in range(1, USERS + 1))
 """The rows of the multi-object table."""
+
+MULTI_FIGURE = "multi_object.png"
+"""The experiment's figure, beside results.md."""
 
 UPDATE_EPOCHS = 5
 """Passes over all records at each update (as a study session's batch update)."""
 
 
-class _PerObjectHumanModel(Adversary):
-    """Pushes drawn from the participants' choices on the object of the current episode."""
+class _PerObject(Adversary):
+    """One adversary per object; `current` names the object of the episode being played.
 
-    name = "human-model"
+    Each object's adversary sees its own lift count: a replayed person pushes at the robot's j-th
+    lift of their object, whatever happened on the other objects in between.
+    """
 
-    def __init__(self, models: dict[str, HumanModelAdversary]) -> None:
-        self.models = models
-        self.current = next(iter(models))
+    def __init__(self, name: str, by_object: dict[str, Adversary]) -> None:
+        self.name = name
+        self.by_object = by_object
+        self.current = next(iter(by_object))
+        self.lifts = dict.fromkeys(by_object, 0)
 
     def choose(self, observation, rng):
-        return self.models[self.current].choose(observation, rng)
+        observation = dataclasses.replace(observation, lift_index=self.lifts[self.current])
+        self.lifts[self.current] += 1
+        return self.by_object[self.current].choose(observation, rng)
 
 
 def _adversary(condition: str, camera, z_m: float, seed: int, human_logs: Path | None) -> Adversary:
@@ -78,12 +96,40 @@ def _adversary(condition: str, camera, z_m: float, seed: int, human_logs: Path |
     if condition == "learned":
         return LearnedAdversary(camera, z_m, seed)
     logs = read_human_logs(resolve_logs_dir(None if human_logs is None else str(human_logs)))
-    return _PerObjectHumanModel({name: HumanModelAdversary(logs.sessions, name) for name in OBJECT_NAMES})
+    if condition == "human-model":
+        return _PerObject(condition, {name: HumanModelAdversary(logs.sessions, name) for name in OBJECT_NAMES})
+    user = int(condition.split("-")[1])
+    sessions = object_sessions(human_logs)
+    return _PerObject(condition, {name: ReplayAdversary(logs.sessions, sessions[name][user - 1])
+                                  for name in OBJECT_NAMES})
+
+
+def condition_label(condition: str, human_logs: Path | None) -> str:
+    """The row's name in the report: "User k (sessions a, b, ...)" for the replays."""
+    if not condition.startswith("user-"):
+        return condition
+    user = int(condition.split("-")[1])
+    ids = ", ".join(str(ids[user - 1]) for ids in object_sessions(human_logs).values())
+    return f"User {user} (sessions {ids})"
+
+
+def _run_job(backend: str, condition: str, pretrained: Path, train_episodes: int, test_episodes: int,
+             update_every: int, seed: int, human_logs: Path | None, run_dir: Path, learning_rate: float) -> dict:
+    """One condition in one engine, in this process (or a worker): builds the engines, runs, closes."""
+    torch.set_num_threads(1)
+    protocols = {name: Protocol(make_backend(backend, make_scene("baxter", load_study_object(name))))
+                 for name in OBJECT_NAMES}
+    try:
+        return _run_condition(protocols, condition, pretrained, train_episodes, test_episodes, update_every, seed,
+                              human_logs, run_dir, learning_rate)
+    finally:
+        for protocol in protocols.values():
+            protocol.backend.close()
 
 
 def _run_condition(protocols: dict[str, Protocol], condition: str, pretrained: Path, train_episodes: int,
                    test_episodes: int, update_every: int, seed: int, human_logs: Path | None, run_dir: Path,
-                   learning_rate: float, bar: tqdm) -> dict:
+                   learning_rate: float) -> dict:
     """Train one condition on random objects, then test it; returns its results entry."""
     started = time.perf_counter()
     first = next(iter(protocols.values())).backend.scene
@@ -109,7 +155,7 @@ def _run_condition(protocols: dict[str, Protocol], condition: str, pretrained: P
             push, held = None, None
             if attempt.lifted:
                 observation = post_lift_observation(protocol, attempt, lifts)
-                if isinstance(opponent, _PerObjectHumanModel):
+                if isinstance(opponent, _PerObject):
                     opponent.current = name
                 push = opponent.choose(observation, adversary_rng)
                 if push is not None:
@@ -127,7 +173,6 @@ def _run_condition(protocols: dict[str, Protocol], condition: str, pretrained: P
                 curve.append({"episodes_seen": episode + 1, "mean_target": round(sum(window) / len(window), 4),
                               "train_loss": round(loss, 5)})
                 window = []
-            bar.update()
         save_checkpoint(run_dir / "final.safetensors", model,
                         CheckpointInfo("multi-object", condition, next(iter(protocols.values())).backend.name,
                                        seed, train_episodes))
@@ -145,7 +190,6 @@ def _run_condition(protocols: dict[str, Protocol], condition: str, pretrained: P
             objects.append(name)
             log.append({"phase": "test", "episode": index, "object": name, **attempt.record(),
                         "push": direction.name if attempt.lifted else None, "held": held if attempt.lifted else None})
-            bar.update()
     per_object = {name: {"before": rate([b for b, o in zip(before, objects, strict=True) if o == name]),
                          "after": rate([a for a, o in zip(after, objects, strict=True) if o == name])}
                   for name in names}
@@ -165,6 +209,7 @@ def run_multi_object(
     pretrain_dir: Path | None = None,
     echo: Callable[[str], None] | None = None,
     pretrained: dict[str, Path] | None = None,
+    workers: int = 1,
 ) -> dict:
     """Run the multi-object experiment in each engine and write results.json and results.md.
 
@@ -181,6 +226,7 @@ def run_multi_object(
         echo: Receives progress lines.
         pretrained: Per engine, a pretrained checkpoint to start from instead of the cache's (e.g.
             the one a study pinned in its pretrained.json, so both experiments share one start).
+        workers: Processes over the (engine, condition) runs; each builds its own engines.
 
     Returns:
         The results written to out/results.json.
@@ -190,6 +236,8 @@ def run_multi_object(
     for backend in backends:
         if backend not in BACKEND_NAMES:
             raise BackendError(f"unknown backend {backend!r}; choose from {', '.join(BACKEND_NAMES)}")
+    if workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {workers}")
     say = echo or (lambda line: None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -199,43 +247,56 @@ def run_multi_object(
                             "update_every": settings.multi_update_every, "update_epochs": UPDATE_EPOCHS},
                "conditions": {c: {} for c in MULTI_CONDITIONS}}
     path = out / "results.json"
+    pinned = dict(pretrained or {})
     if resume and path.exists():
         previous = json.loads(path.read_text())
         if previous.get("preset") == preset and previous.get("seed") == seed:
+            # A resumed run keeps its pretrained start, so every condition starts from the same one.
+            for backend, start in previous.get("pretrained", {}).items():
+                if backend in backends and Path(start).exists():
+                    pinned.setdefault(backend, Path(start))
             for condition, by_backend in previous.get("conditions", {}).items():
-                results["conditions"].setdefault(condition, {}).update(
-                    {b: e for b, e in by_backend.items() if b in backends})
+                if condition in results["conditions"]:
+                    results["conditions"][condition].update(
+                        {b: e for b, e in by_backend.items() if b in backends and b in pinned})
     train = resolve_settings(settings.train_preset)
     per_episode = settings.multi_train_episodes + settings.multi_test_episodes
     pending = [(b, c) for b in backends for c in MULTI_CONDITIONS if b not in results["conditions"][c]]
+    say(f"multi-object ({preset}): {len(MULTI_CONDITIONS) * len(backends)} runs, "
+        f"{len(MULTI_CONDITIONS) * len(backends) - len(pending)} already recorded")
+    for backend in sorted({b for b, _ in pending}):
+        if backend not in pinned:
+            pinned[backend] = ensure_pretrained(backend, "baxter", train.pretrain, pretrain_dir, echo, workers).path
+    results["pretrained"] = {b: str(start) for b, start in pinned.items()}
+    jobs = {(b, c): (b, c, pinned[b], settings.multi_train_episodes, settings.multi_test_episodes,
+                     settings.multi_update_every, seed, human_logs, out / f"{b}-{c}", train.learning_rate)
+            for b, c in pending}
     bar = tqdm(total=len(pending) * per_episode, desc=f"multi-object {preset}", unit="episode",
                disable=not progress, dynamic_ncols=True)
+
+    def finished(backend: str, condition: str, entry: dict) -> None:
+        results["conditions"][condition][backend] = entry
+        write_json(path, results)
+        bar.update(per_episode)
+        bar.set_postfix_str(f"{backend}/{condition}")
+        say(f"{backend}/{condition}: before {entry['before']['rate']:.0%}, after {entry['after']['rate']:.0%}")
+
     try:
-        for backend in backends:
-            todo = [c for b, c in pending if b == backend]
-            if not todo:
-                continue
-            start = (pretrained or {}).get(backend) or ensure_pretrained(backend, "baxter", train.pretrain,
-                                                                          pretrain_dir, echo).path
-            results["pretrained"] = {**results.get("pretrained", {}), backend: str(start)}
-            protocols = {name: Protocol(make_backend(backend, make_scene("baxter", load_study_object(name))))
-                         for name in OBJECT_NAMES}
-            try:
-                for condition in todo:
-                    bar.set_postfix_str(f"{backend}/{condition}")
-                    entry = _run_condition(protocols, condition, start, settings.multi_train_episodes,
-                                           settings.multi_test_episodes, settings.multi_update_every, seed,
-                                           human_logs, out / f"{backend}-{condition}", train.learning_rate, bar)
-                    results["conditions"][condition][backend] = entry
-                    write_json(path, results)
-                    say(f"{backend}/{condition}: before {entry['before']['rate']:.0%}, "
-                        f"after {entry['after']['rate']:.0%}")
-            finally:
-                for protocol in protocols.values():
-                    protocol.backend.close()
+        if workers == 1:
+            for (backend, condition), job in jobs.items():
+                finished(backend, condition, _run_job(*job))
+        else:
+            context = multiprocessing.get_context("spawn")
+            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+                futures = {pool.submit(_run_job, *job): key for key, job in jobs.items()}
+                for future in concurrent.futures.as_completed(futures):
+                    finished(*futures[future], future.result())
     finally:
         bar.close()
     results["statistics"] = {b: analyse_counts(_counts(results, b)) for b in backends}
+    results["labels"] = {c: condition_label(c, human_logs) for c in MULTI_CONDITIONS}
+    figure_multi_object(results, out / MULTI_FIGURE)
+    results["figures"] = {"Test success per condition, before and after the push": MULTI_FIGURE}
     results["wall_s"] = round(time.perf_counter() - started, 2)
     write_json(path, results)
     write_atomic(out / "results.md", multi_object_markdown(results))
@@ -264,9 +325,9 @@ def multi_object_markdown(results: dict) -> str:
              "| condition | " + " | ".join(backends) + " |", "| --- |" + " --- |" * len(backends)]
     for condition, by_backend in results["conditions"].items():
         cells = [f"{by_backend[b]['before']['rate']:.0%} / {by_backend[b]['after']['rate']:.0%}" for b in backends]
-        lines.append(f"| {condition} | " + " | ".join(cells) + " |")
+        lines.append(f"| {results.get('labels', {}).get(condition, condition)} | " + " | ".join(cells) + " |")
     lines += ["", "Against self-training under the same budget (held after the push; GLM adjusted for the "
-              "drawn object; Holm over the three comparisons):", ""]
+              "drawn object; Holm over the comparisons):", ""]
     for backend, analysis in results.get("statistics", {}).items():
         for condition, e in analysis["overall"].items():
             odds = "" if e.get("odds_ratio") is None else f", OR {e['odds_ratio']:.2f}"
@@ -274,6 +335,7 @@ def multi_object_markdown(results: dict) -> str:
             lines.append(f"- {backend}, {condition}: {e['diff'] * 100:+.0f} points "
                          f"[{e['ci95'][0] * 100:+.0f}, {e['ci95'][1] * 100:+.0f}]{odds}, Holm p {p_holm}: "
                          f"{e['conclusion']}")
+    lines += [""] + [f"![{title}]({name})" for title, name in results.get("figures", {}).items()]
     lines += ["", f"Wall clock: {results.get('wall_s', 0):.0f} s.", ""]
     return "\n".join(lines)
 

@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
@@ -31,7 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     parser.add_argument("--human-logs", default=None, metavar="DIR", help="folder holding the study's logs/")
     parser.add_argument("--resume", default=None, metavar="DIR", help="finish an interrupted run in DIR")
-    parser.add_argument("--workers", type=int, default=1, help="worker processes over training runs (study)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help="worker processes over the runs and the pretraining (default: the number of cores)")
     return parser
 
 
@@ -51,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
                       workers=args.workers, echo=echo)
         else:
             run_multi_object(backends, args.preset, out, seed=args.seed, human_logs=logs,
-                             resume=args.resume is not None, echo=echo)
+                             resume=args.resume is not None, workers=args.workers, echo=echo)
     except (UsageError, StudyError, TrainSuiteError, BackendError, HumanLogsError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -156,3 +156,28 @@ def write_study_figures(results: dict, out: Path) -> dict[str, str]:
         draw(results, Path(out) / name)
         written[title] = name
     return written
+
+
+def figure_multi_object(results: dict, path: Path) -> None:
+    """The multi-object test: success before and after the push per condition, Wilson 95% bars."""
+    backends, conditions = results["backends"], list(results["conditions"])
+    labels = results.get("labels", {})
+    fig, axes = plt.subplots(1, len(backends), figsize=(6.5 * len(backends), 4.4), squeeze=False, sharey=True)
+    for ax, backend in zip(axes[0], backends, strict=True):
+        x = np.arange(len(conditions))
+        for offset, phase, colour in ((-0.2, "before", "#8ab6d6"), (0.2, "after", "#2a6f97")):
+            cells = [results["conditions"][c][backend][phase] for c in conditions]
+            rates = np.array([cell["rate"] for cell in cells])
+            spans = np.array([[cell["rate"] - cell["ci95"][0], cell["ci95"][1] - cell["rate"]] for cell in cells]).T
+            ax.bar(x + offset, rates, 0.4, yerr=spans, capsize=3, color=colour,
+                   label=f"{phase} the push" if phase == "before" else "after the push")
+        ax.set_xticks(x, [labels.get(c, _label(c, results)).split(" (")[0] for c in conditions], rotation=35,
+                      ha="right")
+        ax.set_ylim(0, 1.05)
+        ax.set_title(f"{backend}: multi-object test ({results['settings']['test_episodes']} episodes; "
+                     "bars: Wilson 95%)", fontsize=10)
+        ax.set_ylabel("test success rate")
+        ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -38,6 +38,10 @@ SEPARATION_LOG_ODDS = 15.0
 """A fitted log odds ratio beyond this (an odds ratio over 3 million) means the fit ran off to
 infinity because of separation; its Wald interval and p-value mean nothing then."""
 
+UNBOUNDED_LOG_ODDS = 50.0
+"""A Wald interval reaching past this log odds ratio (e^50) is unbounded in practice: too few
+outcomes to estimate the ratio, even when the estimate itself is moderate."""
+
 Counts = dict[tuple[str, str], tuple[int, int]]
 """(object, condition) -> (episodes held after the push, test episodes)."""
 
@@ -122,10 +126,12 @@ def analyse_counts(counts: Counts, reference: str = "self-trained") -> dict:
                  **_difference(int(mine["held"].sum()), int(mine["n"].sum()), int(ref["held"].sum()),
                                int(ref["n"].sum()))}
         name = f"{term}[T.{condition}]"
-        if params is not None and name in params.index and abs(params[name]) > SEPARATION_LOG_ODDS:
+        if params is not None and name in params.index and (
+                abs(params[name]) > SEPARATION_LOG_ODDS or not np.all(np.abs(conf.loc[name]) < UNBOUNDED_LOG_ODDS)):
             entry["odds_ratio"] = entry["p"] = None
-            entry["note"] = ("odds ratio not estimable (separation: the condition's or the reference's cells "
-                             "are at 0% or 100%); see the difference and the per-object Fisher tests")
+            entry["note"] = ("odds ratio not estimable (separation, or too few outcomes: the condition's or the "
+                             "reference's cells are at 0% or 100%, or its interval is unbounded); see the "
+                             "difference and the per-object Fisher tests")
         elif params is not None and name in params.index:
             entry["odds_ratio"] = float(math.exp(params[name]))
             entry["odds_ratio_ci95"] = [float(math.exp(conf.loc[name, 0])), float(math.exp(conf.loc[name, 1]))]

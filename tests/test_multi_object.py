@@ -1,0 +1,80 @@
+"""The multi-object experiment: every condition trained and tested in an engine, figure, resume."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import pytest
+
+from benchmarks.multi_object import MULTI_CONDITIONS, _PerObject
+from benchmarks.study import STUDY_PRESETS
+from tests.conftest import run_cli
+
+LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
+SMOKE = STUDY_PRESETS["smoke"]
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("multi") / "run"
+    done = run_cli("benchmarks.run", "--suite", "multi-object", "--backend", "mujoco", "--preset", "smoke",
+                   "--out", str(out), "--human-logs", str(LOGS), "--workers", "2")
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def test_smoke_run_trains_and_tests_every_condition(smoke_run):
+    results = json.loads((smoke_run / "results.json").read_text())
+    assert list(results["conditions"]) == list(MULTI_CONDITIONS)
+    assert {"self-trained", "learned", "random", "human-model", "user-1", "user-5"} <= set(MULTI_CONDITIONS)
+    for condition in MULTI_CONDITIONS:
+        entry = results["conditions"][condition]["mujoco"]
+        assert entry["before"]["n"] == entry["after"]["n"] == SMOKE.multi_test_episodes
+        assert entry["after"]["rate"] <= entry["before"]["rate"]
+        train = [json.loads(line) for line in (smoke_run / entry["run_dir"] / "episodes.jsonl").read_text().splitlines()]
+        assert sum(r["phase"] == "train" for r in train) == SMOKE.multi_train_episodes
+    # Every condition faced the same test episodes (paired): the same objects in the same order.
+    objects = {c: tuple(results["conditions"][c]["mujoco"]["test_outcomes"]["object"]) for c in MULTI_CONDITIONS}
+    assert len(set(objects.values())) == 1
+    # The User rows say which session they replay on each object.
+    assert results["labels"]["user-1"] == "User 1 (sessions 101, 106, 120, 110, 115)"
+    markdown = (smoke_run / "results.md").read_text()
+    assert "| User 1 (sessions 101, 106, 120, 110, 115) |" in markdown
+    assert "](multi_object.png)" in markdown and (smoke_run / "multi_object.png").stat().st_size > 10_000
+    assert set(results["statistics"]["mujoco"]["overall"]) == set(MULTI_CONDITIONS) - {"self-trained"}
+
+
+def test_resume_keeps_finished_conditions(smoke_run):
+    results = json.loads((smoke_run / "results.json").read_text())
+    del results["conditions"]["random"]["mujoco"]
+    (smoke_run / "results.json").write_text(json.dumps(results))
+    done = run_cli("benchmarks.run", "--suite", "multi-object", "--backend", "mujoco", "--preset", "smoke",
+                   "--resume", str(smoke_run), "--human-logs", str(LOGS), "--workers", "1")
+    assert done.returncode == 0, done.stderr
+    assert "9 runs, 8 already recorded" in done.stderr
+    again = json.loads((smoke_run / "results.json").read_text())
+    for condition in MULTI_CONDITIONS:
+        if condition != "random":
+            assert again["conditions"][condition]["mujoco"] == results["conditions"][condition]["mujoco"]
+    assert again["conditions"]["random"]["mujoco"]["before"]["n"] == SMOKE.multi_test_episodes
+
+
+def test_each_object_keeps_its_own_lift_count():
+    class Echo:
+        name = "echo"
+
+        def choose(self, observation, rng):
+            return observation.lift_index
+
+    @dataclasses.dataclass(frozen=True)
+    class Obs:
+        lift_index: int
+
+    adversary = _PerObject("user-1", {"bottle": Echo(), "stick": Echo()})
+    seen = []
+    for name in ("bottle", "stick", "bottle", "bottle", "stick"):
+        adversary.current = name
+        seen.append(adversary.choose(Obs(99), None))
+    assert seen == [0, 0, 1, 2, 1]

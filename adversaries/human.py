@@ -13,10 +13,9 @@ a JSON sidecar and a Rerun recording; closing the window (or pressing q) ends th
 all finished episodes saved. At the end the study's two agreement items and an open comment are
 asked in the terminal.
 
-PyBullet's X11 window does not take the window manager's close request (WM_DELETE_WINDOW); a
-window manager then kills its X connection and Xlib ends the process at once. Every finished
-episode is on disk by then (logs and sidecar are written as each episode ends), but the session
-is not marked ended and no questions are asked: press q to end a PyBullet session cleanly.
+PyBullet's window runs in a child process (adversaries.pybullet_gui) that mirrors the session's
+DIRECT physics client: closing it (the window manager then kills its X connection, and Xlib ends
+that process) ends the session as q does, and the questions are still asked.
 """
 
 from __future__ import annotations
@@ -34,13 +33,14 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NoReturn, TextIO
+from typing import TextIO
 
 import numpy as np
 import torch
 
 from adversaries.base import Adversary, PostLiftObservation
 from adversaries.pushes import PUSH_DIRECTIONS, PushDirection
+from adversaries.pybullet_gui import Frame, PybulletGuiWindow, View
 from adversaries.session_log import (
     AGREEMENT_SCALE,
     QUESTION_ITEMS,
@@ -53,6 +53,7 @@ from backends import BACKEND_NAMES, Backend, BackendError
 from backends.planner import Grasp, GraspPlan
 from backends.robot import RobotModel
 from backends.scene import Scene, make_scene
+from benchmarks.cli import OneLineParser, UsageError
 from benchmarks.learning import (
     Attempt,
     TrainSettings,
@@ -334,113 +335,42 @@ def _mujoco_view_classes():
 # -- PyBullet: its GUI ---------------------------------------------------------------------------
 
 
-def _pybullet_view_classes():
-    import pybullet
+class PybulletGuiView(SessionView):
+    """PyBullet's GUI, shown by a child process (adversaries.pybullet_gui) that mirrors the backend.
 
-    from backends.pybullet_engine import PybulletBackend, PybulletSettings
+    The backend is the ordinary DIRECT one; each redraw sends the window its joints, the object's
+    pose, the text and the push arrow, and each poll takes the keys pressed in the window. Closing
+    the window ends only the child, so the session goes on to save and ask its questions.
+    """
 
-    class GuiPybulletBackend(_LiveBackend, PybulletBackend):
-        """The PyBullet backend in a GUI client instead of DIRECT."""
+    def __init__(self, backend: Backend, speed: float) -> None:
+        super().__init__(speed)
+        self.backend = backend
+        # PyBullet counts its camera yaw 90 degrees away from MuJoCo's azimuth; the views are alike,
+        # not identical (the GUI's field of view differs).
+        self.window = PybulletGuiWindow(backend.scene, View(VIEW_DISTANCE_M, VIEW_AZIMUTH_DEG - 90.0,
+                                                            VIEW_ELEVATION_DEG, VIEW_LOOKAT))
 
-        def _connect(self) -> int:
-            client = pybullet.connect(pybullet.GUI, options="--width=1024 --height=768")
-            if client < 0:
-                raise BackendError("PyBullet cannot open its GUI here (no display?); try --ui terminal")
-            # Nothing is drawn while the scene is built: it is much faster.
-            pybullet.configureDebugVisualizer(pybullet.COV_ENABLE_RENDERING, 0, physicsClientId=client)
-            return client
+    def window_open(self) -> bool:
+        return self.window.is_open()
 
-        def __init__(self, scene: Scene, settings: PybulletSettings = PybulletSettings()):
-            super().__init__(scene, settings)
-            for option in (pybullet.COV_ENABLE_GUI, pybullet.COV_ENABLE_SHADOWS,
-                           pybullet.COV_ENABLE_KEYBOARD_SHORTCUTS):
-                pybullet.configureDebugVisualizer(option, 0, physicsClientId=self.client)
-            pybullet.configureDebugVisualizer(pybullet.COV_ENABLE_RENDERING, 1, physicsClientId=self.client)
-            # PyBullet counts its camera yaw 90 degrees away from MuJoCo's azimuth; the views are alike,
-            # not identical (the GUI's field of view differs).
-            pybullet.resetDebugVisualizerCamera(VIEW_DISTANCE_M, VIEW_AZIMUTH_DEG - 90.0, VIEW_ELEVATION_DEG,
-                                                list(VIEW_LOOKAT), physicsClientId=self.client)
+    def poll(self) -> None:
+        for char in self.window.keys():
+            self.press(char)
 
-    class PybulletGuiView(SessionView):
-        """PyBullet's GUI: keys from getKeyboardEvents, text and the push from user debug items."""
+    def draw(self, force_n: np.ndarray, object_position: np.ndarray) -> None:
+        position, quaternion = self.backend.object_pose()
+        arrow = None
+        if np.any(force_n):
+            tip = np.asarray(object_position, dtype=float)
+            arrow = (tuple((tip - np.asarray(force_n) * ARROW_M_PER_N).tolist()), tuple(tip.tolist()))
+        self.window.show(Frame(q_arm=tuple(self.backend.arm_positions().tolist()),
+                               finger_opening=self.backend.finger_positions()[0],
+                               object_position=tuple(position.tolist()), object_quaternion=tuple(quaternion.tolist()),
+                               arrow=arrow, arrow_rgb=tuple(PUSH_RGBA[:3]), status=self.status))
 
-        def __init__(self, backend: GuiPybulletBackend, speed: float) -> None:
-            super().__init__(speed)
-            self.backend = backend
-            self._text_ids: list[int] = []
-            self._arrow_id = -1
-            self._shown: tuple[str, bool] | None = None
-            self._down: set[int] = set()
-
-        def window_open(self) -> bool:
-            client = self.backend.client
-            return client is not None and bool(pybullet.isConnected(client))
-
-        def poll(self) -> None:
-            if not self.is_open:
-                return
-            try:
-                events = pybullet.getKeyboardEvents(physicsClientId=self.backend.client)
-            except pybullet.error:
-                return
-            for keycode, state in events.items():
-                if not 0 <= keycode < 0x110000:
-                    continue
-                # A quick tap can come as a release alone, its press unseen between two polls.
-                if state & pybullet.KEY_WAS_TRIGGERED:
-                    self.press(chr(keycode))
-                    self._down.add(keycode)
-                if state & pybullet.KEY_WAS_RELEASED:
-                    if keycode not in self._down:
-                        self.press(chr(keycode))
-                    self._down.discard(keycode)
-
-        def draw(self, force_n: np.ndarray, object_position: np.ndarray) -> None:
-            client = self.backend.client
-            try:
-                if (self.status, bool(np.any(force_n))) != self._shown:
-                    self._draw_text(client)
-                if np.any(force_n):
-                    tip = np.asarray(object_position, dtype=float)
-                    tail = tip - np.asarray(force_n) * ARROW_M_PER_N
-                    self._arrow_id = pybullet.addUserDebugLine(
-                        tail.tolist(), tip.tolist(), PUSH_RGBA[:3], lineWidth=6.0,
-                        replaceItemUniqueId=self._arrow_id, physicsClientId=client)
-                elif self._arrow_id >= 0:
-                    pybullet.removeUserDebugItem(self._arrow_id, physicsClientId=client)
-                    self._arrow_id = -1
-                self._shown = (self.status, bool(np.any(force_n)))
-            except pybullet.error:
-                return  # the window was closed between the check and the call
-
-        def _draw_text(self, client: int) -> None:
-            lines = self.status.splitlines()
-            while len(self._text_ids) > len(lines):
-                pybullet.removeUserDebugItem(self._text_ids.pop(), physicsClientId=client)
-            # Debug text lives in the scene: put it in the plane through the camera's target, right
-            # of the arm (which stands left of the target in this view), one line under the other.
-            camera = pybullet.getDebugVisualizerCamera(physicsClientId=client)
-            right, up, target = (np.asarray(camera[i], dtype=float) for i in (6, 7, 11))
-            right, up = right / np.linalg.norm(right), up / np.linalg.norm(up)
-            for row, line in enumerate(lines):
-                position = (target + 0.02 * right + (0.42 - 0.05 * row) * up).tolist()
-                size = 1.6 if row == 0 else 1.2
-                kwargs = {"replaceItemUniqueId": self._text_ids[row]} if row < len(self._text_ids) else {}
-                item = pybullet.addUserDebugText(line or " ", position, [0.05, 0.05, 0.1], textSize=size,
-                                                 physicsClientId=client, **kwargs)
-                if row >= len(self._text_ids):
-                    self._text_ids.append(item)
-
-        def close(self) -> None:
-            self.backend.close()
-
-    def open_pybullet(scene: Scene, speed: float) -> tuple[Backend, SessionView]:
-        backend = GuiPybulletBackend(scene)
-        view = PybulletGuiView(backend, speed)
-        backend.view = view
-        return backend, view
-
-    return open_pybullet
+    def close(self) -> None:
+        self.window.close()
 
 
 # -- the terminal and a live Rerun viewer ----------------------------------------------------------
@@ -576,8 +506,16 @@ def open_view(ui: str, backend_name: str, scene: Scene, speed: float) -> tuple[B
         raise BackendError(f"unknown UI {ui!r}; choose from {', '.join(UI_NAMES)}")
     if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
         raise BackendError("the engine's window needs a display (DISPLAY is not set); try --ui terminal")
-    opener = _mujoco_view_classes() if backend_name == "mujoco" else _pybullet_view_classes()
-    return opener(scene, speed)
+    if backend_name == "mujoco":
+        return _mujoco_view_classes()(scene, speed)
+    backend = live_backend(backend_name, scene)
+    try:
+        view = PybulletGuiView(backend, speed)
+    except BackendError:
+        backend.close()
+        raise
+    backend.view = view
+    return backend, view
 
 
 # -- the adversary ----------------------------------------------------------------------------------
@@ -957,13 +895,8 @@ def _force_of(push: PushDirection, attempt: Attempt) -> float:
 # -- the command line ---------------------------------------------------------------------------
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: {message} (see --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _OneLineParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(prog=PROG, description=__doc__.split("\n\n")[0])
     parser.add_argument("--backend", required=True, choices=BACKEND_NAMES, help="the engine")
     parser.add_argument("--object", required=True, dest="object_name", metavar="O",
                         help=f"study object: {', '.join(STUDY_OBJECTS)}")
@@ -986,18 +919,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (2 for a user's mistake)."""
-    args = build_parser().parse_args(argv)
-    config = SessionConfig(
-        backend=args.backend, object_name=args.object_name, ui=args.ui, batches=args.batches,
-        episodes_per_batch=args.episodes_per_batch, practice=args.practice, response_s=args.response_s,
-        speed=args.speed, out=args.out, seed=args.seed, preset=args.preset, pretrained=args.pretrained,
-        pretrain_cache=args.pretrain_cache, record=not args.no_recording, ask=not args.no_questions,
-    )
     try:
-        if not (math.isfinite(config.response_s) and config.response_s > 0):
-            raise TrainSuiteError(f"--response-s must be a positive number of seconds, got {config.response_s}")
+        args = build_parser().parse_args(argv)
+        if not (math.isfinite(args.response_s) and args.response_s > 0):
+            raise UsageError(f"--response-s must be a positive number of seconds, got {args.response_s}")
+        config = SessionConfig(
+            backend=args.backend, object_name=args.object_name, ui=args.ui, batches=args.batches,
+            episodes_per_batch=args.episodes_per_batch, practice=args.practice, response_s=args.response_s,
+            speed=args.speed, out=args.out, seed=args.seed, preset=args.preset, pretrained=args.pretrained,
+            pretrain_cache=args.pretrain_cache, record=not args.no_recording, ask=not args.no_questions,
+        )
         run_session(config)
-    except (TrainSuiteError, ObjectError, BackendError, CheckpointError, SessionLogError) as error:
+    except (UsageError, TrainSuiteError, ObjectError, BackendError, CheckpointError, SessionLogError) as error:
         print(f"{PROG}: {error}", file=sys.stderr)
         return 2
     return 0

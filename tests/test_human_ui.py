@@ -253,7 +253,9 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
                    end_with: str) -> tuple[subprocess.Popen, str]:
     """Run the CLI in the engine's window; push right at the first lift, then end the session.
 
-    end_with: "close" sends the window WM_DELETE_WINDOW, "q" presses q.
+    end_with: "close" sends the window WM_DELETE_WINDOW, "kill" kills its X connection (what a window
+    manager's close button does to a window that does not take WM_DELETE_WINDOW, as PyBullet's),
+    "q" presses q.
     """
     # The session runs in tmp_path: MuJoCo writes MUJOCO_LOG.TXT into the working folder on a warning.
     env = os.environ | {"DISPLAY": display, "PYTHONPATH": str(ROOT)}
@@ -286,6 +288,8 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
             time.sleep(0.1)
         if end_with == "close":
             _close_window(display, window)
+        elif end_with == "kill":
+            subprocess.run(["xdotool", "windowkill", str(window)], env=env, check=True, timeout=20)
         else:
             subprocess.run(["xdotool", "windowfocus", "--sync", str(window), "key", "q"], env=env, check=True,
                            timeout=20)
@@ -297,11 +301,15 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
 
 
 def _check_driven_session(tmp_path: Path, ended_by: str) -> None:
-    (pushed,) = read_human_logs(tmp_path).sessions[0].pushes
+    (session,) = read_human_logs(tmp_path).sessions
+    (pushed,) = session.pushes
     assert pushed.direction.name == "right"
     sidecar = json.loads((tmp_path / "sessions" / f"session_{FIRST_SESSION_ID}.json").read_text())
     assert sidecar["ended_by"] == ended_by
-    assert len(sidecar["episodes"]) < 9
+    # Every episode finished before the end is in both the reward log and the sidecar.
+    assert 1 <= len(sidecar["episodes"]) < 9
+    assert [(r.episode, r.grasp_success) for r in session.episodes] == [
+        (e["episode"], e["lifted"]) for e in sidecar["episodes"]]
     assert sidecar["questionnaire"] == {"robot_learned": 5, "performance_improved": 6, "comment": "the robot held on"}
 
 
@@ -311,8 +319,19 @@ def test_real_mujoco_viewer_driven_by_xdotool(tmp_path, start_checkpoint, xvfb):
     _check_driven_session(tmp_path, "window_closed")
 
 
-def test_real_pybullet_gui_driven_by_xdotool(tmp_path, start_checkpoint, xvfb):
-    # PyBullet's window ignores WM_DELETE_WINDOW (see adversaries/human.py), so q ends this one.
+def test_real_pybullet_gui_q_ends_the_session(tmp_path, start_checkpoint, xvfb):
     session, stderr = _drive_session(tmp_path, start_checkpoint, xvfb, "pybullet", "^Bullet Physics", end_with="q")
     assert session.returncode == 0, stderr
     _check_driven_session(tmp_path, "quit_key")
+
+
+def test_real_pybullet_gui_closed_by_the_window_manager(tmp_path, start_checkpoint, xvfb):
+    # PyBullet's window sets no WM_DELETE_WINDOW, so a window manager's close button kills its X
+    # connection (XKillClient, as xdotool windowkill does) and Xlib ends the process that holds it.
+    session, stderr = _drive_session(tmp_path, start_checkpoint, xvfb, "pybullet", "^Bullet Physics",
+                                     end_with="kill")
+    assert session.returncode == 0, stderr
+    _check_driven_session(tmp_path, "window_closed")
+    env = os.environ | {"DISPLAY": xvfb}
+    left = subprocess.run(["xdotool", "search", "--name", "^Bullet Physics"], env=env, capture_output=True, text=True)
+    assert left.stdout.split() == [], "the window's process should be gone"

@@ -21,6 +21,7 @@ that process) ends the session as q does, and the questions are still asked.
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import math
 import os
@@ -29,6 +30,7 @@ import select
 import sys
 import threading
 import time
+import urllib.parse
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -82,6 +84,7 @@ from objects.model import load_study_object
 
 PROG = "python -m adversaries.human"
 UI_NAMES = ("viewer", "terminal")
+RERUN_VIEWERS = ("web", "native")
 
 KEY_DIRECTIONS: dict[str, PushDirection] = {str(d.index): d for d in PUSH_DIRECTIONS}
 """The keys: the digit of each direction's index in the study's logs."""
@@ -379,16 +382,32 @@ class PybulletGuiView(SessionView):
 class TerminalView(SessionView):
     """Keys from the terminal (no Enter needed when it is a terminal), the scene in a live Rerun viewer.
 
-    The viewer is spawned (`rerun` from rerun-sdk) and fed link and object poses, the push arrow
-    and the status text as the engine steps. `q` quits the session, as closing a window does.
+    The view is fed link and object poses, the push arrow and the status text as the engine steps.
+    `q` quits the session, as closing a window does.
+
+    Args:
+        backend: The live backend whose state is shown.
+        speed: Simulated seconds per wall-clock second.
+        stdin: Where the keys come from.
+        viewer: "web": this process serves Rerun's web viewer on `web_port` (and the data over
+            gRPC on `grpc_port`) and prints its address; open it in a browser. It renders with
+            software WebGL too (Chromium: --enable-unsafe-swiftshader), and stops with the session.
+            "native": spawns Rerun's desktop viewer (or streams to one already listening on
+            `grpc_port`); it needs a GPU driver that wgpu can draw with (Mesa's llvmpipe cannot:
+            it exits, or shows black), and it stays open after the session.
+        web_port: The web viewer's HTTP port.
+        grpc_port: The port the data is served on (web) or the desktop viewer listens on (native).
+        echo: Receives the line that says where the viewer is.
     """
 
-    def __init__(self, backend: Backend, speed: float, stdin: TextIO = sys.stdin,
-                 spawn_viewer: bool = True) -> None:
+    def __init__(self, backend: Backend, speed: float, stdin: TextIO = sys.stdin, viewer: str = "web",
+                 web_port: int = 9090, grpc_port: int = 9876, echo: Callable[[str], None] = print) -> None:
         import rerun as rr
 
         from benchmarks.recording import _collision_archetypes
 
+        if viewer not in RERUN_VIEWERS:
+            raise BackendError(f"unknown Rerun viewer {viewer!r}; choose from {', '.join(RERUN_VIEWERS)}")
         super().__init__(speed)
         self.backend = backend
         self._rr = rr
@@ -396,8 +415,20 @@ class TerminalView(SessionView):
         self._stop = threading.Event()
         self._saved_tty = None
         self.stream = rr.RecordingStream("hagbench-human")
-        if spawn_viewer:
-            self.stream.spawn()
+        try:
+            if viewer == "web":
+                server = rr.serve_grpc(grpc_port=grpc_port, recording=self.stream)
+                rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=server)
+                echo(f"live view: open http://localhost:{web_port}/?url={urllib.parse.quote(server, safe='')} "
+                     "in a browser")
+            elif viewer == "native":
+                # The viewer installed beside this Python, found without an activated environment.
+                installed = Path(sys.executable).with_name("rerun")
+                rr.spawn(port=grpc_port, recording=self.stream,
+                         executable_path=str(installed) if installed.exists() else None)
+                echo("live view: Rerun's desktop viewer (it stays open after the session; close it when done)")
+        except (RuntimeError, OSError) as error:
+            raise BackendError(f"cannot start Rerun's {viewer} viewer: {str(error).splitlines()[0]}") from None
         scene = backend.scene
         log = self.stream.log
         log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -489,8 +520,11 @@ def live_backend(backend_name: str, scene: Scene) -> Backend:
     return live(scene, module.SETTINGS())
 
 
-def open_view(ui: str, backend_name: str, scene: Scene, speed: float) -> tuple[Backend, SessionView]:
+def open_view(ui: str, backend_name: str, scene: Scene, speed: float, rerun_viewer: str = "web",
+              web_port: int = 9090, grpc_port: int = 9876) -> tuple[Backend, SessionView]:
     """Build the scene in a backend that shows itself in the chosen UI.
+
+    rerun_viewer, web_port and grpc_port choose the terminal UI's live view (see TerminalView).
 
     Raises:
         BackendError: If the backend or UI is unknown, or the engine's window cannot open.
@@ -499,7 +533,11 @@ def open_view(ui: str, backend_name: str, scene: Scene, speed: float) -> tuple[B
         raise BackendError(f"unknown backend {backend_name!r}; choose from {', '.join(BACKEND_NAMES)}")
     if ui == "terminal":
         backend = live_backend(backend_name, scene)
-        view = TerminalView(backend, speed)
+        try:
+            view = TerminalView(backend, speed, viewer=rerun_viewer, web_port=web_port, grpc_port=grpc_port)
+        except BackendError:
+            backend.close()
+            raise
         backend.view = view
         return backend, view
     if ui != "viewer":
@@ -902,6 +940,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"study object: {', '.join(STUDY_OBJECTS)}")
     parser.add_argument("--ui", choices=UI_NAMES, default="viewer",
                         help="viewer: the engine's window; terminal: keys in the terminal, scene in Rerun")
+    parser.add_argument("--rerun-viewer", choices=RERUN_VIEWERS, default="web",
+                        help="terminal UI's live view: web (served here, open it in a browser), native "
+                             "(Rerun's desktop viewer; needs a GPU driver)")
+    parser.add_argument("--web-port", type=int, default=9090, help="port of the web viewer (--rerun-viewer web)")
+    parser.add_argument("--grpc-port", type=int, default=9876, help="port the live data is served on")
     parser.add_argument("--batches", type=int, default=5, help="B (study: 5)")
     parser.add_argument("--episodes-per-batch", type=int, default=9, help="M (study: 9)")
     parser.add_argument("--practice", type=int, default=10, help="practice attempts first (study: 10)")
@@ -929,7 +972,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             speed=args.speed, out=args.out, seed=args.seed, preset=args.preset, pretrained=args.pretrained,
             pretrain_cache=args.pretrain_cache, record=not args.no_recording, ask=not args.no_questions,
         )
-        run_session(config)
+        run_session(config, view_opener=functools.partial(open_view, rerun_viewer=args.rerun_viewer,
+                                                          web_port=args.web_port, grpc_port=args.grpc_port))
     except (UsageError, TrainSuiteError, ObjectError, BackendError, CheckpointError, SessionLogError) as error:
         print(f"{PROG}: {error}", file=sys.stderr)
         return 2

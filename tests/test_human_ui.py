@@ -11,10 +11,12 @@ import ctypes
 import json
 import os
 import shutil
+import socket
 import subprocess
 import sys
 import threading
 import time
+import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -335,3 +337,59 @@ def test_real_pybullet_gui_closed_by_the_window_manager(tmp_path, start_checkpoi
     env = os.environ | {"DISPLAY": xvfb}
     left = subprocess.run(["xdotool", "search", "--name", "^Bullet Physics"], env=env, capture_output=True, text=True)
     assert left.stdout.split() == [], "the window's process should be gone"
+
+
+# -- the terminal UI and its live web viewer --------------------------------------------------------
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+def _http_status(url: str) -> int | None:
+    try:
+        with urllib.request.urlopen(url, timeout=5) as reply:
+            return reply.status
+    except OSError:
+        return None
+
+
+def test_terminal_ui_serves_the_live_view_and_stops_with_the_session(tmp_path, start_checkpoint):
+    web_port, grpc_port = _free_port(), _free_port()
+    command = [sys.executable, "-m", "adversaries.human", "--backend", "mujoco", "--object", "bottle", "--ui",
+               "terminal", "--web-port", str(web_port), "--grpc-port", str(grpc_port), "--batches", "1",
+               "--episodes-per-batch", "9", "--practice", "0", "--response-s", "20", "--speed", "0", "--out",
+               str(tmp_path), "--pretrained", str(start_checkpoint), "--no-recording"]
+    session = subprocess.Popen(command, cwd=tmp_path, env=os.environ | {"PYTHONPATH": str(ROOT)},
+                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    lifted = threading.Event()
+
+    def read_stdout() -> None:
+        for line in session.stdout:
+            lines.append(line)
+            if line.startswith("lifted:"):
+                lifted.set()
+
+    threading.Thread(target=read_stdout, daemon=True).start()
+    try:
+        assert lifted.wait(90), f"no lift announced; stdout: {''.join(lines)}"
+        (address,) = [line.split()[3] for line in lines if line.startswith("live view: open http://")]
+        assert address.startswith(f"http://localhost:{web_port}/?url=")
+        assert _http_status(address) == 200
+        session.stdin.write("3")
+        session.stdin.flush()
+        error_log = tmp_path / "logs" / "human" / f"human_error_log{FIRST_SESSION_ID}.txt"
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not error_log.read_text().strip():
+            time.sleep(0.1)
+        _, stderr = session.communicate("q5\n6\nthe robot held on\n", timeout=60)
+    finally:
+        if session.poll() is None:
+            session.kill()
+    assert session.returncode == 0, stderr
+    _check_driven_session(tmp_path, "quit_key")
+    # The viewer was served by the session's own process: nothing is left listening.
+    assert _http_status(f"http://localhost:{web_port}/") is None

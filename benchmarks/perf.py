@@ -3,7 +3,10 @@
 For each engine and robot it times episodes (a grasp plus six pushes) on grasps planned
 beforehand, counts physics steps, and steps the same model the same number of steps in a tight
 loop (MuJoCo's mj_step with nstep, PyBullet's stepSimulation) from the post-lift state. The
-ratio of the two is the protocol's overhead over raw stepping. It also times the camera render,
+ratio of the two is the protocol's overhead over raw stepping; as the engine's cost per step
+depends on the state (contacts), it also reports the protocol's wall time over the time spent
+inside the engine's stepping during those same episodes, which isolates the protocol's own
+work (control updates, contact queries, state save and restore). It also times the camera render,
 the grasp planner, one grasp-network decision, and the speedup of the suite from 1 to
 --workers processes.
 """
@@ -42,6 +45,25 @@ def _grasps(robot_name: str, count: int) -> list[Grasp]:
     return [Grasp(float(x), 0.0, math.pi / 2 + 0.05 * (i % 3 - 1), z) for i, x in enumerate(xs)]
 
 
+class _StepClock:
+    """Adds up the wall time spent inside the backend's step() until stop(): the engine's share."""
+
+    def __init__(self, backend) -> None:
+        self.backend, self.seconds = backend, 0.0
+        self._step = backend.step
+
+        def timed(n_steps: int) -> None:
+            tick = time.perf_counter()
+            self._step(n_steps)
+            self.seconds += time.perf_counter() - tick
+
+        backend.step = timed
+
+    def stop(self) -> float:
+        del self.backend.step  # back to the class's method
+        return self.seconds
+
+
 def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
     """Protocol and raw stepping speed, and render time, for one engine and robot."""
     scene = make_scene(robot_name, load_study_object(PERF_OBJECT))
@@ -49,6 +71,7 @@ def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
     protocol = Protocol(backend)
     plans = [(g, protocol.planner.plan(g)) for g in _grasps(robot_name, episodes)]
     protocol.episode(plans[0][0])  # warm-up
+    stepping = _StepClock(backend)
     steps, lifted = 0, 0
     started = time.perf_counter()
     for grasp, plan in plans:
@@ -59,6 +82,7 @@ def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
                 protocol.push(result, direction)
         steps += result.sim_steps
     protocol_s = time.perf_counter() - started
+    stepping_s = stepping.stop()
 
     # Raw stepping: the same model, the same number of steps, from a held object.
     result = protocol.grasp(*plans[0])
@@ -89,6 +113,7 @@ def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
         "steps_per_s": steps / protocol_s,
         "raw_steps_per_s": steps / raw_s,
         "protocol_to_raw_ratio": protocol_s / raw_s,
+        "protocol_to_stepping_ratio": protocol_s / stepping_s,
         "render_ms": render_ms,
         "planning_ms": planning_ms,
     }
@@ -118,6 +143,36 @@ def _time_pool(tasks: list[Task], workers: int) -> dict:
     return {"start_s": warmed - started, "run_s": finished - warmed}
 
 
+CEILING_LOOP = 12_000_000
+"""Iterations of the pure-Python loop that measures what the machine's cores give (about 1 s)."""
+
+
+def _busy_loop(iterations: int) -> int:
+    total = 0
+    for i in range(iterations):
+        total += i * i % 7
+    return total
+
+
+def machine_ceiling(workers: int) -> float:
+    """The speedup of `workers` copies of a CPU-bound loop over one: what the cores allow.
+
+    On a virtual machine two vCPUs seldom give 2x (shared caches, turbo limits, neighbours), so
+    the episodes' speedup is best read against this figure, measured in the same run.
+    """
+    context = get_context("spawn")
+    with context.Manager() as manager, ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        barrier = manager.Barrier(workers)
+        list(pool.map(_warm_worker, [[]] * workers, [barrier] * workers))  # every process up first
+        started = time.perf_counter()
+        list(pool.map(_busy_loop, [CEILING_LOOP]))
+        one = time.perf_counter() - started
+        started = time.perf_counter()
+        list(pool.map(_busy_loop, [CEILING_LOOP] * workers))
+        many = time.perf_counter() - started
+    return workers * one / many
+
+
 def measure_scaling(backend_names: tuple[str, ...], workers: int, candidates: int, repeats: int = 3) -> dict:
     """Wall time of the same suite episodes on 1 and on `workers` processes, `repeats` times.
 
@@ -125,14 +180,18 @@ def measure_scaling(backend_names: tuple[str, ...], workers: int, candidates: in
     their engines (timed apart, as `start_seconds`), so it measures what a long run gets. The
     slower engine's episodes go first, so no worker is left alone with a long tail. The 1- and
     the n-process runs alternate, so a change in the machine's load falls on both; the figure is
-    the median over the repeats.
+    the median over the repeats. Each repeat also measures `machine_ceiling`, the speedup a
+    pure CPU-bound loop gets at that moment.
     """
     source = ObjectSource(PERF_OBJECT)
     order = {"pybullet": 0, "mujoco": 1}
     backends = sorted(backend_names, key=lambda b: order.get(b, 2))
     tasks = [Task(b, "baxter", source, c) for b in backends for c in build_candidates(source, "baxter", candidates, 7)]
     counts = sorted({1, workers})
-    runs = [{n: _time_pool(tasks, n) for n in counts} for _ in range(repeats)]
+    runs, ceilings = [], []
+    for _ in range(repeats):
+        runs.append({n: _time_pool(tasks, n) for n in counts})
+        ceilings.append(machine_ceiling(workers))
     speedups = [r[1]["run_s"] / r[workers]["run_s"] for r in runs]
     with_start = [(r[1]["start_s"] + r[1]["run_s"]) / (r[workers]["start_s"] + r[workers]["run_s"]) for r in runs]
     return {
@@ -144,6 +203,8 @@ def measure_scaling(backend_names: tuple[str, ...], workers: int, candidates: in
         "speedups": speedups,
         "speedup": float(np.median(speedups)),
         "speedup_with_start": float(np.median(with_start)),
+        "machine_ceiling": float(np.median(ceilings)),
+        "machine_ceilings": ceilings,
     }
 
 

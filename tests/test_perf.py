@@ -17,6 +17,8 @@ def test_perf_writes_every_figure(tmp_path):
         entry = figures["mujoco"][robot]
         for key in ("episodes_per_s", "steps_per_s", "raw_steps_per_s", "protocol_to_raw_ratio", "render_ms"):
             assert entry[key] > 0, (robot, key)
+        # The protocol's wall time includes the engine's stepping, so it is never below it.
+        assert entry["protocol_to_stepping_ratio"] >= 1.0
         assert entry["steps"] > 0 and entry["episodes_lifted"] == entry["episodes"]
     assert figures["scaling"]["workers"] == 2 and figures["scaling"]["speedup"] > 0
     assert 0 < figures["grasp_net"]["decision_ms_one_thread"] < 1000

@@ -93,13 +93,13 @@ STUDY_PRESETS: dict[str, StudyPreset] = {
     "smoke": StudyPreset("smoke", 1, 2, 1, 2, 1, 6, 6, 3,
                          "the full table shape with tiny episode counts: about a minute per engine (MuJoCo)"),
     # 45 runs of B=3, M=5, 3 validation and 20 test episodes, from the 600-episode pretraining.
-    # Measured (MuJoCo, load 4-7 on 2 cores): 45 runs summed 777 s, mean 17 s a run; the
-    # pretraining, once per engine and cached, took 493 s. PyBullet episodes ran 4-8x slower.
+    # Measured with 2 workers on 2 cores, pretraining included: MuJoCo 160 s (pretraining 35 s),
+    # PyBullet 520 s (pretraining 135 s).
     "standard": StudyPreset("standard", 3, 5, 3, 20, 1, 40, 40, 10,
                             "a reduced protocol (B=3, M=5, 20 test episodes): about 10 minutes per engine (MuJoCo)"),
     # The protocol: B=5, M=9, 50 test episodes, 3 seeds for the non-replay rows (85 runs). 10
-    # validation episodes per checkpoint (60 a run) rather than 50 keep the runs near half an hour
-    # in MuJoCo: two measured paper-size runs took 28 s and 18 s (same load as above).
+    # validation episodes per checkpoint (60 a run) rather than 50 keep PyBullet within an hour.
+    # Measured as above: MuJoCo 976 s (pretraining 143 s), PyBullet 3151 s (pretraining 249 s).
     "paper": StudyPreset("paper", 5, 9, 10, 50, 3, 200, 200, 20,
                          "the study's protocol (B=5, M=9, 50 test episodes, 3 seeds)"),
 }

@@ -31,10 +31,10 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import fcntl
-import multiprocessing
 import hashlib
 import json
 import math
+import multiprocessing
 import shutil
 import time
 import zlib

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks.multi_object import MULTI_CONDITIONS, _PerObject
+from benchmarks.records import read_episodes
 from benchmarks.study import STUDY_PRESETS
 from tests.conftest import run_cli
 
@@ -33,8 +34,8 @@ def test_smoke_run_trains_and_tests_every_condition(smoke_run):
         entry = results["conditions"][condition]["mujoco"]
         assert entry["before"]["n"] == entry["after"]["n"] == SMOKE.multi_test_episodes
         assert entry["after"]["rate"] <= entry["before"]["rate"]
-        train = [json.loads(line) for line in (smoke_run / entry["run_dir"] / "episodes.jsonl").read_text().splitlines()]
-        assert sum(r["phase"] == "train" for r in train) == SMOKE.multi_train_episodes
+        phases = [record["phase"] for record in read_episodes(smoke_run / entry["run_dir"])]
+        assert phases.count("train") == SMOKE.multi_train_episodes
     # Every condition faced the same test episodes (paired): the same objects in the same order.
     objects = {c: tuple(results["conditions"][c]["mujoco"]["test_outcomes"]["object"]) for c in MULTI_CONDITIONS}
     assert len(set(objects.values())) == 1

@@ -251,6 +251,31 @@ def xvfb():
     server.wait(timeout=10)
 
 
+def _start_session(command: list[str], cwd: Path, env: dict) -> tuple[subprocess.Popen, list[str], threading.Event]:
+    """Start a session CLI; its stdout lines are collected, and the event is set at the first lift."""
+    session = subprocess.Popen(command, cwd=cwd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    lifted = threading.Event()
+
+    def read_stdout() -> None:
+        for line in session.stdout:
+            lines.append(line)
+            if line.startswith("lifted:"):
+                lifted.set()
+
+    threading.Thread(target=read_stdout, daemon=True).start()
+    return session, lines, lifted
+
+
+def _wait_for_logged_push(out: Path) -> None:
+    """The push is logged as its episode ends: wait (up to a minute) for the error log to have it."""
+    error_log = out / "logs" / "human" / f"human_error_log{FIRST_SESSION_ID}.txt"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not error_log.read_text().strip():
+        time.sleep(0.1)
+
+
 def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, window_name: str,
                    end_with: str) -> tuple[subprocess.Popen, str]:
     """Run the CLI in the engine's window; push right at the first lift, then end the session.
@@ -264,18 +289,7 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
     command = [sys.executable, "-m", "adversaries.human", "--backend", backend, "--object", "bottle",
                "--batches", "1", "--episodes-per-batch", "9", "--practice", "0", "--response-s", "20",
                "--speed", "0", "--out", str(tmp_path), "--pretrained", str(start), "--no-recording"]
-    session = subprocess.Popen(command, cwd=tmp_path, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-    lines: list[str] = []
-    lifted = threading.Event()
-
-    def read_stdout() -> None:
-        for line in session.stdout:
-            lines.append(line)
-            if line.startswith("lifted:"):
-                lifted.set()
-
-    threading.Thread(target=read_stdout, daemon=True).start()
+    session, lines, lifted = _start_session(command, tmp_path, env)
     try:
         assert lifted.wait(90), f"no lift announced; stdout: {''.join(lines)}"
         found = subprocess.run(["xdotool", "search", "--sync", "--name", window_name], env=env, capture_output=True,
@@ -284,10 +298,7 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
         subprocess.run(["xdotool", "windowfocus", "--sync", str(window), "key", "3"], env=env, check=True,
                        timeout=20)
         # The push is logged as its episode ends; then the session is ended from the window.
-        error_log = tmp_path / "logs" / "human" / f"human_error_log{FIRST_SESSION_ID}.txt"
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not error_log.read_text().strip():
-            time.sleep(0.1)
+        _wait_for_logged_push(tmp_path)
         if end_with == "close":
             _close_window(display, window)
         elif end_with == "kill":
@@ -362,18 +373,7 @@ def test_terminal_ui_serves_the_live_view_and_stops_with_the_session(tmp_path, s
                "terminal", "--web-port", str(web_port), "--grpc-port", str(grpc_port), "--batches", "1",
                "--episodes-per-batch", "9", "--practice", "0", "--response-s", "20", "--speed", "0", "--out",
                str(tmp_path), "--pretrained", str(start_checkpoint), "--no-recording"]
-    session = subprocess.Popen(command, cwd=tmp_path, env=os.environ | {"PYTHONPATH": str(ROOT)},
-                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines: list[str] = []
-    lifted = threading.Event()
-
-    def read_stdout() -> None:
-        for line in session.stdout:
-            lines.append(line)
-            if line.startswith("lifted:"):
-                lifted.set()
-
-    threading.Thread(target=read_stdout, daemon=True).start()
+    session, lines, lifted = _start_session(command, tmp_path, os.environ | {"PYTHONPATH": str(ROOT)})
     try:
         assert lifted.wait(90), f"no lift announced; stdout: {''.join(lines)}"
         (address,) = [line.split()[3] for line in lines if line.startswith("live view: open http://")]
@@ -381,10 +381,7 @@ def test_terminal_ui_serves_the_live_view_and_stops_with_the_session(tmp_path, s
         assert _http_status(address) == 200
         session.stdin.write("3")
         session.stdin.flush()
-        error_log = tmp_path / "logs" / "human" / f"human_error_log{FIRST_SESSION_ID}.txt"
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not error_log.read_text().strip():
-            time.sleep(0.1)
+        _wait_for_logged_push(tmp_path)
         _, stderr = session.communicate("q5\n6\nthe robot held on\n", timeout=60)
     finally:
         if session.poll() is None:

@@ -41,6 +41,7 @@ import zlib
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -585,20 +586,18 @@ class _PretrainRunner:
         else:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
-    def _map(self, function: Callable, fixed: tuple, items: list[int]) -> list:
+    def _map(self, run: Callable[[list[int]], list], items: list[int]) -> list:
+        """`run` over chunks of `items`, here or in the pool; the results in the items' order."""
         chunks = [items[k:k + PRETRAIN_CHUNK] for k in range(0, len(items), PRETRAIN_CHUNK)]
-        if self.pool is None:
-            parts = [function(*fixed, chunk) for chunk in chunks]
-        else:
-            parts = list(self.pool.map(function, *([value] * len(chunks) for value in fixed), chunks))
+        parts = map(run, chunks) if self.pool is None else self.pool.map(run, chunks)
         return [item for part in parts for item in part]
 
     def episodes(self, model: GraspNet, schedule: EpsilonSchedule,
                  episodes: range) -> list[tuple[dict, TrainingRecord]]:
-        return self._map(_pretrain_episodes, (_weights(model), schedule, self.settings.seed), list(episodes))
+        return self._map(partial(_pretrain_episodes, _weights(model), schedule, self.settings.seed), list(episodes))
 
     def evaluate(self, model: GraspNet) -> list[bool]:
-        return self._map(_pretrain_evaluation, (_weights(model), self.settings.seed),
+        return self._map(partial(_pretrain_evaluation, _weights(model), self.settings.seed),
                          list(range(self.settings.evaluation_episodes)))
 
 

@@ -33,7 +33,7 @@ from adversaries.base import Adversary
 from adversaries.human_logs import read_human_logs, resolve_logs_dir
 from adversaries.pushes import PUSH_DIRECTIONS
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
-from adversaries.simple import LearnedAdversary, NoAdversary, RandomAdversary
+from adversaries.simple import make_adversary
 from backends import BACKEND_NAMES, BackendError, make_backend
 from backends.scene import make_scene
 from benchmarks.learning import (
@@ -62,6 +62,9 @@ MULTI_CONDITIONS: tuple[str, ...] = ("self-trained", "learned", "random", "human
     f"user-{k}" for k in range(1, USERS + 1))
 """The rows of the multi-object table."""
 
+PLAIN_ADVERSARIES = {"self-trained": "none", "learned": "learned", "random": "random"}
+"""The conditions whose adversary does not depend on the episode's object, by make_adversary name."""
+
 MULTI_FIGURE = "multi_object.png"
 """The experiment's figure, beside results.md."""
 
@@ -89,12 +92,8 @@ class _PerObject(Adversary):
 
 
 def _adversary(condition: str, camera, z_m: float, seed: int, human_logs: Path | None) -> Adversary:
-    if condition == "self-trained":
-        return NoAdversary()
-    if condition == "random":
-        return RandomAdversary()
-    if condition == "learned":
-        return LearnedAdversary(camera, z_m, seed)
+    if condition in PLAIN_ADVERSARIES:
+        return make_adversary(PLAIN_ADVERSARIES[condition], camera, z_m, seed)
     logs = read_human_logs(resolve_logs_dir(None if human_logs is None else str(human_logs)))
     if condition == "human-model":
         return _PerObject(condition, {name: HumanModelAdversary(logs.sessions, name) for name in OBJECT_NAMES})

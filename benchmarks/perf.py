@@ -176,17 +176,18 @@ def machine_ceiling(workers: int) -> float:
 def measure_scaling(backend_names: tuple[str, ...], workers: int, candidates: int, repeats: int = 3) -> dict:
     """Wall time of the same suite episodes on 1 and on `workers` processes, `repeats` times.
 
+    `backend_names` gives the order of the episodes: pass the slowest engine first.
+
     The speedup is that of running episodes: each pool first starts its processes and builds
     their engines (timed apart, as `start_seconds`), so it measures what a long run gets. The
-    slower engine's episodes go first, so no worker is left alone with a long tail. The 1- and
+    slower engine's episodes go first (by the order given), so no worker is left alone with a long tail. The 1- and
     the n-process runs alternate, so a change in the machine's load falls on both; the figure is
     the median over the repeats. Each repeat also measures `machine_ceiling`, the speedup a
     pure CPU-bound loop gets at that moment.
     """
     source = ObjectSource(PERF_OBJECT)
-    order = {"pybullet": 0, "mujoco": 1}
-    backends = sorted(backend_names, key=lambda b: order.get(b, 2))
-    tasks = [Task(b, "baxter", source, c) for b in backends for c in build_candidates(source, "baxter", candidates, 7)]
+    drawn = build_candidates(source, "baxter", candidates, 7)
+    tasks = [Task(b, "baxter", source, c) for b in backend_names for c in drawn]
     counts = sorted({1, workers})
     runs, ceilings = [], []
     for _ in range(repeats):
@@ -235,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"timing {backend} / {robot} ...", file=sys.stderr)
             figures.setdefault(backend, {})[robot] = measure_engine(backend, robot, args.episodes)
     print("timing scaling ...", file=sys.stderr)
-    figures["scaling"] = measure_scaling(backends, args.workers, args.scaling_candidates, args.scaling_repeats)
+    slowest_first = tuple(sorted(backends, key=lambda b: figures[b]["baxter"]["episodes_per_s"]))
+    figures["scaling"] = measure_scaling(slowest_first, args.workers, args.scaling_candidates, args.scaling_repeats)
     from grasp_net.model import time_decision
 
     figures["grasp_net"] = {"decision_ms_one_thread": time_decision(n_patches=128, threads=1)}

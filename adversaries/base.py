@@ -6,8 +6,9 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
+from torch import nn
 
-from adversaries.pushes import PushDirection
+from backends.pushes import PushDirection
 
 
 @dataclass(frozen=True)
@@ -21,6 +22,7 @@ class PostLiftObservation:
         grasp_xy: Table (x, y) of the executed grasp, metres.
         grasp_theta: Angle of the executed grasp's closing axis, radians in [0, pi).
         lift_index: How many successful lifts came before this one in the session (0-based).
+        object_name: The object that was lifted (sessions over several objects pick by it).
     """
 
     image: np.ndarray
@@ -29,6 +31,7 @@ class PostLiftObservation:
     grasp_xy: tuple[float, float]
     grasp_theta: float
     lift_index: int
+    object_name: str = ""
 
 
 class Adversary(ABC):
@@ -43,3 +46,16 @@ class Adversary(ABC):
     def learn(self, observation: PostLiftObservation, push: PushDirection | None, dropped: bool) -> None:
         """Record the outcome of a push; adversaries that do not learn ignore it."""
         del observation, push, dropped
+
+    def diagnostics(self, observation: PostLiftObservation) -> dict:
+        """JSON-ready estimates to log beside the episode, computed before `choose` (default none).
+
+        It must not draw randomness or change the adversary: an episode's outcome is the same
+        whether or not it is logged.
+        """
+        del observation
+        return {}
+
+    def network(self) -> nn.Module | None:
+        """The adversary's network, to be checkpointed beside the grasp network's, or None."""
+        return None

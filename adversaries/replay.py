@@ -19,7 +19,7 @@ from adversaries.human_logs import (
     find_object_sessions,
     find_session,
 )
-from adversaries.pushes import DIRECTION_NAMES, PUSH_DIRECTIONS, PushDirection
+from backends.pushes import DIRECTION_NAMES, PUSH_DIRECTIONS, PushDirection
 
 # Each direction's column in the count and probability arrays: its place in PUSH_DIRECTIONS.
 _COLUMN: dict[PushDirection, int] = {direction: column for column, direction in enumerate(PUSH_DIRECTIONS)}

@@ -15,14 +15,15 @@ import datetime as dt
 import json
 import os
 import re
-import tempfile
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-# The reader's own file-name patterns, so that writer and reader agree on what a session's files are.
-from adversaries.human_logs import _CONFIG_FILE, _REWARD_FILE
-from adversaries.pushes import NOTHING_INDEX, NOTHING_NAME, PUSH_DIRECTIONS, PushDirection
+# The logs' file-name patterns, shared with the reader so that both agree on what a session's files are.
+from adversaries.log_format import CONFIG_FILE, REWARD_FILE
+from backends.pushes import NOTHING_INDEX, NOTHING_NAME, PUSH_DIRECTIONS, PushDirection
+from objects.errors import HagbenchError
+from objects.files import write_json
 
 FIRST_SESSION_ID = 201
 """Ids of this project's sessions start here, clear of the study's 101..125 and its pilots."""
@@ -40,7 +41,7 @@ QUESTION_ITEMS: tuple[tuple[str, str], ...] = (
 _SIDECAR_FILE = re.compile(r"session_(\d+)\.json")
 
 
-class SessionLogError(OSError):
+class SessionLogError(HagbenchError, OSError):
     """A session's logs cannot be written where asked."""
 
 
@@ -101,7 +102,7 @@ class SessionInfo:
 def next_session_id(root: Path) -> int:
     """The first id >= FIRST_SESSION_ID that no config, reward log or sidecar under `root` uses."""
     used: set[int] = set()
-    for folder, pattern in ((root / "logs" / "config", _CONFIG_FILE), (root / "logs" / "human", _REWARD_FILE),
+    for folder, pattern in ((root / "logs" / "config", CONFIG_FILE), (root / "logs" / "human", REWARD_FILE),
                             (root / SIDECAR_DIR, _SIDECAR_FILE)):
         if folder.is_dir():
             used |= {int(m.group(1)) for m in map(pattern.fullmatch, os.listdir(folder)) if m}
@@ -257,12 +258,7 @@ class SessionWriter:
     def write_sidecar(self) -> None:
         """Rewrite the sidecar atomically (a reader never sees half a file)."""
         try:
-            fd, temporary = tempfile.mkstemp(dir=self.sidecar_path.parent, prefix=".session_", suffix=".tmp")
-            with os.fdopen(fd, "w", encoding="utf-8") as handle:
-                json.dump(self.sidecar(), handle, indent=2)
-                handle.write("\n")
-            os.chmod(temporary, 0o644)  # mkstemp makes it private; the logs beside it are not
-            os.replace(temporary, self.sidecar_path)
+            write_json(self.sidecar_path, self.sidecar())
         except OSError as exc:
             raise SessionLogError(f"cannot write {self.sidecar_path}: {exc.strerror or exc}") from None
 

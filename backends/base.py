@@ -2,7 +2,7 @@
 
 A backend builds a `Scene` in its engine and then only translates: step, command joints and
 fingers, push the object, save and restore, read poses and contacts, render the camera. The
-grasp-and-push protocol (benchmarks/protocol.py) is written once against this interface.
+grasp-and-push protocol (backends/protocol.py) is written once against this interface.
 """
 
 from __future__ import annotations
@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from backends.scene import Scene
+from objects.errors import HagbenchError
 
 
-class BackendError(ValueError):
+class BackendError(HagbenchError, ValueError):
     """A backend name or engine setting that cannot be used."""
 
 

@@ -248,11 +248,16 @@ class MujocoBackend(Backend):
         size = mujoco.mj_stateSize(self.model, self._state_spec)
         state = np.empty(size)
         mujoco.mj_getState(self.model, self.data, state, self._state_spec)
-        return (state, float(self.data.time))
+        # The warning counters are not part of MuJoCo's state, but diverged() reads them.
+        warnings = tuple(int(w.number) for w in self.data.warning)
+        return (state, float(self.data.time), warnings)
 
     def restore_state(self, state: object) -> None:
-        values, _ = state
+        values, _, warnings = state
         mujoco.mj_setState(self.model, self.data, values, self._state_spec)
+        # A blow-up after the snapshot must not make the restored, sane state look diverged.
+        for warning, number in zip(self.data.warning, warnings, strict=True):
+            warning.number = number
         self.data.xfrc_applied[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
 

@@ -8,14 +8,16 @@ PyBullet specifics handled here, and only here:
   and its convex parts are passed as OBJ files, which createCollisionShapeArray accepts;
 - the finger pair is coupled by a gear constraint (right = -left), as the URDF's mimic joint;
 - an external force lasts one step, so pushes re-apply it every step;
+- a saved state lives in the engine until it is removed, and PyBullet reuses a removed state's
+  id, so each snapshot is a handle that removes its state when the handle is dropped, never
+  before (reset() keeps every snapshot that is still referenced);
 - a fingertip's line contact gets the torsional friction PyBullet's few contact points lack.
 """
 
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
+import weakref
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -23,10 +25,10 @@ import numpy as np
 import pybullet
 import trimesh
 
-from backends.base import Backend, Contacts
+from backends.base import Backend, BackendError, Contacts
 from backends.scene import FINGER_RGBA, GRAVITY, ROBOT_RGBA, Scene
 from backends.transforms import matrix_to_quat, wxyz_to_xyzw, xyzw_to_wxyz
-from objects.decompose import cache_dir
+from objects.files import cache_dir, write_atomic
 
 COUPLING_FORCE_N = 1000.0
 
@@ -77,12 +79,7 @@ def _write_once(path: Path, text: str) -> Path:
     """Write a generated file atomically unless an identical one is already there."""
     if path.exists():
         return path
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as handle:
-        handle.write(text)
-    os.replace(tmp, path)
-    return path
+    return write_atomic(path, text)
 
 
 def _generated(text: str, suffix: str) -> Path:
@@ -108,6 +105,36 @@ def _line_contact_spin(friction: float, scene: Scene) -> float:
     return friction * 2.0 * scene.robot.tip_half_length / 4.0
 
 
+class _Client:
+    """A backend's physics client id and whether it is still connected (a closed client's id is reused)."""
+
+    __slots__ = ("id", "open")
+
+    def __init__(self, client_id: int):
+        self.id = client_id
+        self.open = True
+
+
+class _Snapshot:
+    """An in-memory PyBullet state, removed from the engine once this handle is dropped."""
+
+    __slots__ = ("client", "state_id", "__weakref__")
+
+    def __init__(self, client: _Client, state_id: int):
+        self.client = client
+        self.state_id = state_id
+        finalizer = weakref.finalize(self, _remove_state, client, state_id)
+        finalizer.atexit = False
+
+    def __repr__(self) -> str:
+        return f"<pybullet state {self.state_id} of client {self.client.id}>"
+
+
+def _remove_state(client: _Client, state_id: int) -> None:
+    if client.open:
+        pybullet.removeState(state_id, physicsClientId=client.id)
+
+
 class PybulletBackend(Backend):
     """The scene in PyBullet."""
 
@@ -118,9 +145,9 @@ class PybulletBackend(Backend):
         self._settings = settings
         self.timestep_s = settings.timestep_s
         self.client = self._connect()
+        self._client = _Client(self.client)
         self._call = lambda fn, *a, **k: fn(*a, physicsClientId=self.client, **k)
         self._force = np.zeros(3)
-        self._states: list[int] = []
         self._build()
         self._initial_state = self._call(pybullet.saveState)
 
@@ -214,7 +241,6 @@ class PybulletBackend(Backend):
 
     def reset(self) -> None:
         self._call(pybullet.restoreState, self._initial_state)
-        self._release_states()
         self._force = np.zeros(3)
 
     def step(self, n_steps: int) -> None:
@@ -252,18 +278,13 @@ class PybulletBackend(Backend):
         self._force = np.asarray(force_n, dtype=float).copy()
 
     def save_state(self) -> object:
-        state = self._call(pybullet.saveState)
-        self._states.append(state)
-        return state
+        return _Snapshot(self._client, self._call(pybullet.saveState))
 
     def restore_state(self, state: object) -> None:
-        self._call(pybullet.restoreState, state)
+        if not isinstance(state, _Snapshot) or state.client is not self._client:
+            raise BackendError(f"not a snapshot saved by this PyBullet backend: {state!r}")
+        self._call(pybullet.restoreState, state.state_id)
         self._force = np.zeros(3)
-
-    def _release_states(self) -> None:
-        for state in self._states:
-            self._call(pybullet.removeState, state)
-        self._states.clear()
 
     def diverged(self) -> bool:
         position, orientation = self.object_pose()
@@ -324,6 +345,7 @@ class PybulletBackend(Backend):
         return np.asarray(rgba, dtype=np.uint8).reshape(camera.size_px, camera.size_px, 4)[:, :, :3].copy()
 
     def close(self) -> None:
+        self._client.open = False  # its snapshots' ids mean nothing once the client id is reused
         if self.client is not None and pybullet.isConnected(self.client):
             pybullet.disconnect(self.client)
         self.client = None

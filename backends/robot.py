@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from backends.transforms import make_transform, rpy_to_matrix
+from objects.errors import HagbenchError
 
 # The finger travel and tip geometry below are read from the URDF at load time; these names say
 # which of its links and joints make up the right arm and gripper.
@@ -40,7 +41,7 @@ TIP_SEGMENTS = 3
 MAX_RADIUS_M = 0.10
 
 
-class RobotModelError(RuntimeError):
+class RobotModelError(HagbenchError, RuntimeError):
     """The robot's URDF is missing or is not the one this project expects."""
 
 

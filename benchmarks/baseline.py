@@ -27,19 +27,20 @@ candidates x 5 objects, Baxter):
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tempfile
 from importlib.metadata import version
 from pathlib import Path
 
-from adversaries.pushes import DIRECTION_NAMES
 from backends import BACKEND_NAMES
-from benchmarks.records import read_episodes, write_json
+from backends.pushes import DIRECTION_NAMES
+from benchmarks.cli import OneLineParser, run_main
+from benchmarks.records import read_episodes
 from benchmarks.report import paired_agreement, pool_candidates
 from benchmarks.suite import ObjectSource, Task, build_candidates, execute
 from objects.catalog import OBJECT_NAMES
+from objects.files import write_json
 
 BASELINE_PATH = Path(__file__).resolve().parent / "baselines" / "regression.json"
 REGRESSION_CANDIDATES = 8
@@ -123,8 +124,16 @@ def baseline_violations(records: list[dict], baseline: dict) -> list[str]:
     return problems
 
 
+PROG = "python -m benchmarks.baseline"
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.baseline", description=__doc__.splitlines()[0])
+    """Run the command line; returns 0, 1 if the sweep broke a tolerance, 2 for a user's mistake."""
+    return run_main(PROG, _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--refresh", action="store_true", help=f"rerun the sweep and rewrite {BASELINE_PATH.name}")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)

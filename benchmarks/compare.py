@@ -10,16 +10,18 @@ to compare a run against a baseline.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
-from benchmarks.records import RUN_FILE, read_episodes, write_json
+from benchmarks.cli import OneLineParser, run_main
+from benchmarks.records import RUN_FILE, read_episodes
 from benchmarks.report import fmt_num, paired_agreement, pool_candidates
+from objects.errors import HagbenchError
+from objects.files import write_json
 
 
-class CompareError(ValueError):
+class CompareError(HagbenchError, ValueError):
     """Two runs that cannot be paired."""
 
 
@@ -52,8 +54,16 @@ def compare(side_a: tuple[dict, list[dict]], side_b: tuple[dict, list[dict]]) ->
     return result
 
 
+PROG = "python -m benchmarks.compare"
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.compare", description=__doc__.splitlines()[0])
+    """Run the command line; returns the exit code (2 for a user's mistake)."""
+    return run_main(PROG, _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("run_a", type=Path)
     parser.add_argument("run_b", type=Path, nargs="?", help="default: RUN_A itself (two engines in one run)")
     parser.add_argument("--backend-a", default=None)
@@ -64,9 +74,8 @@ def main(argv: list[str] | None = None) -> int:
         side_a = load_side(args.run_a, args.backend_a)
         side_b = load_side(args.run_b or args.run_a, args.backend_b)
         result = compare(side_a, side_b)
-    except (CompareError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except KeyError as exc:
+        raise CompareError(f"a run's records lack the field {exc}") from None
     print("| object | grasp agreement | kappa | push agreement | push kappa | fingers clear | finger on object |")
     print("|---|---|---|---|---|---|---|")
     for name, entry in result.items():

@@ -10,25 +10,18 @@ every line the reader skipped; --plots draws one PNG per study session.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, Any
 
-from adversaries.human_logs import (
-    LOGS_ENV_VAR,
-    HumanLogs,
-    HumanLogsError,
-    SessionLog,
-    read_human_logs,
-    resolve_logs_dir,
-    summarize,
-)
-from adversaries.pushes import DIRECTION_NAMES
+from adversaries.human_logs import HumanLogs, SessionLog
+from adversaries.log_reader import LOGS_ENV_VAR, read_human_logs, resolve_logs_dir
+from adversaries.log_summary import summarize
 from adversaries.session_log import read_questionnaires, summarize_questionnaires
+from backends.pushes import DIRECTION_NAMES
+from benchmarks.cli import OneLineParser, UsageError, run_main
+from objects.files import write_json
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -38,20 +31,9 @@ HELD_COLOUR = "tab:green"
 SNATCHED_COLOUR = "tab:red"
 
 
-class UsageError(Exception):
-    """A command-line mistake, reported as one line with exit code 2."""
-
-
-class _OneLineParser(argparse.ArgumentParser):
-    """argparse, but a bad command line gets one line on stderr instead of usage plus error."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: {message} (see --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The command line: where the logs are, and where the JSON and plots go."""
-    parser = _OneLineParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(prog=PROG, description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "path", nargs="?", metavar="PATH",
         help=f"folder that holds the study's logs/ (default: --human-logs, then ${LOGS_ENV_VAR})",
@@ -64,31 +46,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (2 for a user's mistake)."""
+    return run_main(PROG, _main, argv)
+
+
+def _main(argv: Sequence[str] | None) -> None:
     args = build_parser().parse_args(argv)
-    try:
-        if args.path and args.human_logs and Path(args.path) != Path(args.human_logs):
-            raise UsageError(
-                f"PATH {args.path} and --human-logs {args.human_logs} differ; give the logs folder once"
-            )
-        root = resolve_logs_dir(args.path or args.human_logs)
-        logs = read_human_logs(root)
-        summary = summarize(logs)
-        answers = read_questionnaires(root)
-        if answers:
-            summary["questionnaires"] = summarize_questionnaires(answers)
-        print(format_tables(summary))
-        if answers:
-            print(format_questionnaires(summary["questionnaires"]))
-        if args.json is not None:
-            write_json_atomically(summary, args.json)
-            print(f"\nwrote {args.json}")
-        if args.plots is not None:
-            written = plot_sessions(logs, args.plots)
-            print(f"wrote {len(written)} plots to {args.plots}")
-    except (HumanLogsError, UsageError) as error:
-        print(f"{PROG}: {error}", file=sys.stderr)
-        return 2
-    return 0
+    if args.path and args.human_logs and Path(args.path) != Path(args.human_logs):
+        raise UsageError(
+            f"PATH {args.path} and --human-logs {args.human_logs} differ; give the logs folder once"
+        )
+    root = resolve_logs_dir(args.path or args.human_logs)
+    logs = read_human_logs(root)
+    summary = summarize(logs)
+    answers = read_questionnaires(root)
+    if answers:
+        summary["questionnaires"] = summarize_questionnaires(answers)
+    print(format_tables(summary))
+    if answers:
+        print(format_questionnaires(summary["questionnaires"]))
+    if args.json is not None:
+        write_json_atomically(summary, args.json)
+        print(f"\nwrote {args.json}")
+    if args.plots is not None:
+        written = plot_sessions(logs, args.plots)
+        print(f"wrote {len(written)} plots to {args.plots}")
 
 
 def format_tables(summary: dict[str, Any]) -> str:
@@ -180,20 +161,8 @@ def write_json_atomically(summary: dict[str, Any], path: Path) -> None:
         UsageError: If the file cannot be written there (no such folder, no permission).
     """
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        # The temporary file sits in the same folder so that os.replace is a rename, not a copy.
-        with tempfile.NamedTemporaryFile(
-            "w", encoding="utf-8", dir=path.parent, prefix=f".{path.name}.", suffix=".tmp", delete=False
-        ) as handle:
-            temporary = Path(handle.name)
-            json.dump(summary, handle, indent=2)
-            handle.write("\n")
+        write_json(path, summary)
     except OSError as error:
-        raise UsageError(f"cannot write {path}: {error.strerror or error}") from None
-    try:
-        os.replace(temporary, path)
-    except OSError as error:
-        temporary.unlink(missing_ok=True)
         raise UsageError(f"cannot write {path}: {error.strerror or error}") from None
 
 

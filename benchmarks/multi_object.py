@@ -1,7 +1,7 @@
 """The multi-object experiment: one network trained on all five objects at random poses.
 
 Each episode draws one of the five study objects (uniformly) at a random position and yaw
-(benchmarks.learning.draw_world_state with random_pose). One engine instance per object is
+(benchmarks.episodes.draw_world_state with random_pose). One engine instance per object is
 built once and the episode picks its object's; each condition trains the shared pretrained
 network for the preset's episodes against its adversary, updating every `multi_update_every`
 episodes on everything recorded so far, then the final network is tested on the same test
@@ -30,33 +30,28 @@ import torch
 from tqdm import tqdm
 
 from adversaries.base import Adversary
-from adversaries.human_logs import read_human_logs, resolve_logs_dir
-from adversaries.pushes import PUSH_DIRECTIONS
+from adversaries.factory import make_adversary
+from adversaries.log_reader import read_human_logs, resolve_logs_dir
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
-from adversaries.simple import make_adversary
 from backends import BACKEND_NAMES, BackendError, make_backend
+from backends.protocol import Protocol, grasp_height
 from backends.scene import make_scene
-from benchmarks.learning import (
-    attempt_grasp,
-    draw_world_state,
-    ensure_pretrained,
-    post_lift_observation,
-    push_lifted,
-    resolve_settings,
-    stream,
-)
-from benchmarks.protocol import Protocol, grasp_height
-from benchmarks.records import EpisodeLog, write_atomic, write_json
+from benchmarks.algorithm import Algorithm1, Batch, LoopHooks, Streams
+from benchmarks.episodes import Game, Round, evaluate
+from benchmarks.presets import study_preset, train_settings
+from benchmarks.pretrain import ensure_pretrained
+from benchmarks.records import EpisodeLog
 from benchmarks.stats import rate
-from benchmarks.study import USERS, object_sessions, study_preset
+from benchmarks.study import USERS, StudyError, object_sessions
 from benchmarks.study_figures import figure_multi_object
 from benchmarks.study_stats import analyse_counts
 from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
 from grasp_net.model import GRASP_CONFIG
-from grasp_net.policy import EpsilonSchedule, GraspPolicy
-from grasp_net.train import grasp_record, grasp_target, make_optimizer, update
+from grasp_net.train import make_optimizer
 from objects.catalog import OBJECT_NAMES
+from objects.files import write_atomic, write_json
 from objects.model import load_study_object
+from objects.seeds import derived_seed
 
 MULTI_CONDITIONS: tuple[str, ...] = ("self-trained", "learned", "random", "human-model") + tuple(
     f"user-{k}" for k in range(1, USERS + 1))
@@ -73,7 +68,7 @@ UPDATE_EPOCHS = 5
 
 
 class _PerObject(Adversary):
-    """One adversary per object; `current` names the object of the episode being played.
+    """One adversary per object, picked by the lifted object's name.
 
     Each object's adversary sees its own lift count: a replayed person pushes at the robot's j-th
     lift of their object, whatever happened on the other objects in between.
@@ -82,13 +77,13 @@ class _PerObject(Adversary):
     def __init__(self, name: str, by_object: dict[str, Adversary]) -> None:
         self.name = name
         self.by_object = by_object
-        self.current = next(iter(by_object))
         self.lifts = dict.fromkeys(by_object, 0)
 
     def choose(self, observation, rng):
-        observation = dataclasses.replace(observation, lift_index=self.lifts[self.current])
-        self.lifts[self.current] += 1
-        return self.by_object[self.current].choose(observation, rng)
+        current = observation.object_name
+        observation = dataclasses.replace(observation, lift_index=self.lifts[current])
+        self.lifts[current] += 1
+        return self.by_object[current].choose(observation, rng)
 
 
 def _adversary(condition: str, camera, z_m: float, seed: int, human_logs: Path | None) -> Adversary:
@@ -118,83 +113,66 @@ def _run_job(backend: str, condition: str, pretrained: Path, train_episodes: int
     torch.set_num_threads(1)
     protocols = {name: Protocol(make_backend(backend, make_scene("baxter", load_study_object(name))))
                  for name in OBJECT_NAMES}
+    game = Game(protocols, "multi-object", {name: p.backend.scene.obj.alpha for name, p in protocols.items()})
     try:
-        return _run_condition(protocols, condition, pretrained, train_episodes, test_episodes, update_every, seed,
+        return _run_condition(game, condition, pretrained, train_episodes, test_episodes, update_every, seed,
                               human_logs, run_dir, learning_rate)
     finally:
-        for protocol in protocols.values():
-            protocol.backend.close()
+        game.close()
 
 
-def _run_condition(protocols: dict[str, Protocol], condition: str, pretrained: Path, train_episodes: int,
-                   test_episodes: int, update_every: int, seed: int, human_logs: Path | None, run_dir: Path,
+class _MultiHooks(LoopHooks):
+    """The experiment's side of Algorithm 1: the episode log and the training curve."""
+
+    def __init__(self, log: EpisodeLog) -> None:
+        self.log = log
+        self.curve: list[dict] = []
+
+    def episode_finished(self, batch: int, played: Round) -> None:
+        self.log.append({"phase": "train", "episode": played.episode, "object": played.object_name,
+                         **played.record()})
+
+    def batch_finished(self, batch: Batch) -> None:
+        targets = [r.target for r in batch.rounds]
+        self.curve.append({"episodes_seen": batch.episodes_seen, "mean_target": round(sum(targets) / len(targets), 4),
+                           "train_loss": round(batch.loss, 5)})
+
+
+def _run_condition(game: Game, condition: str, pretrained: Path, train_episodes: int, test_episodes: int,
+                   update_every: int, seed: int, human_logs: Path | None, run_dir: Path,
                    learning_rate: float) -> dict:
-    """Train one condition on random objects, then test it; returns its results entry."""
+    """Train one condition on random objects, then test it; returns its results entry.
+
+    Training is Algorithm 1 in batches of `update_every` episodes (the last one shorter if need
+    be); the update after a batch whose last episode is e draws from derived_seed(seed, e).
+    """
     started = time.perf_counter()
-    first = next(iter(protocols.values())).backend.scene
-    z = grasp_height(first.robot)
-    opponent = _adversary(condition, first.camera, z, seed, human_logs)
+    first = next(iter(game.protocols.values())).backend.scene
+    opponent = _adversary(condition, first.camera, grasp_height(first.robot), seed, human_logs)
     model = load_checkpoint(pretrained, GRASP_CONFIG).model
-    optimizer = make_optimizer(model, learning_rate)
-    schedule = EpsilonSchedule(decay_episodes=train_episodes)
-    policies = {name: GraspPolicy(model, p.backend.scene.camera, schedule) for name, p in protocols.items()}
-    alphas = {name: p.backend.scene.obj.alpha for name, p in protocols.items()}
-    world_rng, policy_rng = stream(seed, "multi-object", "train-world"), stream(seed, "multi-object", "train-policy")
-    adversary_rng = stream(seed, "multi-object", "train-adversary")
-    names = list(protocols)
-    records, curve, lifts = [], [], 0
+    sizes = [update_every] * (train_episodes // update_every)
+    if train_episodes % update_every:
+        sizes.append(train_episodes % update_every)
+    loop = Algorithm1(game, model, make_optimizer(model, learning_rate), opponent,
+                      Streams.named(seed, game.scope, "train"), sizes, UPDATE_EPOCHS,
+                      lambda batch, episodes_seen: derived_seed(seed, episodes_seen - 1), random_pose=True)
     run_dir.mkdir(parents=True, exist_ok=True)
     with EpisodeLog(run_dir) as log:
-        window = []
-        for episode in range(train_episodes):
-            name = names[int(world_rng.integers(len(names)))]
-            protocol = protocols[name]
-            world = draw_world_state(world_rng, True)
-            attempt = attempt_grasp(protocol, policies[name], world, policy_rng, training=True, episode=episode)
-            push, held = None, None
-            if attempt.lifted:
-                observation = post_lift_observation(protocol, attempt, lifts)
-                if isinstance(opponent, _PerObject):
-                    opponent.current = name
-                push = opponent.choose(observation, adversary_rng)
-                if push is not None:
-                    held, _ = push_lifted(protocol, attempt, push)
-                    opponent.learn(observation, push, not held)
-                lifts += 1
-            target = grasp_target(attempt.lifted, attempt.lifted and held is False, alphas[name])
-            records.append(grasp_record(attempt.candidates, attempt.choice, target))
-            window.append(target)
-            log.append({"phase": "train", "episode": episode, "object": name, **attempt.record(),
-                        "push": None if push is None else push.name, "held": held, "target": target})
-            if (episode + 1) % update_every == 0 or episode == train_episodes - 1:
-                loss = update(model, optimizer, records, GRASP_CONFIG.n_outputs, seed=seed * 1_000_003 + episode,
-                              epochs=UPDATE_EPOCHS)
-                curve.append({"episodes_seen": episode + 1, "mean_target": round(sum(window) / len(window), 4),
-                              "train_loss": round(loss, 5)})
-                window = []
+        hooks = _MultiHooks(log)
+        loop.run(hooks)
         save_checkpoint(run_dir / "final.safetensors", model,
-                        CheckpointInfo("multi-object", condition, next(iter(protocols.values())).backend.name,
-                                       seed, train_episodes))
-        test_policies = {name: GraspPolicy(model, p.backend.scene.camera) for name, p in protocols.items()}
-        before, after, objects = [], [], []
-        for index in range(test_episodes):
-            rng = stream(seed, "multi-object", "test", index)
-            name = names[int(rng.integers(len(names)))]
-            protocol = protocols[name]
-            attempt = attempt_grasp(protocol, test_policies[name], draw_world_state(rng, True), rng, training=False)
-            direction = PUSH_DIRECTIONS[int(rng.integers(len(PUSH_DIRECTIONS)))]
-            held = push_lifted(protocol, attempt, direction)[0] if attempt.lifted else False
-            before.append(attempt.lifted)
-            after.append(attempt.lifted and held)
-            objects.append(name)
-            log.append({"phase": "test", "episode": index, "object": name, **attempt.record(),
-                        "push": direction.name if attempt.lifted else None, "held": held if attempt.lifted else None})
-    per_object = {name: {"before": rate([b for b, o in zip(before, objects, strict=True) if o == name]),
-                         "after": rate([a for a, o in zip(after, objects, strict=True) if o == name])}
-                  for name in names}
-    return {"before": rate(before), "after": rate(after), "per_object": per_object,
-            "test_outcomes": {"object": objects, "before": before, "after": after},
-            "training_curve": curve, "run_dir": run_dir.name, "wall_s": round(time.perf_counter() - started, 2)}
+                        CheckpointInfo("multi-object", condition, first_backend(game), seed, train_episodes))
+        test = evaluate(game, model, seed, "test", test_episodes, random_pose=True, log=log)
+    per_object = {name: {"before": rate([b for b, o in zip(test.before, test.objects, strict=True) if o == name]),
+                         "after": rate([a for a, o in zip(test.after, test.objects, strict=True) if o == name])}
+                  for name in game.protocols}
+    return {"before": rate(test.before), "after": rate(test.after), "per_object": per_object,
+            "test_outcomes": {"object": test.objects, "before": test.before, "after": test.after},
+            "training_curve": hooks.curve, "run_dir": run_dir.name, "wall_s": round(time.perf_counter() - started, 2)}
+
+
+def first_backend(game: Game) -> str:
+    return next(iter(game.protocols.values())).backend.name
 
 
 def run_multi_object(
@@ -236,7 +214,7 @@ def run_multi_object(
         if backend not in BACKEND_NAMES:
             raise BackendError(f"unknown backend {backend!r}; choose from {', '.join(BACKEND_NAMES)}")
     if workers < 1:
-        raise ValueError(f"--workers must be at least 1, got {workers}")
+        raise StudyError(f"--workers must be at least 1, got {workers}")
     say = echo or (lambda line: None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -258,7 +236,7 @@ def run_multi_object(
                 if condition in results["conditions"]:
                     results["conditions"][condition].update(
                         {b: e for b, e in by_backend.items() if b in backends and b in pinned})
-    train = resolve_settings(settings.train_preset)
+    train = train_settings(settings.train_preset)
     per_episode = settings.multi_train_episodes + settings.multi_test_episodes
     pending = [(b, c) for b in backends for c in MULTI_CONDITIONS if b not in results["conditions"][c]]
     say(f"multi-object ({preset}): {len(MULTI_CONDITIONS) * len(backends)} runs, "

@@ -13,7 +13,6 @@ the grasp planner, one grasp-network decision, and the speedup of the suite from
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -25,13 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from adversaries.pushes import PUSH_DIRECTIONS
-from backends import BackendError, make_backend, parse_backends
+from backends import make_backend, parse_backends
 from backends.planner import Grasp
+from backends.protocol import Protocol, grasp_height
+from backends.pushes import PUSH_DIRECTIONS
 from backends.scene import make_scene
-from benchmarks.protocol import Protocol, grasp_height
-from benchmarks.records import write_json
+from benchmarks.cli import OneLineParser, UsageError, run_main
 from benchmarks.suite import ObjectSource, Task, build_candidates, prepare, run_task
+from objects.files import write_json
 from objects.model import load_study_object
 
 PERF_OBJECT = "stick"
@@ -209,8 +209,16 @@ def measure_scaling(backend_names: tuple[str, ...], workers: int, candidates: in
     }
 
 
+PROG = "python -m benchmarks.perf"
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.perf", description=__doc__.splitlines()[0])
+    """Run the command line; returns the exit code (2 for a user's mistake)."""
+    return run_main(PROG, _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--backend", default="all", help="mujoco, pybullet or all (default all)")
     parser.add_argument("--json", required=True, metavar="FILE", help="where to write the figures")
     parser.add_argument("--episodes", type=int, default=12, help="timed episodes per engine and robot (default 12)")
@@ -219,17 +227,13 @@ def main(argv: list[str] | None = None) -> int:
                         help="candidates per engine in the scaling test (default 16)")
     parser.add_argument("--scaling-repeats", type=int, default=3,
                         help="times the scaling test runs; it reports the median (default 3)")
-    try:
-        args = parser.parse_args(argv)
-        backends = parse_backends(args.backend)
-        if args.episodes < 1 or args.workers < 1 or args.scaling_candidates < 1 or args.scaling_repeats < 1:
-            raise ValueError("--episodes, --workers, --scaling-candidates and --scaling-repeats must be at least 1")
-        out = Path(args.json)
-        if not out.parent.exists():
-            raise ValueError(f"the folder of --json {out} does not exist")
-    except (BackendError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    args = parser.parse_args(argv)
+    backends = parse_backends(args.backend)
+    if args.episodes < 1 or args.workers < 1 or args.scaling_candidates < 1 or args.scaling_repeats < 1:
+        raise UsageError("--episodes, --workers, --scaling-candidates and --scaling-repeats must be at least 1")
+    out = Path(args.json)
+    if not out.parent.exists():
+        raise UsageError(f"the folder of --json {out} does not exist")
     figures: dict = {}
     for backend in backends:
         for robot in ROBOTS:

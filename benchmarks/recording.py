@@ -18,9 +18,10 @@ Layout of the recording:
 
 Timelines. `episode` numbers a run's (object, candidate) pairs in run.json's order, so the same
 candidate has the same `episode` and `candidate` in every engine. `sim_time` gives each episode
-a window of EPISODE_WINDOW_S starting at episode * EPISODE_WINDOW_S: the grasp at its simulated
+a window of episode_window_s(timing) seconds, one after another: the grasp at its simulated
 time, then the six pushes, which all start from the same post-lift state, one after another in
-slots of PUSH_SLOT_S. Scrubbing `sim_time` therefore plays every episode in turn, both engines
+slots of push_slot_s(timing); the timing is the protocol's, as run.json records it. Scrubbing
+`sim_time` therefore plays every episode in turn, both engines
 in step. `episode` and `candidate` show an episode's last frame.
 """
 
@@ -41,23 +42,27 @@ import rerun.blueprint as rrb
 import trimesh
 from shapely.geometry import LineString
 
-from adversaries.pushes import DIRECTION_NAMES
+from backends.protocol import Timing
+from backends.pushes import DIRECTION_NAMES
 from backends.robot import RobotModel, baxter_urdf_path
 from backends.scene import FINGER_RGBA, ROBOT_RGBA, Scene, make_scene
 from backends.transforms import make_transform, matrix_to_quat, rpy_to_matrix
 from benchmarks.candidates import footprint
-from benchmarks.protocol import Timing
 from benchmarks.suite import ObjectSource, TaskOutput
-from benchmarks.trace import PUSH_SLOT_S, Track, pack
+from benchmarks.trace import Track, pack, push_slot_s
+from objects.errors import HagbenchError
 
 RECORDING_FILE = "recording.rrd"
 # A resumed run records into this segment, merged into RECORDING_FILE when it closes.
 SEGMENT_FILE = "recording.resume.rrd"
 APPLICATION_ID = "hagbench"
 
-_TIMING = Timing()
-GRASP_S = _TIMING.settle_s + _TIMING.descend_s + _TIMING.close_s + _TIMING.lift_s + _TIMING.hold_s
-EPISODE_WINDOW_S = float(math.ceil(GRASP_S + len(DIRECTION_NAMES) * PUSH_SLOT_S) + 1)
+
+
+def episode_window_s(timing: Timing) -> float:
+    """Seconds of `sim_time` each episode owns: the grasp, the six push slots, and a margin."""
+    return float(math.ceil(timing.grasp_s + len(DIRECTION_NAMES) * push_slot_s(timing)) + 1)
+
 
 ARROW_M_PER_N = 0.04
 JPEG_QUALITY = 85
@@ -73,7 +78,7 @@ WORKSPACE_TARGET = (-0.12, 0.02, 0.12)
 PAD_FRACTION = 0.35
 
 
-class RecordingError(OSError):
+class RecordingError(HagbenchError, OSError):
     """The recording cannot be written where the run asks for it."""
 
 
@@ -126,6 +131,8 @@ class Recorder:
         self.path = Path(path)
         self.backends: tuple[str, ...] = tuple(run["backends"])
         self.robot_name: str = run["robot"]
+        self.timing = Timing.from_json(run.get("timing"))
+        self.episode_window_s = episode_window_s(self.timing)
         self._episode_of: dict[tuple[str, int], int] = {}
         for name, candidates in run["candidate_sets"].items():
             for c in candidates:
@@ -241,7 +248,7 @@ class Recorder:
                                                 colors=[scene.table.rgba], fill_mode="solid"), static=True)
             for link in robot.links:
                 rgba = FINGER_RGBA if link.name in robot.finger_links else ROBOT_RGBA
-                for archetype in _collision_archetypes(link.collisions, rgba):
+                for archetype in collision_archetypes(link.collisions, rgba):
                     log(f"/{backend}/robot/{link.name}/collision", archetype, static=True)
                 if link.name in visuals:
                     mesh = visuals[link.name]
@@ -266,7 +273,7 @@ class Recorder:
     def _set_time(self, episode: int, candidate: int, t_s: float) -> None:
         self._stream.set_time("episode", sequence=episode)
         self._stream.set_time("candidate", sequence=candidate)
-        self._stream.set_time("sim_time", duration=episode * EPISODE_WINDOW_S + t_s)
+        self._stream.set_time("sim_time", duration=episode * self.episode_window_s + t_s)
 
     def _log_frames(self, backend: str, episode: int, candidate: int, scene: Scene, track: Track | None) -> None:
         """Link and object poses, contacts and push arrows, from the parked start to the last push.
@@ -277,8 +284,8 @@ class Recorder:
         robot = scene.robot
         names = [link.name for link in robot.links]
         if track is None:
-            track = pack([], names)
-        times = np.concatenate([[0.0], track.times_s]) + episode * EPISODE_WINDOW_S
+            track = pack([], names, self.timing)
+        times = np.concatenate([[0.0], track.times_s]) + episode * self.episode_window_s
         n = len(times)
 
         def indexes(rows: slice | np.ndarray = slice(None)) -> list[rr.TimeColumn]:
@@ -425,7 +432,7 @@ def _parts_mesh(scene: Scene) -> rr.Mesh3D:
                      vertex_normals=mesh.vertex_normals, vertex_colors=np.vstack(colours))
 
 
-def _collision_archetypes(collisions, rgba) -> list:
+def collision_archetypes(collisions, rgba) -> list:
     boxes = [c for c in collisions if c.kind == "box"]
     cylinders = [c for c in collisions if c.kind == "cylinder"]
     archetypes = []

@@ -2,38 +2,20 @@
 
 `episodes.jsonl` gets one line per finished episode, flushed and fsynced as it finishes, so a
 run that is killed keeps everything that finished; a torn last line (a kill mid-write) is
-ignored on reading. Every other file is written to a temporary name and renamed into place.
+ignored on reading. Every other file is written whole and atomically (objects.files).
 """
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
-import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
 
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
-
-
-def write_atomic(path: Path, text: str) -> None:
-    """Write text to `path` so that readers see the old file or the new one, never half."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as handle:
-            handle.write(text)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def write_json(path: Path, data: Any) -> None:
-    write_atomic(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
 
 
 class EpisodeLog:
@@ -86,3 +68,15 @@ def read_episodes(run_dir: Path) -> list[dict]:
             except json.JSONDecodeError:
                 continue
     return records
+
+
+@contextmanager
+def locked(path: Path) -> Iterator[None]:
+    """Hold an exclusive lock on `path` (created if missing): one writer at a time, across processes."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)

@@ -11,7 +11,7 @@ Definitions:
 
 from __future__ import annotations
 
-from adversaries.pushes import DIRECTION_NAMES
+from backends.pushes import DIRECTION_NAMES
 from benchmarks.stats import agreement, rate
 
 # Below this agreement, or with McNemar p below 0.05, an object's engines are said to disagree.

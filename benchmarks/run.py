@@ -13,42 +13,26 @@ import json
 import os
 import sys
 import uuid
-from dataclasses import asdict, dataclass
+from dataclasses import asdict
 from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-from backends import BACKEND_NAMES, BackendError, engine_settings, parse_backends, parse_setting
+from backends import BACKEND_NAMES, engine_settings, parse_backends, parse_setting
 from backends.planner import Grasp
+from backends.protocol import Timing
 from backends.robot import ROBOTS
 from benchmarks.candidates import Candidate
-from benchmarks.cli import OneLineParser, UsageError
-from benchmarks.recording import RECORDING_FILE, Recorder, RecordingError
-from benchmarks.records import RUN_FILE, read_episodes, write_atomic, write_json
+from benchmarks.cli import OneLineParser, UsageError, run_main
+from benchmarks.presets import PROTOCOL_PRESETS, protocol_preset
+from benchmarks.recording import RECORDING_FILE, Recorder
+from benchmarks.records import RUN_FILE, read_episodes
 from benchmarks.report import build_results, results_markdown
 from benchmarks.suite import ObjectSource, Task, build_candidates, execute, pending_tasks
 from objects.catalog import OBJECT_NAMES, get_spec
-from objects.errors import ObjectError
+from objects.files import write_atomic, write_json
 
-
-@dataclass(frozen=True)
-class Preset:
-    """A size of run.
-
-    Attributes:
-        candidates: Grasp candidates per object.
-        purpose: What the preset is for.
-    """
-
-    candidates: int
-    purpose: str
-
-
-PRESETS: dict[str, Preset] = {
-    "smoke": Preset(4, "a check that everything runs: under a minute, what the tests use"),
-    "standard": Preset(40, "the default: a few minutes per engine"),
-    "paper": Preset(150, "the full protocol: 150 candidates per object, as the feasibility probe"),
-}
+PROG = "python -m benchmarks.run"
 SUITES = ("protocol", "train", "study", "multi-object")
 # Suites other than the protocol suite have their own options; their CLI modules take over,
 # the training CLI once per backend, the study CLI with all of them (it compares engines).
@@ -59,7 +43,7 @@ PER_BACKEND_SUITES = ("train",)
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
-        prog="python -m benchmarks.run",
+        prog=PROG,
         description="Run the grasp-and-push benchmark in MuJoCo and/or PyBullet and compare the engines.",
     )
     parser.add_argument("--backend", default="all", help=f"engine: {', '.join(BACKEND_NAMES)} or all (default all)")
@@ -74,7 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--candidates", type=int, default=None, help="grasp candidates per object (default: preset)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the candidate draw (default 0)")
     parser.add_argument("--preset", default="standard",
-                        help="; ".join(f"{k}: {v.purpose}" for k, v in PRESETS.items()) + " (default standard)")
+                        help="; ".join(f"{k}: {v.purpose}" for k, v in PROTOCOL_PRESETS.items())
+                        + " (default standard)")
     parser.add_argument("--out", default=None, help="run directory (default runs/<UTC time>-<backend>/)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="worker processes (default: the number of cores)")
@@ -108,11 +93,9 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
     backends = parse_backends(args.backend)
     if args.suite not in SUITES:
         raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
-    if args.preset not in PRESETS:
-        raise UsageError(f"unknown preset {args.preset!r}; choose from {', '.join(PRESETS)}")
     if args.robot not in ROBOTS:
         raise UsageError(f"unknown robot {args.robot!r}; choose from {', '.join(ROBOTS)}")
-    candidates = PRESETS[args.preset].candidates if args.candidates is None else args.candidates
+    candidates = protocol_preset(args.preset).candidates if args.candidates is None else args.candidates
     if candidates < 1:
         raise UsageError(f"--candidates must be at least 1, got {candidates}")
     if args.workers < 1:
@@ -147,6 +130,8 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
         "object_sources": [asdict(s) for s in sources],
         "settings": settings,
         "overrides": overrides,
+        # The protocol's phase durations: the recording places its frames by them.
+        "timing": Timing().to_json(),
         "versions": _versions(backends),
         # Names the run's Rerun recording, so that a resumed session adds to the same one.
         "recording_id": str(uuid.uuid4()),
@@ -191,13 +176,15 @@ def _load_run(directory: str) -> tuple[dict, Path]:
 
 def _tasks(run: dict, trace: bool) -> list[Task]:
     sources = {s["name"]: ObjectSource(**s) for s in run["object_sources"]}
+    timing = Timing.from_json(run.get("timing"))
     tasks = []
     for backend in run["backends"]:
         for name, candidates in run["candidate_sets"].items():
             for c in candidates:
                 candidate = Candidate(c["index"], Grasp(**c["grasp"]), c["angle_bin"], c["finger_on_object"])
                 overrides = tuple(sorted(run.get("overrides", {}).get(backend, {}).items()))
-                tasks.append(Task(backend, run["robot"], sources[name], candidate, trace=trace, overrides=overrides))
+                tasks.append(Task(backend, run["robot"], sources[name], candidate, trace=trace, overrides=overrides,
+                                  timing=timing))
     return tasks
 
 
@@ -211,11 +198,7 @@ def _delegate(argv: list[str]) -> int | None:
         return None
     import importlib
 
-    try:
-        backends = parse_backends(known.backend)
-    except BackendError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    backends = parse_backends(known.backend)
     cli = importlib.import_module(DELEGATED_SUITES[known.suite])
     if known.suite not in PER_BACKEND_SUITES:
         return cli.main([*rest, "--suite", known.suite, "--backend", known.backend])
@@ -227,19 +210,19 @@ def _delegate(argv: list[str]) -> int | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    """Run the command line; returns the exit code (2 for a user's mistake)."""
+    return run_main(PROG, _main, sys.argv[1:] if argv is None else argv)
+
+
+def _main(argv: list[str]) -> int:
     if "-h" not in argv and "--help" not in argv:
         delegated = _delegate(argv)
         if delegated is not None:
             return delegated
-    try:
-        args = build_parser().parse_args(argv)
-        run, out = _load_run(args.resume) if args.resume else _new_run(args)
-        # Opened before any episode runs, so that an unwritable recording fails here, in one line.
-        recorder = None if args.no_rrd else Recorder(out / RECORDING_FILE, run, finished=read_episodes(out))
-    except (UsageError, BackendError, ObjectError, RecordingError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    args = build_parser().parse_args(argv)
+    run, out = _load_run(args.resume) if args.resume else _new_run(args)
+    # Opened before any episode runs, so that an unwritable recording fails here, in one line.
+    recorder = None if args.no_rrd else Recorder(out / RECORDING_FILE, run, finished=read_episodes(out))
     try:
         return _execute(args, run, out, recorder)
     finally:

@@ -1,7 +1,7 @@
 """The study suite: every condition on every object, in one or both engines, and its report.
 
 For each engine, the shared pretrained network is built (or read from the cache) once; then each
-(object, condition, seed) runs through benchmarks.learning.run_train_suite (Algorithm 1, early
+(object, condition, seed) runs through benchmarks.train_suite.run_train_suite (Algorithm 1, early
 stopping, the test protocol). The conditions are self-trained, the learned adversary, the random
 adversary, human-model:<object>, and replay:<session> for each of the object's five public
 sessions ("User 1..5", in session order). Writes under `out/`:
@@ -29,21 +29,18 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from adversaries.human_logs import read_human_logs, resolve_logs_dir
+from adversaries.log_reader import read_human_logs, resolve_logs_dir
 from backends import BACKEND_NAMES, BackendError
-from benchmarks.learning import (
-    Pretrained,
-    TrainSuiteError,
-    condition_key,
-    ensure_pretrained,
-    resolve_settings,
-    run_train_suite,
-)
-from benchmarks.records import read_episodes, write_atomic, write_json
+from benchmarks.presets import StudyPreset, study_preset, train_settings
+from benchmarks.pretrain import Pretrained, ensure_pretrained
+from benchmarks.records import read_episodes
 from benchmarks.stats import rate
 from benchmarks.study_figures import write_study_figures
 from benchmarks.study_stats import analyse_study, statistics_markdown
+from benchmarks.train_suite import TrainSuiteError, condition_key, run_train_suite
 from objects.catalog import OBJECT_NAMES
+from objects.errors import HagbenchError
+from objects.files import write_atomic, write_json
 
 USERS = 5
 """Public sessions per object: the "User 1..5" rows."""
@@ -58,54 +55,7 @@ REFERENCE = "self-trained"
 """The condition every adversarial condition is compared against."""
 
 
-@dataclass(frozen=True)
-class StudyPreset:
-    """The size of a study run.
-
-    Attributes:
-        train_preset: benchmarks.learning preset whose pretraining every condition starts from.
-        batches: B of Algorithm 1.
-        episodes_per_batch: M of Algorithm 1.
-        validation_episodes: Validation episodes per checkpoint (early stopping).
-        test_episodes: Test episodes of the chosen checkpoint.
-        seeds: Seeds of the non-replay conditions (replays run with the first seed only).
-        multi_train_episodes: Training episodes of the multi-object experiment.
-        multi_test_episodes: Test episodes of the multi-object experiment.
-        multi_update_every: Episodes between network updates in the multi-object experiment.
-        purpose: What the preset is for, with its measured size.
-    """
-
-    train_preset: str
-    batches: int
-    episodes_per_batch: int
-    validation_episodes: int
-    test_episodes: int
-    seeds: int
-    multi_train_episodes: int
-    multi_test_episodes: int
-    multi_update_every: int
-    purpose: str
-
-
-STUDY_PRESETS: dict[str, StudyPreset] = {
-    # 45 runs of B=1, M=2, 1 validation and 2 test episodes: the table's full shape, numbers
-    # meaningless. Measured (MuJoCo, 2 busy cores, cached 12-episode pretraining): 61 s.
-    "smoke": StudyPreset("smoke", 1, 2, 1, 2, 1, 6, 6, 3,
-                         "the full table shape with tiny episode counts: about a minute per engine (MuJoCo)"),
-    # 45 runs of B=3, M=5, 3 validation and 20 test episodes, from the 600-episode pretraining.
-    # Measured with 2 workers on 2 cores, pretraining included: MuJoCo 160 s (pretraining 35 s),
-    # PyBullet 520 s (pretraining 135 s).
-    "standard": StudyPreset("standard", 3, 5, 3, 20, 1, 40, 40, 10,
-                            "a reduced protocol (B=3, M=5, 20 test episodes): about 10 minutes per engine (MuJoCo)"),
-    # The protocol: B=5, M=9, 50 test episodes, 3 seeds for the non-replay rows (85 runs). 10
-    # validation episodes per checkpoint (60 a run) rather than 50 keep PyBullet within an hour.
-    # Measured as above: MuJoCo 976 s (pretraining 143 s), PyBullet 3151 s (pretraining 249 s).
-    "paper": StudyPreset("paper", 5, 9, 10, 50, 3, 200, 200, 20,
-                         "the study's protocol (B=5, M=9, 50 test episodes, 3 seeds)"),
-}
-
-
-class StudyError(ValueError):
+class StudyError(HagbenchError, ValueError):
     """A study option that cannot be used: the message says what was wrong and what is allowed."""
 
 
@@ -123,12 +73,6 @@ class Task:
     @property
     def key(self) -> str:
         return condition_key(self.backend, self.object_name, self.adversary, self.seed, False)
-
-
-def study_preset(preset: str) -> StudyPreset:
-    if preset not in STUDY_PRESETS:
-        raise StudyError(f"unknown preset {preset!r}; choose from {', '.join(STUDY_PRESETS)}")
-    return STUDY_PRESETS[preset]
 
 
 def object_sessions(human_logs: Path | None) -> dict[str, list[int]]:
@@ -229,7 +173,7 @@ def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretra
         entries = json.loads(path.read_text()).get("conditions", {})
     except ValueError:
         return {}
-    wanted = asdict(resolve_settings(**_settings_args(preset)))
+    wanted = asdict(train_settings(**_settings_args(preset)))
     done = {}
     for key, entry in entries.items():
         start = pinned.get(entry.get("backend"))
@@ -295,7 +239,7 @@ def run_study(
     tasks = study_tasks(backends, settings, seed, sessions)
     say(f"pretraining (or reading the cached or recorded network) for {', '.join(backends)}")
     tick = time.perf_counter()
-    pretrained = _pin_pretrained(out, backends, resolve_settings(**_settings_args(settings)).pretrain,
+    pretrained = _pin_pretrained(out, backends, train_settings(**_settings_args(settings)).pretrain,
                                  pretrain_dir, resume, echo, workers)
     pretrain_s = round(time.perf_counter() - tick, 2)
     done = _recorded_runs(runs_dir, settings, pretrained) if resume else {}

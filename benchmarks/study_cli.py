@@ -12,18 +12,19 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
-from adversaries.human_logs import HumanLogsError, resolve_logs_dir
-from backends import BackendError, parse_backends
-from benchmarks.cli import OneLineParser, UsageError
-from benchmarks.learning import TrainSuiteError
+from adversaries.log_reader import resolve_logs_dir
+from backends import parse_backends
+from benchmarks.cli import OneLineParser, UsageError, run_main
 from benchmarks.multi_object import run_multi_object
-from benchmarks.study import StudyError, run_study
+from benchmarks.study import run_study
 
 SUITES = ("study", "multi-object")
 
+PROG = "python -m benchmarks.run --suite study|multi-object"
+
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="python -m benchmarks.run --suite study|multi-object",
+    parser = OneLineParser(prog=PROG,
                      description="Reproduce the study in one or both engines.")
     parser.add_argument("--suite", required=True, help=" or ".join(SUITES))
     parser.add_argument("--backend", default="all", help="mujoco, pybullet or all (default all)")
@@ -38,25 +39,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        args = build_parser().parse_args(argv)
-        if args.suite not in SUITES:
-            raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
-        backends = parse_backends(args.backend)
-        out = Path(args.resume or args.out or Path("runs") / (
-            f"{args.suite}-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")))
-        # Every study suite has human-derived conditions: find the logs before anything runs.
-        logs = resolve_logs_dir(args.human_logs)
-        echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
-        if args.suite == "study":
-            run_study(backends, args.preset, out, seed=args.seed, human_logs=logs, resume=args.resume is not None,
-                      workers=args.workers, echo=echo)
-        else:
-            run_multi_object(backends, args.preset, out, seed=args.seed, human_logs=logs,
-                             resume=args.resume is not None, workers=args.workers, echo=echo)
-    except (UsageError, StudyError, TrainSuiteError, BackendError, HumanLogsError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    """Run the command line; returns the exit code (2 for a user's mistake)."""
+    return run_main(PROG, _main, argv)
+
+
+def _main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.suite not in SUITES:
+        raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
+    backends = parse_backends(args.backend)
+    out = Path(args.resume or args.out or Path("runs") / (
+        f"{args.suite}-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")))
+    # Every study suite has human-derived conditions: find the logs before anything runs.
+    logs = resolve_logs_dir(args.human_logs)
+    echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
+    if args.suite == "study":
+        run_study(backends, args.preset, out, seed=args.seed, human_logs=logs, resume=args.resume is not None,
+                  workers=args.workers, echo=echo)
+    else:
+        run_multi_object(backends, args.preset, out, seed=args.seed, human_logs=logs,
+                         resume=args.resume is not None, workers=args.workers, echo=echo)
     print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)
     return 0
 

@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402 - the backend must be chosen first
 import numpy as np  # noqa: E402
 
-from adversaries.pushes import DIRECTION_NAMES  # noqa: E402
+from backends.pushes import DIRECTION_NAMES  # noqa: E402
 
 PUSH_SESSIONS_OBJECT = "bottle"
 """The object whose sessions the pushes-over-time figure shows (the study's hardest case)."""

@@ -19,12 +19,13 @@ from pathlib import Path
 import numpy as np
 
 from backends import make_backend
+from backends.protocol import Protocol, Timing, grasp_height
 from backends.scene import make_scene
 from benchmarks.candidates import Candidate, make_candidates
-from benchmarks.protocol import Protocol, grasp_height
 from benchmarks.records import EpisodeLog, read_episodes
 from benchmarks.trace import Track, pack
 from objects.model import ObjectModel, load_mesh_object, load_study_object
+from objects.seeds import derived_seed
 
 # A task whose worker died this many times is recorded as failed instead of run again.
 MAX_TASK_ATTEMPTS = 3
@@ -57,6 +58,7 @@ class Task:
     candidate: Candidate
     trace: bool = False
     overrides: tuple[tuple[str, float | int | str], ...] = ()
+    timing: Timing = Timing()
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -80,8 +82,7 @@ def build_candidates(source: ObjectSource, robot: str, count: int, seed: int) ->
     scene = make_scene(robot, obj)
     z = grasp_height(scene.robot)
     # One stream per object, derived from the run's seed and the object's name.
-    object_seed = (seed * 1_000_003 + sum(ord(c) * 31**i for i, c in enumerate(source.name))) % 2**32
-    return make_candidates(scene, count, object_seed, z)
+    return make_candidates(scene, count, derived_seed(seed, source.name), z)
 
 
 # -- the worker side ------------------------------------------------------------------------
@@ -91,10 +92,10 @@ _WORKER_CACHE: dict[tuple, Protocol] = {}
 
 def prepare(task: Task) -> Protocol:
     """The worker's protocol for `task`'s engine, robot and object, built on first use."""
-    key = (task.backend, task.robot, task.source, task.overrides)
+    key = (task.backend, task.robot, task.source, task.overrides, task.timing)
     if key not in _WORKER_CACHE:
         scene = make_scene(task.robot, task.source.load())
-        _WORKER_CACHE[key] = Protocol(make_backend(task.backend, scene, dict(task.overrides)))
+        _WORKER_CACHE[key] = Protocol(make_backend(task.backend, scene, dict(task.overrides)), task.timing)
     return _WORKER_CACHE[key]
 
 
@@ -140,7 +141,7 @@ def run_task(task: Task) -> TaskOutput:
     if result is None or result.trace is None:
         return TaskOutput(record, image=None if result is None else result.image)
     links = [link.name for link in protocol.backend.scene.robot.links]
-    return TaskOutput(record, pack(result.trace, links), result.image)
+    return TaskOutput(record, pack(result.trace, links, protocol.timing), result.image)
 
 
 # -- the parent side ------------------------------------------------------------------------

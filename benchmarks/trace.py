@@ -11,12 +11,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from adversaries.pushes import DIRECTION_NAMES
-from benchmarks.protocol import Frame, Timing
+from backends.protocol import Frame, Timing
+from backends.pushes import DIRECTION_NAMES
 
-_TIMING = Timing()
-# A push's slot holds the push, its settling, and a pause showing the judged state.
-PUSH_SLOT_S = _TIMING.push_s + _TIMING.push_settle_s + 0.2
+JUDGED_PAUSE_S = 0.2
+"""A push's slot on the display clock holds the push, its settling, and this pause on the judged state."""
+
+
+def push_slot_s(timing: Timing) -> float:
+    """Seconds of display clock each push gets under the protocol's `timing`."""
+    return timing.push_s + timing.push_settle_s + JUDGED_PAUSE_S
 
 
 @dataclass(frozen=True)
@@ -25,7 +29,7 @@ class Track:
 
     Attributes:
         times_s: Seconds from the episode's start: the grasp as simulated, then each push in its
-            own PUSH_SLOT_S slot (they all start from the same post-lift state).
+            own push_slot_s(timing) slot (they all start from the same post-lift state).
         push_slots: Index of the push direction in DIRECTION_NAMES, or -1 during the grasp.
         link_positions: (frames, links, 3) world positions of the robot links.
         link_quaternions: (frames, links, 4) their orientations, w x y z.
@@ -47,7 +51,7 @@ class Track:
     contact_points: np.ndarray
 
     @classmethod
-    def of(cls, frames: list[Frame], link_names: list[str]) -> Track:
+    def of(cls, frames: list[Frame], link_names: list[str], timing: Timing) -> Track:
         slots = np.array([-1 if f.segment == "grasp" else DIRECTION_NAMES.index(f.segment.split(":", 1)[1])
                           for f in frames], dtype=int)
         t_s = np.array([f.t_s for f in frames], dtype=float)
@@ -55,7 +59,7 @@ class Track:
         poses = [[f.links[name] for name in link_names] for f in frames]
         return cls(
             # A push's frames count from the end of the grasp, so its slot just shifts them.
-            times_s=t_s + np.maximum(slots, 0) * PUSH_SLOT_S,
+            times_s=t_s + np.maximum(slots, 0) * push_slot_s(timing),
             push_slots=slots,
             link_positions=np.array([[p for p, _ in row] for row in poses], dtype=float).reshape(-1, links, 3),
             link_quaternions=np.array([[q for _, q in row] for row in poses], dtype=float).reshape(-1, links, 4),
@@ -69,6 +73,7 @@ class Track:
 
 
 
-def pack(frames: list[Frame], link_names: list[str]) -> Track:
-    """An episode's frames (the protocol keeps one per TRACE_STRIDE control steps) as one Track."""
-    return Track.of(frames, link_names)
+def pack(frames: list[Frame], link_names: list[str], timing: Timing) -> Track:
+    """An episode's frames (the protocol keeps one per TRACE_STRIDE control steps) as one Track,
+    placed on the display clock by the `timing` the protocol ran with."""
+    return Track.of(frames, link_names, timing)

@@ -11,17 +11,18 @@ import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
-from adversaries.human_logs import HumanLogsError
-from adversaries.simple import ADVERSARY_CHOICES, AdversaryError
-from backends import BACKEND_NAMES, BackendError
-from benchmarks.cli import OneLineParser, UsageError
-from benchmarks.learning import PRESETS, TrainSuiteError, run_train_suite
+from adversaries.factory import ADVERSARY_CHOICES
+from backends import BACKEND_NAMES
+from benchmarks.cli import OneLineParser, run_main
+from benchmarks.presets import PRESET_NAMES
+from benchmarks.train_suite import run_train_suite
 from objects.catalog import OBJECT_NAMES
-from objects.errors import ObjectError
+
+PROG = "python -m benchmarks.train_cli"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="python -m benchmarks.train_cli",
+    parser = OneLineParser(prog=PROG,
                      description="Train the grasp network against an adversary (Algorithm 1), then test it.")
     parser.add_argument("--backend", required=True, help=f"engine: {', '.join(BACKEND_NAMES)}")
     parser.add_argument("--object", required=True, help=f"study object: {', '.join(OBJECT_NAMES)}")
@@ -37,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--alpha", type=float, default=None,
                         help="adversary weight (default: the object's study value)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the condition (default 0)")
-    parser.add_argument("--preset", default="standard", help=f"{', '.join(PRESETS)} (default standard)")
+    parser.add_argument("--preset", default="standard", help=f"{', '.join(PRESET_NAMES)} (default standard)")
     parser.add_argument("--out", default=None, help="output folder (default runs/train-<UTC time>/)")
     parser.add_argument("--random-pose", action="store_true", help="a random object pose every episode")
     parser.add_argument("--robot", default="baxter", help="baxter (default) or gripper")
@@ -49,33 +50,34 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        args = build_parser().parse_args(argv)
-        out = Path(args.out) if args.out else Path("runs") / (
-            "train-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-        )
-        run_train_suite(
-            backend=args.backend,
-            object_name=args.object,
-            adversary=args.adversary,
-            batches=args.batches,
-            episodes_per_batch=args.episodes_per_batch,
-            alpha=args.alpha,
-            seed=args.seed,
-            preset=args.preset,
-            out=out,
-            random_pose=args.random_pose,
-            robot=args.robot,
-            validation_episodes=args.validation_episodes,
-            test_episodes=args.test_episodes,
-            pretrain_episodes=args.pretrain_episodes,
-            logs_dir=args.human_logs,
-            pretrain_dir=None if args.pretrain_cache is None else Path(args.pretrain_cache),
-            echo=lambda line: print(line, file=sys.stderr),
-        )
-    except (UsageError, TrainSuiteError, AdversaryError, BackendError, ObjectError, HumanLogsError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    """Run the command line; returns the exit code (2 for a user's mistake)."""
+    return run_main(PROG, _main, argv)
+
+
+def _main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    out = Path(args.out) if args.out else Path("runs") / (
+        "train-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    )
+    run_train_suite(
+        backend=args.backend,
+        object_name=args.object,
+        adversary=args.adversary,
+        batches=args.batches,
+        episodes_per_batch=args.episodes_per_batch,
+        alpha=args.alpha,
+        seed=args.seed,
+        preset=args.preset,
+        out=out,
+        random_pose=args.random_pose,
+        robot=args.robot,
+        validation_episodes=args.validation_episodes,
+        test_episodes=args.test_episodes,
+        pretrain_episodes=args.pretrain_episodes,
+        logs_dir=args.human_logs,
+        pretrain_dir=None if args.pretrain_cache is None else Path(args.pretrain_cache),
+        echo=lambda line: print(line, file=sys.stderr),
+    )
     print(f"wrote {out / 'results.json'}", file=sys.stderr)
     return 0
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -22,6 +21,7 @@ from safetensors.torch import save as save_tensors
 
 from grasp_net.model import ARCHITECTURE, GraspNet, NetConfig
 from grasp_net.patches import GraspNetError
+from objects.files import write_bytes_atomic
 
 FORMAT = "hagbench-grasp-net-checkpoint/1"
 """Sidecar format tag; bump it when the sidecar's fields change meaning."""
@@ -82,13 +82,6 @@ def sidecar_path(weights_path: Path | str) -> Path:
     return Path(weights_path).with_suffix(".json")
 
 
-def _write_atomically(path: Path, data: bytes) -> None:
-    # A crash mid-write must not leave a half-written file under the final name.
-    temporary = path.with_name(path.name + ".tmp")
-    temporary.write_bytes(data)
-    os.replace(temporary, path)
-
-
 def save_checkpoint(path: Path | str, model: GraspNet, info: CheckpointInfo) -> Path:
     """Write `model`'s weights to `path` and its sidecar next to it.
 
@@ -125,8 +118,8 @@ def save_checkpoint(path: Path | str, model: GraspNet, info: CheckpointInfo) -> 
         "package_version": package_version(),
         "weights_sha256": hashlib.sha256(data).hexdigest(),
     }
-    _write_atomically(weights_path, data)
-    _write_atomically(sidecar, (json.dumps(fields, indent=2) + "\n").encode())
+    write_bytes_atomic(weights_path, data)
+    write_bytes_atomic(sidecar, (json.dumps(fields, indent=2) + "\n").encode())
     return sidecar
 
 

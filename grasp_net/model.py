@@ -16,7 +16,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from adversaries.pushes import PUSH_DIRECTIONS
 from grasp_net.patches import (
     N_ANGLE_BINS,
     N_PATCHES,
@@ -86,10 +85,6 @@ class NetConfig:
 
 GRASP_CONFIG = NetConfig()
 """The grasp network: 32x32 patches to 18 angle-bin logits."""
-
-ADVERSARY_CONFIG = NetConfig(n_outputs=len(PUSH_DIRECTIONS))
-"""The learned adversary (Pinto et al. 2017): a patch around the grasp to one logit per push."""
-
 
 class GraspNet(nn.Module):
     """Patch -> logits. Apply a sigmoid for success probabilities; train with BCEWithLogits.
@@ -179,26 +174,6 @@ def build_grasp_net(seed: int, config: NetConfig = GRASP_CONFIG) -> GraspNet:
     """
     if config.n_outputs != N_ANGLE_BINS:
         raise ValueError(f"a grasp net has {N_ANGLE_BINS} outputs, config asks for {config.n_outputs}")
-    return GraspNet(config, seed)
-
-
-def build_adversary_net(seed: int, config: NetConfig = ADVERSARY_CONFIG) -> GraspNet:
-    """The learned adversary's network: one logit per push, in the order of PUSH_DIRECTIONS.
-
-    Args:
-        seed: Seed of the weight initialisation.
-        config: Layer sizes; n_outputs must be the number of push directions.
-
-    Returns:
-        A freshly initialised network in training mode.
-
-    Raises:
-        ValueError: If `config.n_outputs` is not the number of push directions.
-    """
-    if config.n_outputs != len(PUSH_DIRECTIONS):
-        raise ValueError(
-            f"an adversary net has {len(PUSH_DIRECTIONS)} outputs, config asks for {config.n_outputs}"
-        )
     return GraspNet(config, seed)
 
 

@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from scipy import ndimage
 
 from backends.camera import TopDownCamera
+from objects.errors import HagbenchError
 
 N_PATCHES = 128
 """N_g: candidate grasp points per decision (study)."""
@@ -44,7 +45,7 @@ DILATE_PX = 6
 centre just off the rim can still close on the object."""
 
 
-class GraspNetError(Exception):
+class GraspNetError(HagbenchError):
     """Base class of the errors raised by grasp_net."""
 
 

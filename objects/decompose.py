@@ -10,8 +10,6 @@ from __future__ import annotations
 import hashlib
 import logging
 import multiprocessing
-import os
-import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -21,10 +19,10 @@ import numpy as np
 import trimesh
 
 from objects.errors import ObjectError
+from objects.files import cache_dir, write_with
 
 log = logging.getLogger(__name__)
 
-CACHE_ENV = "HAGBENCH_CACHE"
 
 
 @dataclass(frozen=True)
@@ -51,12 +49,6 @@ class Decomposition:
     parts: tuple[trimesh.Trimesh, ...]
     cache_path: Path
     from_cache: bool
-
-
-def cache_dir() -> Path:
-    """Where decompositions are kept: $HAGBENCH_CACHE, else ~/.cache/hagbench."""
-    root = os.environ.get(CACHE_ENV)
-    return Path(root) if root else Path.home() / ".cache" / "hagbench"
 
 
 def cache_key(mesh: trimesh.Trimesh, params: CoacdParams) -> str:
@@ -132,11 +124,4 @@ def _write_entry(path: Path, parts: tuple[trimesh.Trimesh, ...]) -> None:
     for i, part in enumerate(parts):
         arrays[f"v{i}"] = np.asarray(part.vertices)
         arrays[f"f{i}"] = np.asarray(part.faces)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".npz.tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            np.savez(handle, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_with(path, lambda handle: np.savez(handle, **arrays))

@@ -16,8 +16,8 @@ import pytest
 
 from backends import BACKEND_NAMES, make_backend
 from backends.planner import Grasp
+from backends.protocol import Protocol, grasp_height
 from backends.scene import make_scene
-from benchmarks.protocol import Protocol, grasp_height
 from objects.model import make_object
 from objects.shapes import box_mesh
 

@@ -15,6 +15,7 @@ import torch
 from safetensors.torch import save as save_tensors
 from torch import nn
 
+from adversaries.learned import ADVERSARY_CONFIG, build_adversary_net
 from backends.camera import TopDownCamera
 from grasp_net.checkpoint import (
     CheckpointError,
@@ -25,10 +26,8 @@ from grasp_net.checkpoint import (
     sidecar_path,
 )
 from grasp_net.model import (
-    ADVERSARY_CONFIG,
     ARCHITECTURE,
     GRASP_CONFIG,
-    build_adversary_net,
     build_grasp_net,
     score_patches,
     time_decision_runs,

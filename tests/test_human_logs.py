@@ -19,19 +19,17 @@ import pytest
 
 from adversaries.base import PostLiftObservation
 from adversaries.human_logs import (
-    LOGS_ENV_VAR,
     HumanLogs,
     HumanLogsError,
     LogsNotFoundError,
     ReadIssue,
     UnknownObjectError,
     UnknownSessionError,
-    read_human_logs,
-    resolve_logs_dir,
-    summarize,
 )
-from adversaries.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
+from adversaries.log_reader import LOGS_ENV_VAR, read_human_logs, resolve_logs_dir
+from adversaries.log_summary import summarize
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
+from backends.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
@@ -231,7 +229,7 @@ def test_every_malformed_line_is_named_and_skipped(tmp_path: Path) -> None:
     assert by_line[("human_error_log201.txt", 5)].why == "action '9' is not a push index 1..6"
     assert by_line[("human_error_log201.txt", 5)].text == "12 0 9 nine"
     assert by_line[("human_error_log201.txt", 7)].why == (
-        "action 2 is 'outward' in adversaries.pushes; the line says 'left'"
+        "action 2 is 'outward' in backends.pushes; the line says 'left'"
     )
     assert str(by_line[("human_reward_log201.txt", 6)]).endswith(
         "human_reward_log201.txt:6: reward 'zz' is not a number [5 1 zz]"

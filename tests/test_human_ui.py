@@ -22,17 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from adversaries.human import (
-    KEY_DIRECTIONS,
-    HeadlessView,
-    KeyboardAdversary,
-    SessionConfig,
-    ask_questionnaire,
-    live_backend,
-    run_session,
-)
-from adversaries.human_logs import read_human_logs
-from adversaries.pushes import DIRECTION_BY_NAME
+from adversaries.keyboard import KEY_DIRECTIONS, KeyboardAdversary
+from adversaries.log_reader import read_human_logs
 from adversaries.replay import ReplayAdversary
 from adversaries.session_log import (
     FIRST_SESSION_ID,
@@ -42,7 +33,10 @@ from adversaries.session_log import (
     read_questionnaires,
     summarize_questionnaires,
 )
+from backends.pushes import DIRECTION_BY_NAME
+from benchmarks.human import SessionConfig, ask_questionnaire, run_session
 from benchmarks.human_logs import main as human_logs_main
+from benchmarks.human_views import HeadlessView, live_backend
 from grasp_net.checkpoint import CheckpointInfo, save_checkpoint
 from grasp_net.model import build_grasp_net
 from objects.catalog import get_spec
@@ -286,7 +280,7 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
     """
     # The session runs in tmp_path: MuJoCo writes MUJOCO_LOG.TXT into the working folder on a warning.
     env = os.environ | {"DISPLAY": display, "PYTHONPATH": str(ROOT)}
-    command = [sys.executable, "-m", "adversaries.human", "--backend", backend, "--object", "bottle",
+    command = [sys.executable, "-m", "benchmarks.human", "--backend", backend, "--object", "bottle",
                "--batches", "1", "--episodes-per-batch", "9", "--practice", "0", "--response-s", "20",
                "--speed", "0", "--out", str(tmp_path), "--pretrained", str(start), "--no-recording"]
     session, lines, lifted = _start_session(command, tmp_path, env)
@@ -369,7 +363,7 @@ def _http_status(url: str) -> int | None:
 
 def test_terminal_ui_serves_the_live_view_and_stops_with_the_session(tmp_path, start_checkpoint):
     web_port, grpc_port = _free_port(), _free_port()
-    command = [sys.executable, "-m", "adversaries.human", "--backend", "mujoco", "--object", "bottle", "--ui",
+    command = [sys.executable, "-m", "benchmarks.human", "--backend", "mujoco", "--object", "bottle", "--ui",
                "terminal", "--web-port", str(web_port), "--grpc-port", str(grpc_port), "--batches", "1",
                "--episodes-per-batch", "9", "--practice", "0", "--response-s", "20", "--speed", "0", "--out",
                str(tmp_path), "--pretrained", str(start_checkpoint), "--no-recording"]

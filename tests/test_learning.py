@@ -11,28 +11,27 @@ import pytest
 import torch
 
 from adversaries.base import PostLiftObservation
-from adversaries.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS
+from adversaries.factory import AdversaryError, make_adversary
+from adversaries.learned import AdversarySchedule, LearnedAdversary
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
-from adversaries.simple import (
-    AdversaryError,
-    AdversarySchedule,
-    LearnedAdversary,
-    NoAdversary,
-    RandomAdversary,
-    make_adversary,
-)
+from adversaries.simple import NoAdversary, RandomAdversary
 from backends.camera import TopDownCamera
-from benchmarks.learning import PRESETS, SELECTION_CRITERION, ensure_pretrained, run_train_suite
+from backends.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS
+from benchmarks.presets import TRAIN_PRESETS
+from benchmarks.pretrain import ensure_pretrained
 from benchmarks.records import read_episodes
 from benchmarks.train_cli import main as train_main
+from benchmarks.train_suite import SELECTION_CRITERION, run_train_suite
 from grasp_net.checkpoint import load_checkpoint
 from grasp_net.model import GRASP_CONFIG, decision_timing
 from tests.conftest import run_cli
 
-SMOKE = PRESETS["smoke"]
+SMOKE = TRAIN_PRESETS["smoke"]
 LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
+TRAIN_PROG = "python -m benchmarks.train_cli"
 UNKNOWN_ADVERSARY = (
-    "error: unknown adversary 'sneaky'; choose from none, random, learned, replay:<session> or human-model:<object>"
+    f"{TRAIN_PROG}: error: unknown adversary 'sneaky'; choose from none, random, learned, replay:<session> or "
+    "human-model:<object>"
 )
 
 
@@ -176,7 +175,7 @@ def test_make_adversary_builds_each_kind_and_refuses_unknown_names():
     assert isinstance(make_adversary("learned", camera, 0.02, 0), LearnedAdversary)
     with pytest.raises(AdversaryError) as caught:
         make_adversary("sneaky", camera, 0.02, 0)
-    assert f"error: {caught.value}" == UNKNOWN_ADVERSARY
+    assert f"{TRAIN_PROG}: error: {caught.value}" == UNKNOWN_ADVERSARY
     with pytest.raises(AdversaryError, match="the session must be a number"):
         make_adversary("replay:first", camera, 0.02, 0, logs_dir=LOGS)
 
@@ -214,7 +213,7 @@ def test_cli_refuses_bad_options_with_exit_code_2(option, message, tmp_path, cap
     arguments[option[0]] = option[1]
     argv = [item for pair in arguments.items() for item in pair] + ["--out", str(tmp_path)]
     assert train_main(argv) == 2
-    assert capsys.readouterr().err.strip() == message
+    assert capsys.readouterr().err.strip() == f"{TRAIN_PROG}: {message}"
 
 
 def test_decision_timing_reports_the_budget():

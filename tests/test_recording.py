@@ -9,7 +9,8 @@ import shutil
 import numpy as np
 import pytest
 
-from benchmarks.recording import EPISODE_WINDOW_S, GRASP_S, RECORDING_FILE, Recorder
+from backends.protocol import Timing
+from benchmarks.recording import RECORDING_FILE, Recorder, episode_window_s
 from tests.conftest import run_cli
 
 ENGINES = ("mujoco", "pybullet")
@@ -91,8 +92,8 @@ def test_pushes_are_arrows_shown_while_they_act(recorded):
         assert acting, f"no push arrow in /{engine}/push"
         assert any(r["Arrows3D:vectors"] == "[]" for r in rows), "an arrow must be cleared when its push stops"
         for row in acting:
-            within_episode = _seconds(row["sim_time"]) - int(row["episode"]) * EPISODE_WINDOW_S
-            assert GRASP_S <= within_episode < EPISODE_WINDOW_S
+            within_episode = _seconds(row["sim_time"]) - int(row["episode"]) * episode_window_s(Timing())
+            assert Timing().grasp_s <= within_episode < episode_window_s(Timing())
             assert re.fullmatch(r"\[(left|outward|right|inside|up|down) \d+\.\d N\]", row["Arrows3D:labels"])
 
 

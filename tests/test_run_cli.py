@@ -12,7 +12,7 @@ import time
 import pytest
 import trimesh
 
-from adversaries.pushes import DIRECTION_NAMES
+from backends.pushes import DIRECTION_NAMES
 from objects.catalog import OBJECT_NAMES
 from tests.conftest import REPO_ROOT, run_cli
 

@@ -9,15 +9,17 @@ says held or dropped. Nothing here knows which engine runs it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from adversaries.pushes import PUSH_DIRECTIONS, PushDirection, push_force_n
 from backends.base import Backend
 from backends.planner import Grasp, GraspPlan
+from backends.pushes import PUSH_DIRECTIONS, PushDirection, push_force_n
 from backends.robot import RobotModel
+from objects.errors import HagbenchError
 
 # The driven finger is commanded this far past its closed limit, so that the actuator's force
 # limit, not its position gain, sets the grip.
@@ -39,7 +41,7 @@ SCENE_RADIUS_M = 3.0
 MAX_SPEED_M_S = 20.0
 
 
-class ProtocolError(ValueError):
+class ProtocolError(HagbenchError, ValueError):
     """A protocol input that cannot be used (force, duration, angle)."""
 
 
@@ -66,6 +68,19 @@ class Timing:
     hold_s: float = 0.4
     push_s: float = 0.5
     push_settle_s: float = 0.5
+
+    @property
+    def grasp_s(self) -> float:
+        """Simulated seconds from the start of a grasp to its judgement (a grasp that goes on to the lift)."""
+        return self.settle_s + self.descend_s + self.close_s + self.lift_s + self.hold_s
+
+    def to_json(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, fields: dict | None) -> Timing:
+        """The timing a run.json recorded; the default timing for a run that recorded none."""
+        return cls(**fields) if fields else cls()
 
 
 @dataclass(frozen=True)
@@ -112,6 +127,7 @@ class EpisodeResult:
         sim_steps: Physics steps taken, pushes included.
         image: The pre-grasp camera image, when asked for.
         lift_state: Engine snapshot after the lift (not serialised).
+        hold_q: The arm's joint targets at the end of the lift, which every push holds.
         lifted_position: Object position after the lift.
         lift_time_s: Simulated time at the end of the grasp; pushes start from there.
         trace: Frames of the grasp and its pushes, when asked for.
@@ -124,6 +140,7 @@ class EpisodeResult:
     sim_steps: int = 0
     image: np.ndarray | None = None
     lift_state: object | None = None
+    hold_q: np.ndarray | None = None
     lifted_position: np.ndarray | None = None
     lift_time_s: float = 0.0
     trace: list[Frame] | None = None
@@ -154,7 +171,6 @@ class Protocol:
         self.planner = backend.scene.planner()
         self._steps_per_control = max(1, round(timing.control_dt_s / backend.timestep_s))
         self.sim_steps = 0
-        self._hold_q: np.ndarray | None = None
         self._trace: list[Frame] | None = None
         self._segment = "grasp"
         self._segment_time_s = 0.0
@@ -280,6 +296,16 @@ class Protocol:
 
     # -- the episode ----------------------------------------------------------------------
 
+    def take_picture(self) -> np.ndarray:
+        """Park the arm out of the camera's view with the fingers open, and take the top-down picture.
+
+        Returns:
+            The (H, W, 3) uint8 image of the scene as it now is.
+        """
+        backend = self.backend
+        backend.set_configuration(backend.scene.park_q, backend.scene.robot.finger_open)
+        return backend.render()
+
     def grasp(
         self, grasp: Grasp, plan: GraspPlan | None = None, with_image: bool = False, trace: bool = False
     ) -> EpisodeResult:
@@ -299,10 +325,7 @@ class Protocol:
         self._segment, self._segment_time_s, self._force, self._chunks = "grasp", 0.0, np.zeros(3), 0
         plan = plan if plan is not None else self.planner.plan(grasp)
         backend.reset()
-        image = None
-        if with_image:
-            backend.set_configuration(backend.scene.park_q, robot.finger_open)
-            image = backend.render()
+        image = self.take_picture() if with_image else None
         if not plan.ok:
             return EpisodeResult(grasp, False, plan.reason, image=image)
         backend.set_configuration(plan.approach, robot.finger_open)
@@ -315,10 +338,10 @@ class Protocol:
         self._close(robot.finger_open, timing.close_s)
         self._follow(plan.descent[-1], plan.lift, timing.lift_s)
         self._run(timing.hold_s)
-        self._hold_q = plan.lift[-1]
         self._mark()
         success, reason = self._judge()
-        result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image, trace=self._trace)
+        result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image, trace=self._trace,
+                               hold_q=np.array(plan.lift[-1], dtype=float))
         result.lift_time_s = self._segment_time_s
         if success:
             result.lift_state = backend.save_state()
@@ -328,6 +351,10 @@ class Protocol:
     def push(self, result: EpisodeResult, direction: PushDirection, force_n: float | None = None) -> PushOutcome:
         """Push the lifted object from the saved post-lift state and judge held or dropped.
 
+        Everything the push starts from (the snapshot, the hold posture) is in `result`, so any
+        earlier result can be pushed, after other grasps, with the same outcome as right after
+        its own grasp.
+
         Args:
             result: A successful grasp from `grasp()`.
             direction: The push direction.
@@ -336,7 +363,7 @@ class Protocol:
         Raises:
             ProtocolError: If the force is negative or not finite, or the grasp had failed.
         """
-        if not result.success or result.lift_state is None:
+        if not result.success or result.lift_state is None or result.hold_q is None:
             raise ProtocolError("a push needs a successful grasp to start from")
         obj = self.backend.scene.obj
         magnitude = push_force_n(direction, obj.push_force_n, obj.push_down_force_n) if force_n is None else force_n
@@ -346,7 +373,7 @@ class Protocol:
         self._trace = result.trace
         self._segment, self._segment_time_s, self._chunks = f"push:{direction.name}", result.lift_time_s, 0
         backend.restore_state(result.lift_state)
-        backend.command_arm(self._hold_q)
+        backend.command_arm(result.hold_q)
         backend.command_fingers(FINGER_CLOSE_TARGET)
         self._push_while_held(direction.vector * magnitude, timing.push_s)
         self._run(timing.push_settle_s)

@@ -1,0 +1,369 @@
+"""One episode of the grasp game, written once: the world state, the robot's attempt, the
+adversary's push, the target, and the test protocol built from them.
+
+Every learning loop of the project (pretraining, Algorithm 1 in benchmarks.algorithm, the keyboard
+session, the multi-object experiment) and the validation and test protocols play their
+episodes through these functions, so an episode means the same thing everywhere.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from adversaries.base import Adversary, PostLiftObservation
+from backends.planner import Grasp
+from backends.protocol import EpisodeResult, Protocol, grasp_height
+from backends.pushes import PUSH_DIRECTIONS, PushDirection
+from backends.scene import resting_pose
+from benchmarks.records import EpisodeLog
+from grasp_net.model import GraspNet
+from grasp_net.patches import PatchSet
+from grasp_net.policy import GraspChoice, GraspPolicy
+from grasp_net.train import grasp_target
+from objects.seeds import stream
+
+POSE_NOISE_M = 0.01
+"""Half-width of the uniform noise on the object's x and y at its fixed pose (study: one pose)."""
+
+POSE_NOISE_YAW_RAD = math.radians(10.0)
+"""Half-width of the uniform noise on its yaw at the fixed pose."""
+
+RANDOM_POSE_RANGE_M = 0.08
+"""Half-width of the square of random positions (--random-pose); the camera sees about 0.147 m
+either side of the table centre, so the object stays in view."""
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """Where the object rests at the start of an episode: table (x, y) in metres, yaw in radians."""
+
+    x: float
+    y: float
+    yaw: float
+
+    def to_json(self) -> dict:
+        return {"x": round(self.x, 6), "y": round(self.y, 6), "yaw": round(self.yaw, 6)}
+
+
+def draw_world_state(rng: np.random.Generator, random_pose: bool) -> WorldState:
+    """The object's pose for the next episode.
+
+    Args:
+        rng: Source of randomness.
+        random_pose: False: the fixed pose (table centre, yaw 0) plus uniform noise of
+            +-POSE_NOISE_M and +-POSE_NOISE_YAW_RAD; True: anywhere in the +-RANDOM_POSE_RANGE_M
+            square, any yaw.
+    """
+    if random_pose:
+        x, y = rng.uniform(-RANDOM_POSE_RANGE_M, RANDOM_POSE_RANGE_M, 2)
+        return WorldState(float(x), float(y), float(rng.uniform(0.0, 2.0 * math.pi)))
+    x, y = rng.uniform(-POSE_NOISE_M, POSE_NOISE_M, 2)
+    return WorldState(float(x), float(y), float(rng.uniform(-POSE_NOISE_YAW_RAD, POSE_NOISE_YAW_RAD)))
+
+
+@dataclass(frozen=True)
+class Game:
+    """The engines one run plays on: one protocol per object, and the name its streams carry.
+
+    Attributes:
+        protocols: One protocol per object, by object name.
+        scope: Part of every stream's name: the object's name for a one-object run,
+            "multi-object" for the multi-object experiment.
+        alphas: Weight of the adversary's reward per object.
+    """
+
+    protocols: Mapping[str, Protocol]
+    scope: str
+    alphas: Mapping[str, float]
+
+    @classmethod
+    def single(cls, protocol: Protocol, alpha: float | None = None) -> Game:
+        """A one-object game; alpha defaults to the object's study value."""
+        obj = protocol.backend.scene.obj
+        return cls({obj.name: protocol}, obj.name, {obj.name: obj.alpha if alpha is None else float(alpha)})
+
+    def pick(self, rng: np.random.Generator) -> str:
+        """The object of the next episode: drawn uniformly from `rng` when there are several
+        (a one-object game draws nothing)."""
+        names = list(self.protocols)
+        return names[0] if len(names) == 1 else names[int(rng.integers(len(names)))]
+
+    def close(self) -> None:
+        for protocol in self.protocols.values():
+            protocol.backend.close()
+
+
+@dataclass
+class Attempt:
+    """One executed grasp: what the policy saw and chose, and what the engine did with it."""
+
+    world: WorldState
+    image: np.ndarray
+    candidates: PatchSet
+    choice: GraspChoice
+    result: EpisodeResult
+    error: str = ""
+
+    @property
+    def lifted(self) -> bool:
+        return self.result.success
+
+    def record(self) -> dict:
+        choice = self.choice
+        record = {
+            "world": self.world.to_json(),
+            "grasp": {"x": round(choice.x, 6), "y": round(choice.y, 6), "theta": round(choice.theta, 6)},
+            "patch": choice.patch_index,
+            "angle_bin": choice.angle_bin,
+            "explored": choice.explored,
+            "predicted": round(float(choice.scores[choice.patch_index, choice.angle_bin]), 5),
+            "lifted": self.lifted,
+            "reason": self.result.reason,
+        }
+        if self.error:
+            record["error"] = self.error
+        return record
+
+
+def attempt_grasp(
+    protocol: Protocol,
+    policy: GraspPolicy,
+    world: WorldState,
+    rng: np.random.Generator,
+    training: bool,
+    episode: int = 0,
+    trace: bool = False,
+) -> Attempt:
+    """Place the object, take the picture with the arm parked, choose a grasp, and execute it.
+
+    An engine failure during the grasp is an outcome (a failed, sim_unstable grasp), as in the
+    protocol suite, not a crash of the run.
+
+    Args:
+        protocol: The engine's protocol.
+        policy: Chooses the grasp from the picture.
+        world: Where the object rests.
+        rng: The policy's randomness (candidate patches, exploration).
+        training: Explore epsilon-greedily (else greedy).
+        episode: The episode's index, for the exploration schedule.
+        trace: Keep the grasp's frames (result.trace) for a recording.
+    """
+    backend = protocol.backend
+    scene = backend.scene
+    position, quaternion = resting_pose(scene.obj, (world.x, world.y), world.yaw)
+    backend.place_object(position, quaternion)
+    image = protocol.take_picture()
+    z = grasp_height(scene.robot)
+    candidates = policy.candidates(image, rng)
+    choice = policy.decide(candidates, rng, training=training, episode=episode, z_m=z)
+    grasp = Grasp(choice.x, choice.y, choice.theta, z)
+    try:
+        result = protocol.grasp(grasp, trace=trace)
+        error = ""
+    except Exception as exc:  # noqa: BLE001 - an engine failure is an outcome, not a crash
+        result, error = EpisodeResult(grasp, False, "sim_unstable"), f"{type(exc).__name__}: {exc}"
+    return Attempt(world, image, candidates, choice, result, error)
+
+
+def push_lifted(protocol: Protocol, attempt: Attempt, direction: PushDirection) -> tuple[bool, str]:
+    """Push a lifted object once; returns (held, reason). An engine failure counts as a drop."""
+    try:
+        outcome = protocol.push(attempt.result, direction)
+    except Exception as exc:  # noqa: BLE001 - an engine failure is an outcome, not a crash
+        return False, f"sim_unstable ({type(exc).__name__}: {exc})"
+    return outcome.held, outcome.reason
+
+
+def post_lift_observation(protocol: Protocol, attempt: Attempt, lift_index: int) -> PostLiftObservation:
+    """What the adversary sees after a successful lift."""
+    _, quaternion = protocol.backend.object_pose()
+    return PostLiftObservation(
+        image=attempt.image,
+        object_position=np.asarray(attempt.result.lifted_position, dtype=float),
+        object_quaternion=np.asarray(quaternion, dtype=float),
+        grasp_xy=(attempt.choice.x, attempt.choice.y),
+        grasp_theta=attempt.choice.theta,
+        lift_index=lift_index,
+        object_name=protocol.backend.scene.obj.name,
+    )
+
+
+# -- a round against an adversary ---------------------------------------------------------------
+
+
+class RoundHooks:
+    """What a live round shows, and whether it should stop; every method is a no-op by default.
+
+    The keyboard session overrides these to draw its status text and to stop when the person
+    closes the window; the batch runs use the defaults.
+    """
+
+    def stopped(self) -> bool:
+        """True once the round (and the session) should end; checked after each phase."""
+        return False
+
+    def grasping(self) -> None:
+        """The robot is about to grasp."""
+
+    def lifted(self) -> None:
+        """The object is up; the adversary is about to choose."""
+
+    def pushing(self, direction: PushDirection) -> None:
+        """The adversary's push is about to act."""
+
+    def played(self, played: Round) -> None:
+        """The round is over (its target computed)."""
+
+
+NO_HOOKS = RoundHooks()
+
+
+@dataclass
+class Round:
+    """One episode of the game: the robot's attempt, the adversary's push and the robot's target.
+
+    Attributes:
+        episode: The episode's index in its loop.
+        object_name: The object grasped.
+        attempt: The grasp.
+        push: The adversary's push, or None (no lift, or no push).
+        held: Whether the robot held on against the push (None without a push).
+        push_reason: Why the pushed object was judged dropped ("" if held).
+        target: The network's target r = R_R - alpha * R_H (0, 1 or 1 - alpha).
+        diagnostics: What the adversary estimated before choosing (Adversary.diagnostics).
+        wall_s: Wall-clock seconds the round took.
+    """
+
+    episode: int
+    object_name: str
+    attempt: Attempt
+    push: PushDirection | None = None
+    held: bool | None = None
+    push_reason: str = ""
+    target: float = 0.0
+    diagnostics: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    @property
+    def snatched(self) -> bool:
+        return self.attempt.lifted and self.held is False
+
+    def record(self) -> dict:
+        """The round as an episodes.jsonl record (the caller adds phase, batch and the like)."""
+        return {**self.attempt.record(), "push": None if self.push is None else self.push.name,
+                "held": self.held, "push_reason": self.push_reason, "target": self.target,
+                **self.diagnostics, "wall_s": round(self.wall_s, 4)}
+
+
+def play_round(
+    protocol: Protocol,
+    policy: GraspPolicy,
+    opponent: Adversary,
+    world: WorldState,
+    policy_rng: np.random.Generator,
+    adversary_rng: np.random.Generator,
+    alpha: float,
+    training: bool,
+    episode: int,
+    lift_index: int,
+    hooks: RoundHooks = NO_HOOKS,
+    trace: bool = False,
+) -> Round | None:
+    """The robot grasps; if it lifted the object, the adversary may push once and learns from it.
+
+    Args:
+        protocol: The engine's protocol for the episode's object.
+        policy: The robot.
+        opponent: The adversary.
+        world: Where the object rests.
+        policy_rng: The robot's randomness.
+        adversary_rng: The adversary's randomness.
+        alpha: Weight of the adversary's reward in the target.
+        training: Explore (training) or act greedily.
+        episode: Index for the exploration schedule.
+        lift_index: Successful lifts before this one (what the adversary's observation says).
+        hooks: What a live round shows; `hooks.stopped()` ends it early.
+        trace: Keep the grasp's and push's frames for a recording.
+
+    Returns:
+        The round, or None if the hooks stopped it before it finished.
+    """
+    started = time.perf_counter()
+    hooks.grasping()
+    attempt = attempt_grasp(protocol, policy, world, policy_rng, training=training, episode=episode, trace=trace)
+    if hooks.stopped():
+        return None
+    played = Round(episode, protocol.backend.scene.obj.name, attempt)
+    if attempt.lifted:
+        observation = post_lift_observation(protocol, attempt, lift_index)
+        played.diagnostics = opponent.diagnostics(observation)
+        hooks.lifted()
+        played.push = opponent.choose(observation, adversary_rng)
+        if hooks.stopped():
+            return None
+        if played.push is not None:
+            hooks.pushing(played.push)
+            played.held, played.push_reason = push_lifted(protocol, attempt, played.push)
+            opponent.learn(observation, played.push, not played.held)
+            if hooks.stopped():
+                return None
+    played.target = grasp_target(attempt.lifted, played.snatched, alpha)
+    played.wall_s = time.perf_counter() - started
+    hooks.played(played)
+    return played
+
+
+# -- the test protocol ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TestOutcome:
+    """Per test episode: the object, success before the push and after it."""
+
+    objects: list[str]
+    before: list[bool]
+    after: list[bool]
+
+
+def evaluate(
+    game: Game,
+    model: GraspNet,
+    seed: int,
+    purpose: str,
+    episodes: int,
+    random_pose: bool,
+    log: EpisodeLog | None = None,
+    extra: dict | None = None,
+) -> TestOutcome:
+    """Greedy episodes, each followed by one uniform random push: the validation and test protocol.
+
+    Episode i draws its object (in a game of several), its world state, its candidate patches
+    and its push from stream(seed, game.scope, purpose, i), so every model evaluated with the
+    same seed and purpose faces the same episodes. A failed grasp fails both counts.
+    """
+    policies = {name: GraspPolicy(model, p.backend.scene.camera) for name, p in game.protocols.items()}
+    several = len(game.protocols) > 1
+    objects, before, after = [], [], []
+    for index in range(episodes):
+        started = time.perf_counter()
+        rng = stream(seed, game.scope, purpose, index)
+        name = game.pick(rng)
+        protocol = game.protocols[name]
+        attempt = attempt_grasp(protocol, policies[name], draw_world_state(rng, random_pose), rng, training=False)
+        direction = PUSH_DIRECTIONS[int(rng.integers(len(PUSH_DIRECTIONS)))]
+        held, reason = push_lifted(protocol, attempt, direction) if attempt.lifted else (False, "")
+        objects.append(name)
+        before.append(attempt.lifted)
+        after.append(attempt.lifted and held)
+        if log is not None:
+            record = {"phase": purpose, "episode": index, **({"object": name} if several else {}),
+                      **(extra or {}), **attempt.record()}
+            record.update(push=direction.name if attempt.lifted else None, held=held if attempt.lifted else None,
+                          push_reason=reason, wall_s=round(time.perf_counter() - started, 4))
+            log.append(record)
+    return TestOutcome(objects, before, after)

@@ -1,0 +1,465 @@
+"""What a keyboard session shows the person: the engine's window, or the terminal and a live
+Rerun viewer, and the live backends that report every step to it.
+
+MuJoCo's window is the `mujoco.viewer` passive viewer; PyBullet's GUI runs in a child process
+(adversaries.pybullet_gui) that mirrors the session's DIRECT physics client, so closing it ends
+only that child; `--ui terminal` reads keys from the terminal while a live Rerun viewer (web or
+native) shows the scene. Every view is also the session's `KeySource`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import os
+import select
+import sys
+import threading
+import time
+import urllib.parse
+from abc import abstractmethod
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+
+from adversaries.keyboard import QUIT_KEYS, KeyEvents, KeySource
+from adversaries.pybullet_gui import Frame, PybulletGuiWindow, View
+from backends import BACKEND_NAMES, Backend, BackendError
+from backends.scene import Scene
+from benchmarks.recording import ARROW_M_PER_N, collision_archetypes
+from benchmarks.recording import ARROW_RGBA as PUSH_RGBA
+
+UI_NAMES = ("viewer", "terminal")
+RERUN_VIEWERS = ("web", "native")
+
+FRAME_INTERVAL_S = 1.0 / 30.0
+"""Shortest wall-clock interval between two redraws of the scene."""
+
+VIEW_LOOKAT = (0.0, 0.1, 0.2)
+"""Where both engines' windows look: the grasp above the table centre, from the front right."""
+VIEW_DISTANCE_M = 1.0
+VIEW_AZIMUTH_DEG = 150.0
+VIEW_ELEVATION_DEG = -20.0
+
+
+# -- what the session shows -----------------------------------------------------------------------
+
+
+class SessionView(KeySource):
+    """Shows the scene and the session's text to the person, and collects their keys.
+
+    The live backends call `after_step` after every physics step batch, with the push force acting
+    then; a view redraws at most every FRAME_INTERVAL_S and, with `speed` > 0, waits so that
+    simulated time runs no faster than `speed` times the wall clock.
+    """
+
+    def __init__(self, speed: float = 1.0) -> None:
+        self.keys = KeyEvents()
+        self.speed = speed
+        self.status = ""
+        self._sim_s = 0.0
+        self._wall_start = time.monotonic()
+        self._last_draw = -math.inf
+        self._force_n = np.zeros(3)
+        self.quit_requested = False
+
+    def press(self, char: str) -> None:
+        """A key from the UI: q ends the session, anything else goes to the adversary."""
+        if char in QUIT_KEYS:
+            self.quit_requested = True
+        else:
+            self.keys.press(char)
+
+    @property
+    def is_open(self) -> bool:
+        """False once the person closed the window or pressed q."""
+        return not self.quit_requested and self.window_open()
+
+    @abstractmethod
+    def window_open(self) -> bool:
+        """Whether the window (or terminal view) is still there."""
+
+    @abstractmethod
+    def draw(self, force_n: np.ndarray, object_position: np.ndarray) -> None:
+        """Present the engine's current state, the status text, and the push force if non-zero."""
+
+    def poll(self) -> None:
+        """Handle the UI's pending events (keys, window); views that get callbacks need nothing."""
+
+    def stop_keys(self) -> None:
+        """Stop reading keys and give the terminal back, before the questions are asked."""
+
+    def close(self) -> None:
+        """Close the window and release what the view holds."""
+
+    def window_opened(self) -> None:
+        """A response window has just opened (and earlier keys were dropped)."""
+
+    def set_status(self, text: str, object_position: np.ndarray | None = None) -> None:
+        """Replace the on-screen text and redraw at once."""
+        self.status = text
+        if object_position is not None and self.is_open:
+            self.draw(self._force_n, object_position)
+            self._last_draw = time.monotonic()
+
+    def restart_clock(self) -> None:
+        """Start pacing afresh (after a pause such as a response window)."""
+        self._sim_s, self._wall_start = 0.0, time.monotonic()
+
+    def after_step(self, duration_s: float, force_n: np.ndarray, object_position: np.ndarray) -> None:
+        if not self.is_open:
+            return
+        self._force_n = force_n
+        self._sim_s += duration_s
+        now = time.monotonic()
+        if self.speed > 0:
+            ahead = self._sim_s / self.speed - (now - self._wall_start)
+            if ahead > 0:
+                time.sleep(ahead)
+                now = time.monotonic()
+        if now - self._last_draw >= FRAME_INTERVAL_S:
+            self.poll()
+            self.draw(force_n, object_position)
+            self._last_draw = now
+
+
+class HeadlessView(SessionView):
+    """No window at all: a script of key events, one per response window (tests, scripted sessions).
+
+    Args:
+        script: For the 1st, 2nd, ... response window, the characters pressed in it, in order
+            ("" presses nothing); once the script runs out nothing is pressed.
+        close_after: Close the "window" once this many response windows have opened, as a
+            person closing it would (None: never).
+    """
+
+    def __init__(self, script: Sequence[str] = (), close_after: int | None = None) -> None:
+        super().__init__(speed=0.0)
+        self.script = list(script)
+        self.close_after = close_after
+        self.windows = 0
+        self.open = True
+
+    def window_open(self) -> bool:
+        return self.open
+
+    def draw(self, force_n: np.ndarray, object_position: np.ndarray) -> None:
+        del force_n, object_position
+
+    def window_opened(self) -> None:
+        if self.close_after is not None and self.windows >= self.close_after:
+            self.open = False
+            return
+        for char in self.script[self.windows] if self.windows < len(self.script) else "":
+            self.press(char)
+        self.windows += 1
+
+
+class _LiveBackend:
+    """Mixin for an engine backend: reports every step batch and the push force to a view."""
+
+    view: SessionView | None = None
+    _shown_force = np.zeros(3)
+
+    def apply_object_force(self, force_n: np.ndarray) -> None:
+        self._shown_force = np.asarray(force_n, dtype=float).copy()
+        super().apply_object_force(force_n)  # type: ignore[misc]
+
+    def restore_state(self, state: object) -> None:
+        self._shown_force = np.zeros(3)
+        super().restore_state(state)  # type: ignore[misc]
+
+    def step(self, n_steps: int) -> None:
+        super().step(n_steps)  # type: ignore[misc]
+        if self.view is not None:
+            position, _ = self.object_pose()  # type: ignore[attr-defined]
+            self.view.after_step(n_steps * self.timestep_s, self._shown_force, position)  # type: ignore[attr-defined]
+
+
+# -- MuJoCo: the passive viewer ------------------------------------------------------------------
+
+
+def _mujoco_view_classes():
+    import mujoco
+    import mujoco.viewer
+
+    from backends.mujoco_engine import MujocoBackend, MujocoSettings
+
+    class LiveMujocoBackend(_LiveBackend, MujocoBackend):
+        """The MuJoCo backend, reporting its steps to a view."""
+
+    class MujocoViewerView(SessionView):
+        """mujoco.viewer's passive viewer on the backend's model and data, with a key callback.
+
+        Text goes in the viewer's overlay (Handle.set_texts), the push as an arrow in user_scn.
+        """
+
+        def __init__(self, backend: MujocoBackend, speed: float) -> None:
+            super().__init__(speed)
+            self.backend = backend
+            self.handle = mujoco.viewer.launch_passive(
+                backend.model, backend.data, key_callback=self._on_key, show_left_ui=False, show_right_ui=False
+            )
+            with self.handle.lock():
+                self.handle.cam.lookat[:] = VIEW_LOOKAT
+                self.handle.cam.distance = VIEW_DISTANCE_M
+                self.handle.cam.azimuth = VIEW_AZIMUTH_DEG
+                self.handle.cam.elevation = VIEW_ELEVATION_DEG
+
+        def _on_key(self, keycode: int) -> None:
+            if 0 <= keycode < 0x110000:
+                self.press(chr(keycode))
+
+        def window_open(self) -> bool:
+            return self.handle.is_running()
+
+        def draw(self, force_n: np.ndarray, object_position: np.ndarray) -> None:
+            handle = self.handle
+            with handle.lock():
+                scene = handle.user_scn
+                scene.ngeom = 0
+                if np.any(force_n):
+                    geom = scene.geoms[0]
+                    mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3),
+                                        np.eye(3).ravel(), np.asarray(PUSH_RGBA, dtype=np.float32))
+                    tip = np.asarray(object_position, dtype=float)
+                    mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_ARROW, 0.006,
+                                         tip - np.asarray(force_n) * ARROW_M_PER_N, tip)
+                    scene.ngeom = 1
+            # set_texts takes the viewer's lock itself: called under it, it deadlocks.
+            head, _, rest = self.status.partition("\n")
+            handle.set_texts([(mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT, head, ""),
+                              (None, mujoco.mjtGridPos.mjGRID_BOTTOMLEFT, rest, "")])
+            handle.sync()
+
+        def close(self) -> None:
+            self.handle.close()
+
+    def open_mujoco(scene: Scene, speed: float) -> tuple[Backend, SessionView]:
+        backend = LiveMujocoBackend(scene, MujocoSettings())
+        view = MujocoViewerView(backend, speed)
+        backend.view = view
+        return backend, view
+
+    return open_mujoco
+
+
+# -- PyBullet: its GUI ---------------------------------------------------------------------------
+
+
+class PybulletGuiView(SessionView):
+    """PyBullet's GUI, shown by a child process (adversaries.pybullet_gui) that mirrors the backend.
+
+    The backend is the ordinary DIRECT one; each redraw sends the window its joints, the object's
+    pose, the text and the push arrow, and each poll takes the keys pressed in the window. Closing
+    the window ends only the child, so the session goes on to save and ask its questions.
+    """
+
+    def __init__(self, backend: Backend, speed: float) -> None:
+        super().__init__(speed)
+        self.backend = backend
+        # PyBullet counts its camera yaw 90 degrees away from MuJoCo's azimuth; the views are alike,
+        # not identical (the GUI's field of view differs).
+        self.window = PybulletGuiWindow(backend.scene, View(VIEW_DISTANCE_M, VIEW_AZIMUTH_DEG - 90.0,
+                                                            VIEW_ELEVATION_DEG, VIEW_LOOKAT))
+
+    def window_open(self) -> bool:
+        return self.window.is_open()
+
+    def poll(self) -> None:
+        for char in self.window.keys():
+            self.press(char)
+
+    def draw(self, force_n: np.ndarray, object_position: np.ndarray) -> None:
+        position, quaternion = self.backend.object_pose()
+        arrow = None
+        if np.any(force_n):
+            tip = np.asarray(object_position, dtype=float)
+            arrow = (tuple((tip - np.asarray(force_n) * ARROW_M_PER_N).tolist()), tuple(tip.tolist()))
+        self.window.show(Frame(q_arm=tuple(self.backend.arm_positions().tolist()),
+                               finger_opening=self.backend.finger_positions()[0],
+                               object_position=tuple(position.tolist()), object_quaternion=tuple(quaternion.tolist()),
+                               arrow=arrow, arrow_rgb=tuple(PUSH_RGBA[:3]), status=self.status))
+
+    def close(self) -> None:
+        self.window.close()
+
+
+# -- the terminal and a live Rerun viewer ----------------------------------------------------------
+
+
+class TerminalView(SessionView):
+    """Keys from the terminal (no Enter needed when it is a terminal), the scene in a live Rerun viewer.
+
+    The view is fed link and object poses, the push arrow and the status text as the engine steps.
+    `q` quits the session, as closing a window does.
+
+    Args:
+        backend: The live backend whose state is shown.
+        speed: Simulated seconds per wall-clock second.
+        stdin: Where the keys come from.
+        viewer: "web": this process serves Rerun's web viewer on `web_port` (and the data over
+            gRPC on `grpc_port`) and prints its address; open it in a browser. It renders with
+            software WebGL too (Chromium: --enable-unsafe-swiftshader), and stops with the session.
+            "native": spawns Rerun's desktop viewer (or streams to one already listening on
+            `grpc_port`); it needs a GPU driver that wgpu can draw with (Mesa's llvmpipe cannot:
+            it exits, or shows black), and it stays open after the session.
+        web_port: The web viewer's HTTP port.
+        grpc_port: The port the data is served on (web) or the desktop viewer listens on (native).
+        echo: Receives the line that says where the viewer is.
+    """
+
+    def __init__(self, backend: Backend, speed: float, stdin: TextIO = sys.stdin, viewer: str = "web",
+                 web_port: int = 9090, grpc_port: int = 9876, echo: Callable[[str], None] = print) -> None:
+        import rerun as rr
+
+        if viewer not in RERUN_VIEWERS:
+            raise BackendError(f"unknown Rerun viewer {viewer!r}; choose from {', '.join(RERUN_VIEWERS)}")
+        super().__init__(speed)
+        self.backend = backend
+        self._rr = rr
+        self._stdin = stdin
+        self._stop = threading.Event()
+        self._saved_tty = None
+        self.stream = rr.RecordingStream("hagbench-human")
+        try:
+            if viewer == "web":
+                server = rr.serve_grpc(grpc_port=grpc_port, recording=self.stream)
+                rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=server)
+                echo(f"live view: open http://localhost:{web_port}/?url={urllib.parse.quote(server, safe='')} "
+                     "in a browser")
+            elif viewer == "native":
+                # The viewer installed beside this Python, found without an activated environment.
+                installed = Path(sys.executable).with_name("rerun")
+                rr.spawn(port=grpc_port, recording=self.stream,
+                         executable_path=str(installed) if installed.exists() else None)
+                echo("live view: Rerun's desktop viewer (it stays open after the session; close it when done)")
+        except (RuntimeError, OSError) as error:
+            raise BackendError(f"cannot start Rerun's {viewer} viewer: {str(error).splitlines()[0]}") from None
+        scene = backend.scene
+        log = self.stream.log
+        log("/world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        half = scene.table.half_extents
+        log("/world/table", rr.Boxes3D(half_sizes=[half], centers=[(0.0, 0.0, -half[2])],
+                                       colors=[scene.table.rgba], fill_mode="solid"), static=True)
+        for link in scene.robot.links:
+            for archetype in collision_archetypes(link.collisions, (0.7, 0.7, 0.75, 1.0)):
+                log(f"/world/robot/{link.name}", archetype, static=True)
+        for i, part in enumerate(scene.obj.parts):
+            log(f"/world/object/part{i}", rr.Mesh3D(vertex_positions=np.asarray(part.vertices),
+                                                    triangle_indices=np.asarray(part.faces),
+                                                    albedo_factor=scene.obj.rgba), static=True)
+        self._frame = 0
+        self._reader = threading.Thread(target=self._read_keys, daemon=True)
+        self._reader.start()
+
+    def _read_keys(self) -> None:
+        stdin = self._stdin
+        try:
+            if stdin.isatty():
+                import termios
+                import tty
+
+                self._saved_tty = termios.tcgetattr(stdin.fileno())
+                tty.setcbreak(stdin.fileno())
+            while not self._stop.is_set():
+                ready, _, _ = select.select([stdin], [], [], 0.1)
+                if not ready:
+                    continue
+                char = stdin.read(1)
+                if char == "":
+                    return  # end of input: the person can no longer press anything
+                self.press(char)
+                if self.quit_requested:
+                    return
+        except (OSError, ValueError):
+            return
+
+    def window_open(self) -> bool:
+        return True
+
+    def draw(self, force_n: np.ndarray, object_position: np.ndarray) -> None:
+        rr, log = self._rr, self.stream.log
+        self._frame += 1
+        self.stream.set_time("frame", sequence=self._frame)
+        for name, (position, quaternion) in self.backend.link_poses().items():
+            log(f"/world/robot/{name}", rr.Transform3D(translation=position, quaternion=np.roll(quaternion, -1)))
+        position, quaternion = self.backend.object_pose()
+        log("/world/object", rr.Transform3D(translation=position, quaternion=np.roll(quaternion, -1)))
+        if np.any(force_n):
+            vector = np.asarray(force_n) * ARROW_M_PER_N
+            log("/world/push", rr.Arrows3D(vectors=[vector], origins=[np.asarray(object_position) - vector],
+                                           colors=[PUSH_RGBA], radii=0.004))
+        else:
+            log("/world/push", rr.Clear(recursive=False))
+        log("/status", rr.TextDocument(self.status))
+
+    def set_status(self, text: str, object_position: np.ndarray | None = None) -> None:
+        if text != self.status:
+            print(text.replace("\n", " | "), flush=True)
+        super().set_status(text, object_position)
+
+    def stop_keys(self) -> None:
+        """Stop reading keys and give the terminal back (before the questions are asked)."""
+        self._stop.set()
+        self._reader.join(timeout=1.0)
+        if self._saved_tty is not None:
+            import termios
+
+            termios.tcsetattr(self._stdin.fileno(), termios.TCSADRAIN, self._saved_tty)
+            self._saved_tty = None
+
+    def close(self) -> None:
+        self.stop_keys()
+        self.stream.flush()
+
+
+def live_backend(backend_name: str, scene: Scene) -> Backend:
+    """The named engine's backend (DIRECT for PyBullet) reporting its steps to a view set later.
+
+    Raises:
+        BackendError: If the backend is unknown.
+    """
+    if backend_name not in BACKEND_NAMES:
+        raise BackendError(f"unknown backend {backend_name!r}; choose from {', '.join(BACKEND_NAMES)}")
+    module = importlib.import_module(f"backends.{backend_name}_engine")
+    live = type(f"Live{module.ENGINE.__name__}", (_LiveBackend, module.ENGINE), {})
+    return live(scene, module.SETTINGS())
+
+
+def open_view(ui: str, backend_name: str, scene: Scene, speed: float, rerun_viewer: str = "web",
+              web_port: int = 9090, grpc_port: int = 9876) -> tuple[Backend, SessionView]:
+    """Build the scene in a backend that shows itself in the chosen UI.
+
+    rerun_viewer, web_port and grpc_port choose the terminal UI's live view (see TerminalView).
+
+    Raises:
+        BackendError: If the backend or UI is unknown, or the engine's window cannot open.
+    """
+    if backend_name not in BACKEND_NAMES:
+        raise BackendError(f"unknown backend {backend_name!r}; choose from {', '.join(BACKEND_NAMES)}")
+    if ui == "terminal":
+        backend = live_backend(backend_name, scene)
+        try:
+            view = TerminalView(backend, speed, viewer=rerun_viewer, web_port=web_port, grpc_port=grpc_port)
+        except BackendError:
+            backend.close()
+            raise
+        backend.view = view
+        return backend, view
+    if ui != "viewer":
+        raise BackendError(f"unknown UI {ui!r}; choose from {', '.join(UI_NAMES)}")
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        raise BackendError("the engine's window needs a display (DISPLAY is not set); try --ui terminal")
+    if backend_name == "mujoco":
+        return _mujoco_view_classes()(scene, speed)
+    backend = live_backend(backend_name, scene)
+    try:
+        view = PybulletGuiView(backend, speed)
+    except BackendError:
+        backend.close()
+        raise
+    backend.view = view
+    return backend, view

@@ -1,0 +1,222 @@
+"""Every preset of the project in one place: the sizes of protocol runs, training runs and studies.
+
+`smoke` is a check that everything runs (what the tests use), `standard` the default, and
+`paper` the study's protocol. A preset's name means the same size in every command that takes it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from grasp_net.pretrain_objects import PretrainObjectSet
+from objects.errors import HagbenchError
+
+PRESET_NAMES: tuple[str, ...] = ("smoke", "standard", "paper")
+
+
+class PresetError(HagbenchError, ValueError):
+    """A preset name that is not one of PRESET_NAMES, or a size override below 1."""
+
+
+def _check(preset: str, table: dict) -> None:
+    if preset not in table:
+        raise PresetError(f"unknown preset {preset!r}; choose from {', '.join(table)}")
+
+
+# -- the protocol suite (python -m benchmarks.run) -------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ProtocolPreset:
+    """A size of protocol run.
+
+    Attributes:
+        candidates: Grasp candidates per object.
+        purpose: What the preset is for.
+    """
+
+    candidates: int
+    purpose: str
+
+
+PROTOCOL_PRESETS: dict[str, ProtocolPreset] = {
+    "smoke": ProtocolPreset(4, "a check that everything runs: under a minute, what the tests use"),
+    "standard": ProtocolPreset(40, "the default: a few minutes per engine"),
+    "paper": ProtocolPreset(150, "the full protocol: 150 candidates per object, as the feasibility probe"),
+}
+
+
+def protocol_preset(preset: str) -> ProtocolPreset:
+    """The protocol suite's preset.
+
+    Raises:
+        PresetError: If the name is unknown.
+    """
+    _check(preset, PROTOCOL_PRESETS)
+    return PROTOCOL_PRESETS[preset]
+
+
+# -- one training condition (Algorithm 1, benchmarks.train_suite) ------------------------------------
+
+FINE_TUNE_LEARNING_RATE = 1e-4
+"""RMSProp step size of a session's updates, a tenth of pretraining's. With 1e-3 and 10 epochs the
+first update on 9 bottle records (8 lifts) wrecked the pretrained ranking: that checkpoint lifted
+0 of 20 validation bottles against 18 of 20 before (MuJoCo, seed 0); with 1e-4 and 5 epochs
+every checkpoint lifted 20 of 20."""
+
+
+@dataclass(frozen=True)
+class PretrainSettings:
+    """Self-supervised pretraining; every field is part of the cache key (benchmarks.pretrain).
+
+    Attributes:
+        objects: How many boxes, cylinders and random meshes, and their seed.
+        episodes: Pretraining episodes (each on one object drawn at random, at a random pose).
+        episodes_per_update: Episodes between network updates.
+        epochs: Passes over all records so far at each update.
+        epsilon_start: Exploration at the first episode (1: uniform over patches and angles).
+        epsilon_end: Exploration from three quarters of the episodes on.
+        evaluation_episodes: Greedy episodes on the pretraining objects, run with the initial and
+            with the pretrained network, to report what pretraining did.
+        seed: Seed of the episodes, the network's initialisation and its training.
+    """
+
+    objects: PretrainObjectSet
+    episodes: int
+    episodes_per_update: int
+    epochs: int
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.1
+    evaluation_episodes: int = 24
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """The size of one condition's run.
+
+    Attributes:
+        batches: B, batches of Algorithm 1 (study: 5).
+        episodes_per_batch: M, episodes per batch (study: 9).
+        validation_episodes: Validation episodes per checkpoint, for early stopping.
+        test_episodes: Test episodes of the chosen checkpoint (study: 50).
+        update_epochs: Passes over all records so far at each batch's update.
+        learning_rate: RMSProp step size of the session's updates.
+        pretrain: The pretraining every condition starts from.
+    """
+
+    batches: int
+    episodes_per_batch: int
+    validation_episodes: int
+    test_episodes: int
+    update_epochs: int
+    learning_rate: float
+    pretrain: PretrainSettings
+
+
+TRAIN_PRESETS: dict[str, TrainSettings] = {
+    # Tiny: a check that everything runs, well under a minute per engine; what the tests use.
+    "smoke": TrainSettings(2, 3, 2, 4, 3, FINE_TUNE_LEARNING_RATE,
+                           PretrainSettings(PretrainObjectSet(1, 1, 1), 12, 6, 2, evaluation_episodes=3)),
+    # The study's session (B = 5, M = 9, 50 test episodes) from a moderate pretraining.
+    "standard": TrainSettings(5, 9, 20, 50, 5, FINE_TUNE_LEARNING_RATE,
+                              PretrainSettings(PretrainObjectSet(4, 4, 4), 600, 50, 5)),
+    # The study's session with a larger pretraining and validation set.
+    "paper": TrainSettings(5, 9, 50, 50, 5, FINE_TUNE_LEARNING_RATE,
+                           PretrainSettings(PretrainObjectSet(8, 8, 8), 2000, 100, 5, evaluation_episodes=72)),
+}
+
+
+def train_settings(
+    preset: str,
+    batches: int | None = None,
+    episodes_per_batch: int | None = None,
+    validation_episodes: int | None = None,
+    test_episodes: int | None = None,
+    pretrain_episodes: int | None = None,
+) -> TrainSettings:
+    """The preset's training settings, with each size given here overriding the preset's.
+
+    Raises:
+        PresetError: If the preset is unknown or a size is below 1.
+    """
+    _check(preset, TRAIN_PRESETS)
+    settings = TRAIN_PRESETS[preset]
+    sizes = {
+        "--batches": ("batches", batches),
+        "--episodes-per-batch": ("episodes_per_batch", episodes_per_batch),
+        "--validation-episodes": ("validation_episodes", validation_episodes),
+        "--test-episodes": ("test_episodes", test_episodes),
+    }
+    for option, (name, value) in sizes.items():
+        if value is not None:
+            settings = dataclasses.replace(settings, **{name: value})
+        if getattr(settings, name) < 1:
+            raise PresetError(f"{option} must be at least 1, got {getattr(settings, name)}")
+    if pretrain_episodes is not None:
+        if pretrain_episodes < 1:
+            raise PresetError(f"--pretrain-episodes must be at least 1, got {pretrain_episodes}")
+        settings = dataclasses.replace(settings, pretrain=dataclasses.replace(settings.pretrain,
+                                                                              episodes=pretrain_episodes))
+    return settings
+
+
+# -- the study (benchmarks.study, benchmarks.multi_object) ---------------------------------------------
+
+
+@dataclass(frozen=True)
+class StudyPreset:
+    """The size of a study run.
+
+    Attributes:
+        train_preset: Training preset whose pretraining every condition starts from.
+        batches: B of Algorithm 1.
+        episodes_per_batch: M of Algorithm 1.
+        validation_episodes: Validation episodes per checkpoint (early stopping).
+        test_episodes: Test episodes of the chosen checkpoint.
+        seeds: Seeds of the non-replay conditions (replays run with the first seed only).
+        multi_train_episodes: Training episodes of the multi-object experiment.
+        multi_test_episodes: Test episodes of the multi-object experiment.
+        multi_update_every: Episodes between network updates in the multi-object experiment.
+        purpose: What the preset is for, with its measured size.
+    """
+
+    train_preset: str
+    batches: int
+    episodes_per_batch: int
+    validation_episodes: int
+    test_episodes: int
+    seeds: int
+    multi_train_episodes: int
+    multi_test_episodes: int
+    multi_update_every: int
+    purpose: str
+
+
+STUDY_PRESETS: dict[str, StudyPreset] = {
+    # 45 runs of B=1, M=2, 1 validation and 2 test episodes: the table's full shape, numbers
+    # meaningless. Measured (MuJoCo, 2 busy cores, cached 12-episode pretraining): 61 s.
+    "smoke": StudyPreset("smoke", 1, 2, 1, 2, 1, 6, 6, 3,
+                         "the full table shape with tiny episode counts: about a minute per engine (MuJoCo)"),
+    # 45 runs of B=3, M=5, 3 validation and 20 test episodes, from the 600-episode pretraining.
+    # Measured with 2 workers on 2 cores, pretraining included: MuJoCo 160 s (pretraining 35 s),
+    # PyBullet 520 s (pretraining 135 s).
+    "standard": StudyPreset("standard", 3, 5, 3, 20, 1, 40, 40, 10,
+                            "a reduced protocol (B=3, M=5, 20 test episodes): about 10 minutes per engine (MuJoCo)"),
+    # The protocol: B=5, M=9, 50 test episodes, 3 seeds for the non-replay rows (85 runs). 10
+    # validation episodes per checkpoint (60 a run) rather than 50 keep PyBullet within an hour.
+    # Measured as above: MuJoCo 976 s (pretraining 143 s), PyBullet 3151 s (pretraining 249 s).
+    "paper": StudyPreset("paper", 5, 9, 10, 50, 3, 200, 200, 20,
+                         "the study's protocol (B=5, M=9, 50 test episodes, 3 seeds)"),
+}
+
+
+def study_preset(preset: str) -> StudyPreset:
+    """The study's preset.
+
+    Raises:
+        PresetError: If the name is unknown.
+    """
+    _check(preset, STUDY_PRESETS)
+    return STUDY_PRESETS[preset]

@@ -1,0 +1,102 @@
+"""Pushing an earlier grasp's result, after other work in the engine, does what pushing it right
+after its own grasp did.
+
+Each EpisodeResult carries what its pushes need (the post-lift snapshot and the hold posture),
+and a backend's saved states outlive reset() and a blow-up, so a result can be pushed at any
+later time. Before this, push() held the latest grasp's posture and PyBullet's reset() removed
+every saved state (and reused the ids), so pushing an earlier result pushed the latest one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from backends import BACKEND_NAMES, make_backend
+from backends.planner import Grasp
+from backends.protocol import Protocol, grasp_height
+from backends.pushes import PUSH_DIRECTIONS
+from backends.scene import make_scene
+from objects.model import load_study_object
+
+# How far the object's final pose may be from the right-after-its-grasp push. MuJoCo restores
+# exactly. PyBullet's restoreState fills the contact manifolds that exist when it runs (for a
+# compound object, every manifold of a body pair from one saved manifold), so what the engine
+# did before the restore leaves ~1e-5 m (measured 3.3e-5 m here, 1.5e-6 m between two pushes of
+# one result in an ordinary episode). An engine not listed must restore exactly.
+POSE_TOLERANCE = {"pybullet": 1e-4}
+EXACT = 1e-12
+
+
+@pytest.fixture(scope="module")
+def bottle():
+    return load_study_object("bottle")
+
+
+def _protocol(engine: str, obj) -> Protocol:
+    return Protocol(make_backend(engine, make_scene("gripper", obj)))
+
+
+def _grasps(obj) -> tuple[Grasp, Grasp]:
+    z = grasp_height(make_scene("gripper", obj).robot)
+    # Two grasps that lift the bottle in every engine, at different places and angles, so with
+    # different hold postures.
+    return Grasp(0.0, 0.0, math.pi / 2, z), Grasp(0.01, 0.005, 1.2, z)
+
+
+def _pushes(protocol: Protocol, result) -> list[tuple[bool, str, np.ndarray, np.ndarray]]:
+    outcomes = []
+    for direction in PUSH_DIRECTIONS:
+        outcome = protocol.push(result, direction)
+        position, quaternion = protocol.backend.object_pose()
+        outcomes.append((outcome.held, outcome.reason, position, quaternion))
+    return outcomes
+
+
+@pytest.fixture(scope="module", params=BACKEND_NAMES)
+def pushed_right_away(request, bottle):
+    """The engine, and grasp A's six pushes made right after grasp A in a fresh protocol."""
+    protocol = _protocol(request.param, bottle)
+    result = protocol.grasp(_grasps(bottle)[0])
+    assert result.success, result.reason
+    yield request.param, _pushes(protocol, result)
+    protocol.backend.close()
+
+
+def _assert_same(engine: str, got, expected) -> None:
+    tolerance = POSE_TOLERANCE.get(engine, EXACT)
+    for direction, (held, reason, position, quaternion), (want_held, want_reason, want_position, want_quaternion) in zip(
+        PUSH_DIRECTIONS, got, expected, strict=True
+    ):
+        assert (held, reason) == (want_held, want_reason), direction.name
+        np.testing.assert_allclose(position, want_position, rtol=0, atol=tolerance, err_msg=direction.name)
+        np.testing.assert_allclose(quaternion, want_quaternion, rtol=0, atol=tolerance, err_msg=direction.name)
+
+
+def test_pushing_an_earlier_grasp_matches_pushing_it_right_after_its_grasp(pushed_right_away, bottle):
+    engine, expected = pushed_right_away
+    grasp_a, grasp_b = _grasps(bottle)
+    protocol = _protocol(engine, bottle)
+    result_a = protocol.grasp(grasp_a)
+    result_b = protocol.grasp(grasp_b)
+    assert result_a.success and result_b.success, (result_a.reason, result_b.reason)
+    assert not np.allclose(result_a.hold_q, result_b.hold_q)
+    got = _pushes(protocol, result_a)
+    protocol.backend.close()
+    _assert_same(engine, got, expected)
+
+
+def test_a_blow_up_after_the_grasp_does_not_spoil_its_pushes(pushed_right_away, bottle):
+    engine, expected = pushed_right_away
+    protocol = _protocol(engine, bottle)
+    result = protocol.grasp(_grasps(bottle)[0])
+    assert result.success, result.reason
+    backend = protocol.backend
+    backend.apply_object_force(np.array([0.0, 0.0, np.inf]))
+    backend.step(3)
+    assert backend.diverged()
+    got = _pushes(protocol, result)
+    backend.close()
+    _assert_same(engine, got, expected)

@@ -17,7 +17,7 @@ from objects.errors import HagbenchError
 
 
 class BackendError(HagbenchError, ValueError):
-    """A backend name or engine setting that cannot be used."""
+    """A backend name or engine setting that cannot be used, or a snapshot that cannot be restored."""
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,12 @@ class Backend(ABC):
 
     @abstractmethod
     def reset(self) -> None:
-        """Put everything back as the scene describes it, at rest, with no force applied."""
+        """Put everything back as the scene describes it, at rest, with no force applied.
+
+        The object goes where place_object() last put it; this holds after a blow-up too. Saved
+        snapshots stay valid. The commands are left to the engine: set them (set_configuration)
+        before stepping.
+        """
 
     @abstractmethod
     def step(self, n_steps: int) -> None:
@@ -85,11 +90,24 @@ class Backend(ABC):
 
     @abstractmethod
     def save_state(self) -> object:
-        """An opaque snapshot of the full physical state."""
+        """An opaque snapshot of the full physical state.
+
+        It stays valid, through reset(), place_object() and other snapshots, for as long as it is
+        referenced; the engine may free it once it is dropped.
+        """
 
     @abstractmethod
     def restore_state(self, state: object) -> None:
-        """Return to a snapshot; commands and forces must be set again afterwards."""
+        """Return to a snapshot; commands and forces must be set again afterwards.
+
+        Whatever ran since the snapshot (other episodes, a blow-up), the same commands then give
+        the same motion, up to what the engine itself keeps outside its state (PyBullet's contact
+        caches: ~1e-5 m over a push).
+
+        Raises:
+            BackendError: If the snapshot is not this backend's, or the engine lost it (PyBullet
+                rebuilds its world after a blow-up, which drops every saved state).
+        """
 
     @abstractmethod
     def diverged(self) -> bool:

@@ -11,12 +11,16 @@ PyBullet specifics handled here, and only here:
 - a saved state lives in the engine until it is removed, and PyBullet reuses a removed state's
   id, so each snapshot is a handle that removes its state when the handle is dropped, never
   before (reset() keeps every snapshot that is still referenced);
+- a blow-up leaves non-finite bounds in PyBullet's broadphase that restoreState does not mend
+  (the object then falls through the table in every later episode), so after one the world is
+  built again, which loses the saved states: restoring one of them raises BackendError;
 - a fingertip's line contact gets the torsional friction PyBullet's few contact points lack.
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import weakref
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -105,34 +109,39 @@ def _line_contact_spin(friction: float, scene: Scene) -> float:
     return friction * 2.0 * scene.robot.tip_half_length / 4.0
 
 
-class _Client:
-    """A backend's physics client id and whether it is still connected (a closed client's id is reused)."""
+_BACKEND_SERIALS = itertools.count()
 
-    __slots__ = ("id", "open")
 
-    def __init__(self, client_id: int):
-        self.id = client_id
-        self.open = True
+class _World:
+    """One build of a backend's world in its physics client, and whether its saved states still
+    exist (not once the client is closed, since its id is reused, nor once the world is rebuilt)."""
+
+    __slots__ = ("client", "backend", "valid")
+
+    def __init__(self, client: int, backend: int):
+        self.client = client
+        self.backend = backend
+        self.valid = True
 
 
 class _Snapshot:
     """An in-memory PyBullet state, removed from the engine once this handle is dropped."""
 
-    __slots__ = ("client", "state_id", "__weakref__")
+    __slots__ = ("world", "state_id", "__weakref__")
 
-    def __init__(self, client: _Client, state_id: int):
-        self.client = client
+    def __init__(self, world: _World, state_id: int):
+        self.world = world
         self.state_id = state_id
-        finalizer = weakref.finalize(self, _remove_state, client, state_id)
+        finalizer = weakref.finalize(self, _remove_state, world, state_id)
         finalizer.atexit = False
 
     def __repr__(self) -> str:
-        return f"<pybullet state {self.state_id} of client {self.client.id}>"
+        return f"<pybullet state {self.state_id} of client {self.world.client}>"
 
 
-def _remove_state(client: _Client, state_id: int) -> None:
-    if client.open:
-        pybullet.removeState(state_id, physicsClientId=client.id)
+def _remove_state(world: _World, state_id: int) -> None:
+    if world.valid:
+        pybullet.removeState(state_id, physicsClientId=world.client)
 
 
 class PybulletBackend(Backend):
@@ -145,7 +154,8 @@ class PybulletBackend(Backend):
         self._settings = settings
         self.timestep_s = settings.timestep_s
         self.client = self._connect()
-        self._client = _Client(self.client)
+        self._serial = next(_BACKEND_SERIALS)
+        self._world = _World(self.client, self._serial)
         self._call = lambda fn, *a, **k: fn(*a, physicsClientId=self.client, **k)
         self._force = np.zeros(3)
         self._build()
@@ -227,8 +237,28 @@ class PybulletBackend(Backend):
 
     # -- the interface --------------------------------------------------------------------
 
+    def _rebuild_if_blown_up(self) -> bool:
+        """Build the world again if the simulation has blown up (see the module docstring).
+
+        Returns:
+            Whether it did; the saved states are then gone.
+        """
+        if not self.diverged():
+            return False
+        call = self._call
+        self._world.valid = False
+        self._world = _World(self.client, self._serial)
+        self._build()
+        call(pybullet.resetBasePositionAndOrientation, self.object, [float(v) for v in self.object_rest_position],
+             wxyz_to_xyzw(self.object_rest_quaternion))
+        call(pybullet.resetBaseVelocity, self.object, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        self._initial_state = call(pybullet.saveState)
+        self._force = np.zeros(3)
+        return True
+
     def place_object(self, position: np.ndarray, quaternion: np.ndarray) -> None:
         call = self._call
+        self._rebuild_if_blown_up()
         call(pybullet.restoreState, self._initial_state)
         call(pybullet.resetBasePositionAndOrientation, self.object, [float(v) for v in position],
              wxyz_to_xyzw(quaternion))
@@ -240,6 +270,7 @@ class PybulletBackend(Backend):
         self.reset()
 
     def reset(self) -> None:
+        self._rebuild_if_blown_up()
         self._call(pybullet.restoreState, self._initial_state)
         self._force = np.zeros(3)
 
@@ -278,17 +309,23 @@ class PybulletBackend(Backend):
         self._force = np.asarray(force_n, dtype=float).copy()
 
     def save_state(self) -> object:
-        return _Snapshot(self._client, self._call(pybullet.saveState))
+        return _Snapshot(self._world, self._call(pybullet.saveState))
 
     def restore_state(self, state: object) -> None:
-        if not isinstance(state, _Snapshot) or state.client is not self._client:
+        if not isinstance(state, _Snapshot) or state.world.backend != self._serial:
             raise BackendError(f"not a snapshot saved by this PyBullet backend: {state!r}")
+        self._rebuild_if_blown_up()
+        if state.world is not self._world:
+            raise BackendError("this snapshot is gone: PyBullet blew up after it was saved, and rebuilding "
+                               "the world dropped every saved state")
         self._call(pybullet.restoreState, state.state_id)
         self._force = np.zeros(3)
 
     def diverged(self) -> bool:
         position, orientation = self.object_pose()
-        return not (np.all(np.isfinite(position)) and np.all(np.isfinite(orientation)))
+        joints = self._call(pybullet.getJointStates, self.robot, [*self._arm, self._left, self._right])
+        values = [*position, *orientation, *(value for joint in joints for value in joint[:2])]
+        return not np.all(np.isfinite(values))
 
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         position, orientation = self._call(pybullet.getBasePositionAndOrientation, self.object)
@@ -345,7 +382,7 @@ class PybulletBackend(Backend):
         return np.asarray(rgba, dtype=np.uint8).reshape(camera.size_px, camera.size_px, 4)[:, :, :3].copy()
 
     def close(self) -> None:
-        self._client.open = False  # its snapshots' ids mean nothing once the client id is reused
+        self._world.valid = False  # its snapshots' ids mean nothing once the client id is reused
         if self.client is not None and pybullet.isConnected(self.client):
             pybullet.disconnect(self.client)
         self.client = None

@@ -237,8 +237,9 @@ class _SessionHooks(LoopHooks):
     the logs in the public format, the score, and stopping when the window closes."""
 
     def __init__(self, config: SessionConfig, backend: Backend, view: SessionView, writer: SessionWriter,
-                 recorder: Recorder | None, echo: Callable[[str], None], batches: int, per_batch: int) -> None:
-        self.config, self.backend, self.view, self.writer = config, backend, view, writer
+                 recorder: Recorder | None, echo: Callable[[str], None], batches: int, per_batch: int,
+                 save: Callable[[int, int], None]) -> None:
+        self.config, self.backend, self.view, self.writer, self.save = config, backend, view, writer, save
         self.recorder, self.echo = recorder, echo
         self.batches, self.per_batch = batches, per_batch
         self.score = Score()
@@ -318,8 +319,6 @@ class _SessionHooks(LoopHooks):
         self.echo(f"batch {batch.number}/{self.batches}: {sum(batch.lifted)}/{len(batch.lifted)} lifted, "
                   f"loss {batch.loss:.3f}")
 
-    save: Callable[[int, int], None]
-
 
 def _play(config: SessionConfig, settings: TrainSettings, backend: Backend, view: SessionView, model: GraspNet,
           writer: SessionWriter, recorder: Recorder | None, echo: Callable[[str], None]) -> str:
@@ -327,15 +326,14 @@ def _play(config: SessionConfig, settings: TrainSettings, backend: Backend, view
     protocol = Protocol(backend)
     game = Game.single(protocol, writer.info.alpha)
     obj_name = backend.scene.obj.name
-    hooks = _SessionHooks(config, backend, view, writer, recorder, echo, settings.batches,
-                          settings.episodes_per_batch)
     checkpoints = writer.root / "sessions" / f"session_{writer.session_id}-checkpoints"
 
     def save(batch: int, episodes_seen: int) -> None:
         save_checkpoint(checkpoints / f"batch-{batch}.safetensors", model,
                         CheckpointInfo(obj_name, "human", backend.name, config.seed, episodes_seen))
 
-    hooks.save = save
+    hooks = _SessionHooks(config, backend, view, writer, recorder, echo, settings.batches,
+                          settings.episodes_per_batch, save)
     practice_rng = stream(config.seed, obj_name, "human-practice")
     greedy = GraspPolicy(model, backend.scene.camera)
     for index in range(config.practice):

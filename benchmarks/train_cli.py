@@ -1,5 +1,5 @@
 """python -m benchmarks.train_cli: one training condition (Algorithm 1 against an adversary), then
-the test protocol; see benchmarks/learning.py.
+the test protocol; see benchmarks/train_suite.py.
 
     python -m benchmarks.train_cli --backend mujoco --object bottle --adversary learned --seed 0
 """

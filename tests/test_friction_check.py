@@ -52,7 +52,7 @@ def test_a_push_along_the_pads_holds_below_and_slips_above_two_mu_n(engine):
 
     def slide_after_push(force_n: float) -> float:
         backend.restore_state(result.lift_state)
-        backend.command_arm(protocol._hold_q)
+        backend.command_arm(result.hold_q)
         backend.command_fingers(-0.005)
         backend.apply_object_force(along_pads * force_n)
         backend.step(round(0.3 / backend.timestep_s))

@@ -72,10 +72,8 @@ def test_each_object_keeps_its_own_lift_count():
     @dataclasses.dataclass(frozen=True)
     class Obs:
         lift_index: int
+        object_name: str
 
     adversary = _PerObject("user-1", {"bottle": Echo(), "stick": Echo()})
-    seen = []
-    for name in ("bottle", "stick", "bottle", "bottle", "stick"):
-        adversary.current = name
-        seen.append(adversary.choose(Obs(99), None))
+    seen = [adversary.choose(Obs(99, name), None) for name in ("bottle", "stick", "bottle", "bottle", "stick")]
     assert seen == [0, 0, 1, 2, 1]

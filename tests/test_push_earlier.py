@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from backends import BACKEND_NAMES, make_backend
+from backends import BACKEND_NAMES, BackendError, make_backend
 from backends.planner import Grasp
 from backends.protocol import Protocol, grasp_height
 from backends.pushes import PUSH_DIRECTIONS
@@ -67,12 +67,12 @@ def pushed_right_away(request, bottle):
 
 def _assert_same(engine: str, got, expected) -> None:
     tolerance = POSE_TOLERANCE.get(engine, EXACT)
-    for direction, (held, reason, position, quaternion), (want_held, want_reason, want_position, want_quaternion) in zip(
+    for direction, (held, reason, *pose), (want_held, want_reason, *want_pose) in zip(
         PUSH_DIRECTIONS, got, expected, strict=True
     ):
         assert (held, reason) == (want_held, want_reason), direction.name
-        np.testing.assert_allclose(position, want_position, rtol=0, atol=tolerance, err_msg=direction.name)
-        np.testing.assert_allclose(quaternion, want_quaternion, rtol=0, atol=tolerance, err_msg=direction.name)
+        for value, want in zip(pose, want_pose, strict=True):  # position, then quaternion
+            np.testing.assert_allclose(value, want, rtol=0, atol=tolerance, err_msg=direction.name)
 
 
 def test_pushing_an_earlier_grasp_matches_pushing_it_right_after_its_grasp(pushed_right_away, bottle):
@@ -82,13 +82,16 @@ def test_pushing_an_earlier_grasp_matches_pushing_it_right_after_its_grasp(pushe
     result_a = protocol.grasp(grasp_a)
     result_b = protocol.grasp(grasp_b)
     assert result_a.success and result_b.success, (result_a.reason, result_b.reason)
-    assert not np.allclose(result_a.hold_q, result_b.hold_q)
     got = _pushes(protocol, result_a)
     protocol.backend.close()
     _assert_same(engine, got, expected)
+    assert not np.allclose(result_a.hold_q, result_b.hold_q), "B should hold another posture"
 
 
-def test_a_blow_up_after_the_grasp_does_not_spoil_its_pushes(pushed_right_away, bottle):
+def test_a_blow_up_after_the_grasp_never_spoils_its_pushes_silently(pushed_right_away, bottle):
+    """After a blow-up an engine either restores the snapshot as it was (MuJoCo) or, if the
+    blow-up cost it its saved states (PyBullet rebuilds its world), refuses it; and the next grasp
+    is as good as in a fresh engine."""
     engine, expected = pushed_right_away
     protocol = _protocol(engine, bottle)
     result = protocol.grasp(_grasps(bottle)[0])
@@ -97,6 +100,13 @@ def test_a_blow_up_after_the_grasp_does_not_spoil_its_pushes(pushed_right_away, 
     backend.apply_object_force(np.array([0.0, 0.0, np.inf]))
     backend.step(3)
     assert backend.diverged()
-    got = _pushes(protocol, result)
+    try:
+        got = _pushes(protocol, result)
+    except BackendError as error:
+        assert "blew up" in str(error)
+    else:
+        _assert_same(engine, got, expected)
+    again = protocol.grasp(_grasps(bottle)[0])
+    assert again.success, again.reason
+    _assert_same(engine, _pushes(protocol, again), expected)
     backend.close()
-    _assert_same(engine, got, expected)

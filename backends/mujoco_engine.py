@@ -206,6 +206,9 @@ class MujocoBackend(Backend):
         self._link_bodies = {link.name: model.body(link.name).id for link in robot.links}
         self._renderer: mujoco.Renderer | None = None
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        # mj_step leaves data.xpos at the positions it started from; link_poses() runs the
+        # kinematics of the current qpos here, so that the simulation's own data stays untouched.
+        self._kinematics = mujoco.MjData(model)
         self.reset()
 
     def place_object(self, position: np.ndarray, quaternion: np.ndarray) -> None:
@@ -306,8 +309,11 @@ class MujocoBackend(Backend):
         )
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        kinematics = self._kinematics
+        kinematics.qpos[:] = self.data.qpos
+        mujoco.mj_kinematics(self.model, kinematics)
         return {
-            name: (self.data.xpos[i].copy(), self.data.xquat[i].copy()) for name, i in self._link_bodies.items()
+            name: (kinematics.xpos[i].copy(), kinematics.xquat[i].copy()) for name, i in self._link_bodies.items()
         }
 
     def render(self) -> np.ndarray:

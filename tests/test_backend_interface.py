@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from backends import BACKEND_NAMES, Backend, make_backend
+from backends import BACKEND_NAMES, Backend, BackendError, make_backend
 from backends.planner import Grasp
 from backends.protocol import Protocol, grasp_height
 from backends.scene import GRAVITY, make_scene, resting_pose
@@ -23,8 +23,8 @@ from objects.model import load_study_object
 
 ROBOT = "gripper"
 XY, YAW = (0.03, -0.02), 0.6
-# A hover posture (slide x, y, z, yaw) clear of the object and the table, and a finger opening.
-HOVER_Q = np.array([0.05, -0.04, 0.2, 0.7])
+# A hover posture (slide x, y, z, yaw) well clear of the object and the table, and an opening.
+HOVER_Q = np.array([0.12, 0.1, 0.3, 0.7])
 HOVER_OPENING = 0.01
 # PyBullet's restoreState refills only the contact caches that exist when it runs, so what ran
 # before a restore leaves differences of this order after it; MuJoCo restores exactly.
@@ -212,6 +212,17 @@ def test_link_poses_are_every_link_s_world_pose(backend):
     tool = poses[robot.tool_link][0]
     for finger in robot.finger_links:
         assert np.linalg.norm(poses[finger][0] - tool) < 0.15, finger
+    # While the robot moves too: the poses of the joint values it now has.
+    backend.command_arm(HOVER_Q + np.array([0.05, 0.05, -0.05, 0.5]))
+    backend.command_fingers(0.0)
+    backend.step(_seconds(backend, 0.1))
+    left, right = backend.finger_positions()  # while moving, the coupling lets right stray from -left
+    expected = robot.forward(backend.arm_positions(), backend.scene.base, left)
+    right_link = robot.finger_links[1]
+    expected[right_link] = robot.forward(backend.arm_positions(), backend.scene.base, -right)[right_link]
+    for name, (position, quaternion) in backend.link_poses().items():
+        np.testing.assert_allclose(position, expected[name][:3, 3], atol=1e-6, err_msg=name)
+        np.testing.assert_allclose(quat_to_matrix(quaternion), expected[name][:3, :3], atol=1e-6, err_msg=name)
 
 
 def test_a_held_object_touches_both_fingers_on_its_surface_with_unit_normals(engine, bottle):
@@ -224,15 +235,21 @@ def test_a_held_object_touches_both_fingers_on_its_surface_with_unit_normals(eng
     assert len(points) >= 2 and len(normals) >= 2
     assert np.all(np.abs(_surface_distance(backend, points)) < SURFACE_TOLERANCE_M)
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
-    # The pads close along the tool frame's y axis, here world y (grasp angle pi/2): the normals
-    # (sign free) point along it, in the world frame.
-    poses = backend.link_poses()
+    # The tool frame sits between the fingertip centres, y along the closing axis (here world y:
+    # grasp angle pi/2). The normals (sign free) point along that axis, and the points lie on the
+    # pads: half the finger gap either side of the tool frame, within the tips' length.
     robot = backend.scene.robot
-    closing = (quat_to_matrix(poses[robot.tool_link][1]) @ robot.tool_offset[:3, :3])[:, 1]
-    assert np.all(np.abs(normals @ closing) > 0.9), normals
+    link_position, link_quaternion = backend.link_poses()[robot.tool_link]
+    link = np.eye(4)
+    link[:3, :3], link[:3, 3] = quat_to_matrix(link_quaternion), link_position
+    tool = link @ robot.tool_offset
+    closing = tool[:3, 1]
     assert abs(closing[1]) > 0.99
-    fingers = np.array([poses[name][0] for name in robot.finger_links])
-    assert np.all(np.linalg.norm(points[:, None, :] - fingers[None], axis=2).min(axis=1) < 0.1)
+    assert np.all(np.abs(normals @ closing) > 0.9), normals
+    in_tool = (points - tool[:3, 3]) @ tool[:3, :3]
+    half_gap = robot.finger_gap(backend.finger_positions()[0]) / 2.0
+    np.testing.assert_allclose(np.abs(in_tool[:, 1]), half_gap, atol=SURFACE_TOLERANCE_M)
+    assert np.all(np.abs(in_tool[:, 2]) < robot.tip_half_length + 0.001)
     backend.close()
 
 
@@ -281,21 +298,25 @@ def test_apply_object_force_acts_in_the_world_frame_at_the_centre_of_mass_until_
     """apply_object_force: world frame, at the centre of mass (no spin), lasts across step()
     calls until changed, and zero clears it."""
     _parked(backend)
-    mass = backend.scene.obj.mass_kg
-    acceleration = np.array([1.0, -0.5, 2.0])  # net of gravity: up, along world +x and -y
-    backend.apply_object_force(mass * (acceleration - np.array(GRAVITY)))
+    mass, gravity = backend.scene.obj.mass_kg, np.array(GRAVITY)
     n = _seconds(backend, 0.1)
     seconds = n * backend.timestep_s
+    backend.apply_object_force(mass * (np.array([0.0, 0.0, 2.0]) - gravity))  # off the table first
     backend.step(n)
-    v1 = backend.object_velocity()[0]
+    v0, w0 = backend.object_velocity()
+    acceleration = np.array([1.0, -0.5, 2.0])  # net of gravity: along world +x, -y and up
+    backend.apply_object_force(mass * (acceleration - gravity))
+    backend.step(n)
+    v1, _ = backend.object_velocity()
     backend.step(n)  # a second call, the force not set again
-    v2 = backend.object_velocity()[0]
+    v2, w2 = backend.object_velocity()
+    np.testing.assert_allclose(v1 - v0, acceleration * seconds, rtol=0.01, atol=1e-4)
     np.testing.assert_allclose(v2 - v1, acceleration * seconds, rtol=0.01, atol=1e-4)
-    np.testing.assert_allclose(backend.object_velocity()[1], 0.0, atol=0.05)
+    np.testing.assert_allclose(w2, w0, atol=0.01)  # at the centre of mass: no torque
     backend.apply_object_force(np.zeros(3))
     backend.step(n)
-    v3 = backend.object_velocity()[0]
-    np.testing.assert_allclose(v3 - v2, np.array(GRAVITY) * seconds, rtol=0.01, atol=1e-4)
+    v3, _ = backend.object_velocity()
+    np.testing.assert_allclose(v3 - v2, gravity * seconds, rtol=0.01, atol=1e-4)
 
 
 # -- reset, save and restore ------------------------------------------------------------------
@@ -383,7 +404,8 @@ def test_place_object_makes_reset_put_the_object_at_the_new_pose(engine, bottle)
 
 def test_diverged_is_false_on_a_sane_scene_and_true_after_a_blow_up_until_reset(engine, scene):
     """diverged: whether the simulation has blown up; reset() gives back a sane scene even then,
-    one that moves as a fresh backend's does."""
+    one that moves as a fresh backend's does. A snapshot from before the blow-up is either
+    restored as it was, not diverged, or refused with BackendError (restore_state)."""
     fresh = make_backend(engine, scene)
     _parked(fresh)
     n = _seconds(fresh, 0.2)
@@ -394,6 +416,18 @@ def test_diverged_is_false_on_a_sane_scene_and_true_after_a_blow_up_until_reset(
 
     backend = make_backend(engine, scene)
     _parked(backend)
+    snapshot = backend.save_state()
+    saved = _state(backend)
+    backend.apply_object_force(np.array([0.0, 0.0, np.inf]))
+    backend.step(3)
+    assert backend.diverged()
+    try:
+        backend.restore_state(snapshot)
+    except BackendError:
+        pass
+    else:
+        assert not backend.diverged()
+        _assert_states_equal(_state(backend), saved, EXACT)
     backend.apply_object_force(np.array([0.0, 0.0, np.inf]))
     backend.step(3)
     assert backend.diverged()

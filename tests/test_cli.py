@@ -1,0 +1,45 @@
+"""The one CLI wrapper: any user-facing error is one line and exit code 2; a bug keeps its traceback."""
+
+from __future__ import annotations
+
+import pytest
+
+from adversaries.factory import AdversaryError
+from adversaries.human_logs import HumanLogsError
+from backends import BackendError
+from benchmarks.cli import OneLineParser, run_main
+from benchmarks.presets import PresetError, train_settings
+from grasp_net.checkpoint import CheckpointError
+from objects.errors import HagbenchError, ObjectError
+
+
+@pytest.mark.parametrize("error", [AdversaryError, HumanLogsError, BackendError, PresetError, CheckpointError,
+                                   ObjectError])
+def test_every_user_error_is_one_line_and_exit_code_2(error, capsys):
+    def body(argv):
+        raise error("what was wrong; choose from a, b")
+
+    assert run_main("python -m some.command", body, []) == 2
+    assert capsys.readouterr().err == "python -m some.command: error: what was wrong; choose from a, b\n"
+
+
+def test_a_bug_is_not_hidden():
+    def body(argv):
+        raise RuntimeError("a bug")
+
+    with pytest.raises(RuntimeError, match="a bug"):
+        run_main("prog", body, [])
+
+
+def test_a_bad_option_and_a_bad_preset_share_the_base(capsys):
+    parser = OneLineParser(prog="prog")
+    parser.add_argument("--n", type=int)
+    assert run_main("prog", lambda argv: parser.parse_args(argv), ["--n", "x"]) == 2
+    assert capsys.readouterr().err.startswith("prog: error: argument --n: invalid int value")
+    with pytest.raises(HagbenchError, match="unknown preset 'huge'; choose from smoke, standard, paper"):
+        train_settings("huge")
+
+
+def test_the_body_s_exit_code_passes_through():
+    assert run_main("prog", lambda argv: None, []) == 0
+    assert run_main("prog", lambda argv: 130, []) == 130

@@ -100,13 +100,14 @@ class Backend(ABC):
     def restore_state(self, state: object) -> None:
         """Return to a snapshot; commands and forces must be set again afterwards.
 
-        Whatever ran since the snapshot (other episodes, a blow-up), the same commands then give
-        the same motion, up to what the engine itself keeps outside its state (PyBullet's contact
-        caches: ~1e-5 m over a push).
+        Whatever ran since it was saved (other episodes, resets), the same commands then give the
+        same motion, up to what the engine keeps outside its state (PyBullet's contact caches:
+        ~1e-5 m over a push).
 
         Raises:
-            BackendError: If the snapshot is not this backend's, or the engine lost it (PyBullet
-                rebuilds its world after a blow-up, which drops every saved state).
+            BackendError: If the engine cannot restore it: PyBullet refuses another backend's
+                snapshot, and one saved before a blow-up made it rebuild its world (which drops
+                every saved state).
         """
 
     @abstractmethod

@@ -27,7 +27,8 @@ XY, YAW = (0.03, -0.02), 0.6
 HOVER_Q = np.array([0.12, 0.1, 0.3, 0.7])
 HOVER_OPENING = 0.01
 # PyBullet's restoreState refills only the contact caches that exist when it runs, so what ran
-# before a restore leaves differences of this order after it; MuJoCo restores exactly.
+# before a restore can leave differences after it (none on these scenes; 3e-5 m over a push of a
+# held object, tests/test_push_earlier.py); MuJoCo restores exactly.
 RESTORE_TOLERANCE = {"pybullet": 1e-4}
 EXACT = 1e-12
 SURFACE_TOLERANCE_M = 0.002

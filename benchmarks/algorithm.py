@@ -66,6 +66,10 @@ class Batch:
     def snatches(self) -> int:
         return sum(r.snatched for r in self.rounds)
 
+    @property
+    def mean_target(self) -> float:
+        return round(sum(r.target for r in self.rounds) / len(self.rounds), 4)
+
 
 class LoopHooks(RoundHooks):
     """RoundHooks plus what a loop does around its episodes and batches (no-ops by default)."""
@@ -118,10 +122,14 @@ class Algorithm1:
     trace: bool = False
     records: list[TrainingRecord] = field(default_factory=list)
 
+    @property
+    def schedule(self) -> EpsilonSchedule:
+        """Exploration over the loop's episodes, shared by every object's policy."""
+        return EpsilonSchedule(decay_episodes=sum(self.batch_sizes))
+
     def policies(self) -> dict[str, GraspPolicy]:
-        """One policy per object, sharing the network and an exploration schedule over the run."""
-        schedule = EpsilonSchedule(decay_episodes=sum(self.batch_sizes))
-        return {name: GraspPolicy(self.model, p.backend.scene.camera, schedule)
+        """One policy per object, sharing the network and the exploration schedule."""
+        return {name: GraspPolicy(self.model, p.backend.scene.camera, self.schedule)
                 for name, p in self.game.protocols.items()}
 
     def run(self, hooks: LoopHooks | None = None) -> list[Batch] | None:
@@ -158,7 +166,3 @@ class Algorithm1:
             batches.append(Batch(number, rounds, episode, loss))
             hooks.batch_finished(batches[-1])
         return batches
-
-    def epsilon(self, episode: int) -> float:
-        """The exploration probability at an episode of this loop."""
-        return EpsilonSchedule(decay_episodes=sum(self.batch_sizes)).epsilon(episode)

@@ -87,6 +87,11 @@ class Game:
         obj = protocol.backend.scene.obj
         return cls({obj.name: protocol}, obj.name, {obj.name: obj.alpha if alpha is None else float(alpha)})
 
+    @property
+    def backend_name(self) -> str:
+        """The engine every protocol of the game runs in."""
+        return next(iter(self.protocols.values())).backend.name
+
     def pick(self, rng: np.random.Generator) -> str:
         """The object of the next episode: drawn uniformly from `rng` when there are several
         (a one-object game draws nothing)."""

@@ -83,6 +83,7 @@ class SessionConfig:
         pretrain_cache: Cache folder of pretrained networks (default: the project cache).
         record: Write a Rerun recording of the session beside its sidecar.
         ask: Ask the questions at the end (in the terminal).
+        timing: The protocol's phase durations; the recording places its frames by them.
     """
 
     backend: str
@@ -100,6 +101,7 @@ class SessionConfig:
     pretrain_cache: Path | None = None
     record: bool = True
     ask: bool = True
+    timing: Timing = Timing()
 
 
 @dataclass
@@ -200,7 +202,7 @@ def run_session(
         echo(f"session {writer.session_id}: logs under {config.out}, sidecar {writer.sidecar_path}")
         if config.record:
             recorder = _open_recorder(writer, config.backend, obj.name, config.practice + settings.batches
-                                      * settings.episodes_per_batch)
+                                      * settings.episodes_per_batch, config.timing)
         ended_by = _play(config, settings, backend, view, model, writer, recorder, echo)
     except KeyboardInterrupt:
         ended_by = "interrupted"
@@ -225,8 +227,8 @@ def run_session(
     return writer
 
 
-def _open_recorder(writer: SessionWriter, backend: str, object_name: str, episodes: int) -> Recorder:
-    run = {"backends": [backend], "robot": "baxter", "timing": Timing().to_json(),
+def _open_recorder(writer: SessionWriter, backend: str, object_name: str, episodes: int, timing: Timing) -> Recorder:
+    run = {"backends": [backend], "robot": "baxter", "timing": timing.to_json(),
            "candidate_sets": {object_name: [{"index": i} for i in range(episodes)]},
            "object_sources": [{"name": object_name}]}
     return Recorder(writer.recording_path, run)
@@ -243,7 +245,6 @@ class _SessionHooks(LoopHooks):
         self.recorder, self.echo = recorder, echo
         self.batches, self.per_batch = batches, per_batch
         self.score = Score()
-        self.timing = Timing()
         self.heading = ""
         self.recorded = 0
         self.lifted_in_batch: list[bool] = []
@@ -280,7 +281,8 @@ class _SessionHooks(LoopHooks):
         else:
             self.show("robot held on" if played.held else "you snatched it!")
         if self.recorder is not None:
-            output = _task_output(self.backend.name, self.backend.scene.robot, played, self.recorded, self.timing)
+            output = _task_output(self.backend.name, self.backend.scene.robot, played, self.recorded,
+                                  self.config.timing)
             try:
                 self.recorder.add(output)
             except Exception as exc:  # noqa: BLE001 - the recording is a by-product; the person's session goes on
@@ -323,7 +325,7 @@ class _SessionHooks(LoopHooks):
 def _play(config: SessionConfig, settings: TrainSettings, backend: Backend, view: SessionView, model: GraspNet,
           writer: SessionWriter, recorder: Recorder | None, echo: Callable[[str], None]) -> str:
     """Practice and the batches; returns how the session ended ("finished" or "window_closed")."""
-    protocol = Protocol(backend)
+    protocol = Protocol(backend, config.timing)
     game = Game.single(protocol, writer.info.alpha)
     obj_name = backend.scene.obj.name
     checkpoints = writer.root / "sessions" / f"session_{writer.session_id}-checkpoints"

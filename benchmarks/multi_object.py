@@ -133,8 +133,7 @@ class _MultiHooks(LoopHooks):
                          **played.record()})
 
     def batch_finished(self, batch: Batch) -> None:
-        targets = [r.target for r in batch.rounds]
-        self.curve.append({"episodes_seen": batch.episodes_seen, "mean_target": round(sum(targets) / len(targets), 4),
+        self.curve.append({"episodes_seen": batch.episodes_seen, "mean_target": batch.mean_target,
                            "train_loss": round(batch.loss, 5)})
 
 
@@ -161,7 +160,7 @@ def _run_condition(game: Game, condition: str, pretrained: Path, train_episodes:
         hooks = _MultiHooks(log)
         loop.run(hooks)
         save_checkpoint(run_dir / "final.safetensors", model,
-                        CheckpointInfo("multi-object", condition, first_backend(game), seed, train_episodes))
+                        CheckpointInfo("multi-object", condition, game.backend_name, seed, train_episodes))
         test = evaluate(game, model, seed, "test", test_episodes, random_pose=True, log=log)
     per_object = {name: {"before": rate([b for b, o in zip(test.before, test.objects, strict=True) if o == name]),
                          "after": rate([a for a, o in zip(test.after, test.objects, strict=True) if o == name])}
@@ -169,10 +168,6 @@ def _run_condition(game: Game, condition: str, pretrained: Path, train_episodes:
     return {"before": rate(test.before), "after": rate(test.after), "per_object": per_object,
             "test_outcomes": {"object": test.objects, "before": test.before, "after": test.after},
             "training_curve": hooks.curve, "run_dir": run_dir.name, "wall_s": round(time.perf_counter() - started, 2)}
-
-
-def first_backend(game: Game) -> str:
-    return next(iter(game.protocols.values())).backend.name
 
 
 def run_multi_object(

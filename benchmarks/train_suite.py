@@ -237,7 +237,7 @@ class _TrainHooks(LoopHooks):
 
     def episode_finished(self, batch: int, played: Round) -> None:
         record = {"phase": "train", "batch": batch, "episode": played.episode, **played.record(),
-                  "epsilon": round(self.loop.epsilon(played.episode), 4)}
+                  "epsilon": round(self.loop.schedule.epsilon(played.episode), 4)}
         self.log.append(record)
 
     def batch_finished(self, batch: Batch) -> None:
@@ -248,7 +248,7 @@ class _TrainHooks(LoopHooks):
             "grasp_success": rate(batch.lifted),
             "pushes": batch.pushes,
             "snatches": batch.snatches,
-            "mean_target": round(sum(r.target for r in batch.rounds) / len(batch.rounds), 4),
+            "mean_target": batch.mean_target,
             "train_loss": round(batch.loss, 5),
             "checkpoint": self.checkpoints[-1].name,
         })
@@ -270,7 +270,7 @@ def train(
     """3. Algorithm 1 from the pretrained network; returns the per-batch curve and the checkpoints
     of batches 0..B."""
     model = load_checkpoint(pretrained, GRASP_CONFIG).model
-    backend = next(iter(game.protocols.values())).backend.name
+    backend = game.backend_name
     loop = Algorithm1(game, model, make_optimizer(model, settings.learning_rate), opponent,
                       Streams.named(seed, game.scope, "train"), (settings.episodes_per_batch,) * settings.batches,
                       settings.update_epochs, batch_update_seed(seed), random_pose)

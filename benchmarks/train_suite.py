@@ -230,9 +230,8 @@ class _TrainHooks(LoopHooks):
     """The train suite's side of Algorithm 1: the episode log, a checkpoint per batch, the curve."""
 
     def __init__(self, loop: Algorithm1, log: EpisodeLog, save: Callable[[int, int], Path],
-                 say: Callable[[str], None], batches: int) -> None:
-        self.loop, self.log, self.save, self.say, self.batches = loop, log, save, say, batches
-        self.checkpoints = [save(0, 0)]
+                 say: Callable[[str], None], checkpoints: list[Path]) -> None:
+        self.loop, self.log, self.save, self.say, self.checkpoints = loop, log, save, say, checkpoints
         self.curve: list[dict] = []
 
     def episode_finished(self, batch: int, played: Round) -> None:
@@ -252,7 +251,7 @@ class _TrainHooks(LoopHooks):
             "train_loss": round(batch.loss, 5),
             "checkpoint": self.checkpoints[-1].name,
         })
-        self.say(f"batch {batch.number}/{self.batches}: {sum(batch.lifted)}/{len(batch.lifted)} lifted, "
+        self.say(f"batch {batch.number}/{len(self.loop.batch_sizes)}: {sum(batch.lifted)}/{len(batch.lifted)} lifted, "
                  f"{batch.pushes} pushes, {batch.snatches} snatched, loss {batch.loss:.3f}")
 
 
@@ -274,18 +273,18 @@ def train(
     loop = Algorithm1(game, model, make_optimizer(model, settings.learning_rate), opponent,
                       Streams.named(seed, game.scope, "train"), (settings.episodes_per_batch,) * settings.batches,
                       settings.update_epochs, batch_update_seed(seed), random_pose)
-    checkpoints = run_dir / "checkpoints"
+    folder = run_dir / "checkpoints"
 
     def save(batch: int, episodes_seen: int) -> Path:
-        path = checkpoints / f"batch-{batch}.safetensors"
+        path = folder / f"batch-{batch}.safetensors"
         save_checkpoint(path, model, CheckpointInfo(game.scope, opponent.name, backend, seed, episodes_seen))
         network = opponent.network()
         if network is not None:
-            save_checkpoint(checkpoints / f"adversary-batch-{batch}.safetensors", network,
+            save_checkpoint(folder / f"adversary-batch-{batch}.safetensors", network,
                             CheckpointInfo(game.scope, f"adversary-{opponent.name}", backend, seed, episodes_seen))
         return path
 
-    hooks = _TrainHooks(loop, log, save, say, settings.batches)
+    hooks = _TrainHooks(loop, log, save, say, checkpoints=[save(0, 0)])
     loop.run(hooks)
     return hooks.curve, hooks.checkpoints
 

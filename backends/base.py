@@ -101,8 +101,9 @@ class Backend(ABC):
         """Return to a snapshot; commands and forces must be set again afterwards.
 
         Whatever ran since it was saved (other episodes, resets), the same commands then give the
-        same motion, up to what the engine keeps outside its state (PyBullet's contact caches:
-        ~1e-5 m over a push).
+        same motion, exactly: nothing the engine caches outside its state (PyBullet's contact
+        manifolds and warm starts) survives a restore, or a reset. Running on straight from the
+        save, with no restore, may therefore differ from a restored run by what those caches do.
 
         Raises:
             BackendError: If the engine cannot restore it: PyBullet refuses another backend's

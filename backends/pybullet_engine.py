@@ -8,6 +8,10 @@ PyBullet specifics handled here, and only here:
   and its convex parts are passed as OBJ files, which createCollisionShapeArray accepts;
 - the finger pair is coupled by a gear constraint (right = -left), as the URDF's mimic joint;
 - an external force lasts one step, so pushes re-apply it every step;
+- restoreState sets positions and velocities but keeps the contact manifolds (their points,
+  friction anchors and warm-start impulses), so the motion after a restore depended on what ran
+  before it in the process (bullet3 #2982, #4387): every reset and restore therefore drops them
+  (see `_forget_contacts`), and an episode's outcome depends only on its inputs;
 - a saved state lives in the engine until it is removed, and PyBullet reuses a removed state's
   id, so each snapshot is a handle that removes its state when the handle is dropped, never
   before (reset() keeps every snapshot that is still referenced);
@@ -35,6 +39,10 @@ from backends.transforms import matrix_to_quat, wxyz_to_xyzw, xyzw_to_wxyz
 from objects.files import cache_dir, write_atomic
 
 COUPLING_FORCE_N = 1000.0
+# Bullet's broadphase filter groups (btBroadphaseProxy): what PyBullet gives a body by default,
+# a dynamic one colliding with all and a fixed one with all but the other fixed ones.
+_DYNAMIC_FILTER = (1, -1)
+_STATIC_FILTER = (2, -1 ^ 2)
 
 
 @dataclass(frozen=True)
@@ -228,6 +236,10 @@ class PybulletBackend(Backend):
         gear = call(pybullet.createConstraint, self.robot, self._left, self.robot, self._right,
                     pybullet.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0])
         call(pybullet.changeConstraint, gear, gearRatio=1.0, maxForce=COUPLING_FORCE_N)
+        # Every collision object and its default filter, for _forget_contacts (the robot's base is fixed).
+        self._colliders = [(self.object, -1, _DYNAMIC_FILTER)] + [
+            (self.robot, index, _STATIC_FILTER if index < 0 else _DYNAMIC_FILTER) for index in self._link_index.values()
+        ]
         self._left_links = {self._link_index[robot.finger_links[0]]}
         self._right_links = {self._link_index[robot.finger_links[1]]}
 
@@ -269,9 +281,21 @@ class PybulletBackend(Backend):
         self.object_rest_quaternion = np.asarray(quaternion, dtype=float).copy()
         self.reset()
 
+    def _forget_contacts(self) -> None:
+        """Drop every cached contact manifold, so that the next step depends on the state alone.
+
+        Setting a collider's filter makes PyBullet take it out of the broadphase and put it back,
+        which removes its overlapping pairs and their manifolds; the filters set are PyBullet's
+        defaults, so what collides with what is unchanged. The table is static and touches
+        nothing but the object and the robot, whose pairs go with them.
+        """
+        for body, link, (group, mask) in self._colliders:
+            self._call(pybullet.setCollisionFilterGroupMask, body, link, group, mask)
+
     def reset(self) -> None:
         self._rebuild_if_blown_up()
         self._call(pybullet.restoreState, self._initial_state)
+        self._forget_contacts()
         self._force = np.zeros(3)
 
     def step(self, n_steps: int) -> None:
@@ -319,6 +343,7 @@ class PybulletBackend(Backend):
             raise BackendError("this snapshot is gone: PyBullet blew up after it was saved, and rebuilding "
                                "the world dropped every saved state")
         self._call(pybullet.restoreState, state.state_id)
+        self._forget_contacts()
         self._force = np.zeros(3)
 
     def diverged(self) -> bool:

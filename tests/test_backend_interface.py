@@ -26,10 +26,8 @@ XY, YAW = (0.03, -0.02), 0.6
 # A hover posture (slide x, y, z, yaw) well clear of the object and the table, and an opening.
 HOVER_Q = np.array([0.12, 0.1, 0.3, 0.7])
 HOVER_OPENING = 0.01
-# PyBullet's restoreState refills only the contact caches that exist when it runs, so what ran
-# before a restore can leave differences after it (none on these scenes; 3e-5 m over a push of a
-# held object, tests/test_push_earlier.py); MuJoCo restores exactly.
-RESTORE_TOLERANCE = {"pybullet": 1e-4}
+# Every engine restores exactly: what ran before a reset or a restore leaves no trace after it
+# (PyBullet drops its contact caches; see backends/pybullet_engine.py).
 EXACT = 1e-12
 SURFACE_TOLERANCE_M = 0.002
 
@@ -154,7 +152,7 @@ def test_step_takes_steps_of_timestep_s(engine, bottle):
     backend.restore_state(state)
     for _ in range(7):
         backend.step(1)
-    _assert_states_equal(_state(backend), once, RESTORE_TOLERANCE.get(engine, EXACT))
+    _assert_states_equal(_state(backend), once, EXACT)
     backend.close()
 
 
@@ -341,12 +339,12 @@ def test_reset_puts_everything_back_with_no_force(backend, engine):
     _assert_states_equal(_state(backend), initial, EXACT)
     backend.set_configuration(backend.scene.park_q, backend.scene.robot.finger_open)
     backend.step(n)
-    _assert_states_equal(_state(backend), reference, RESTORE_TOLERANCE.get(engine, EXACT))
+    _assert_states_equal(_state(backend), reference, EXACT)
 
 
 def test_restore_returns_to_the_snapshot_through_resets_and_other_snapshots(backend, engine):
     """save_state/restore_state: after restoring, the same commands and force give the same
-    motion as after the save, whatever ran in between (a reset, another snapshot)."""
+    motion, exactly, whatever ran in between (a reset, another snapshot)."""
     _parked(backend)
     weight_n = backend.scene.obj.mass_kg * -GRAVITY[2]
     push = np.array([0.3 * weight_n, 0.1 * weight_n, 0.0])  # slides and turns it on the table
@@ -361,6 +359,9 @@ def test_restore_returns_to_the_snapshot_through_resets_and_other_snapshots(back
     backend.step(_seconds(backend, 0.1))
     snapshot = backend.save_state()
     saved = _state(backend)
+    # The reference starts from a restore too: an engine may cache more than its state holds
+    # (PyBullet's contact manifolds), and a restore drops that, whatever ran before it.
+    backend.restore_state(snapshot)
     commanded()
     n = _seconds(backend, 0.2)
     backend.step(n)
@@ -375,7 +376,7 @@ def test_restore_returns_to_the_snapshot_through_resets_and_other_snapshots(back
     _assert_states_equal(_state(backend), saved, EXACT)
     commanded()
     backend.step(n)
-    _assert_states_equal(_state(backend), reference, RESTORE_TOLERANCE.get(engine, EXACT))
+    _assert_states_equal(_state(backend), reference, EXACT)
     backend.restore_state(other)  # the later snapshot is still good too
     np.testing.assert_allclose(backend.arm_positions()[:3], HOVER_Q[:3], atol=0.01)
     backend.apply_object_force(np.zeros(3))
@@ -435,7 +436,7 @@ def test_diverged_is_false_on_a_sane_scene_and_true_after_a_blow_up_until_reset(
     _parked(backend)
     assert not backend.diverged()
     backend.step(n)
-    _assert_states_equal(_state(backend), reference, RESTORE_TOLERANCE.get(engine, EXACT))
+    _assert_states_equal(_state(backend), reference, EXACT)
     backend.close()
 
 

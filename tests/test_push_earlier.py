@@ -21,12 +21,7 @@ from backends.pushes import PUSH_DIRECTIONS
 from backends.scene import make_scene
 from objects.model import load_study_object
 
-# How far the object's final pose may be from the right-after-its-grasp push. MuJoCo restores
-# exactly. PyBullet's restoreState fills the contact manifolds that exist when it runs (for a
-# compound object, every manifold of a body pair from one saved manifold), so what the engine
-# did before the restore leaves ~1e-5 m (measured 3.3e-5 m here, 1.5e-6 m between two pushes of
-# one result in an ordinary episode). An engine not listed must restore exactly.
-POSE_TOLERANCE = {"pybullet": 1e-4}
+# The object's final pose must equal the right-after-its-grasp push's exactly, in every engine.
 EXACT = 1e-12
 
 
@@ -66,7 +61,7 @@ def pushed_right_away(request, bottle):
 
 
 def _assert_same(engine: str, got, expected) -> None:
-    tolerance = POSE_TOLERANCE.get(engine, EXACT)
+    tolerance = EXACT
     for direction, (held, reason, *pose), (want_held, want_reason, *want_pose) in zip(
         PUSH_DIRECTIONS, got, expected, strict=True
     ):

@@ -25,10 +25,9 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 
 import numpy as np
-import pybullet
 
 from backends.base import BackendError
-from backends.pybullet_engine import PybulletBackend, PybulletSettings
+from backends.pybullet_engine import PybulletBackend, PybulletSettings, pybullet  # imported without its banner
 from backends.scene import Scene
 from backends.transforms import wxyz_to_xyzw
 

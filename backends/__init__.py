@@ -5,11 +5,11 @@ Engines are imported on first use, so naming one does not load the other.
 
 from __future__ import annotations
 
-from dataclasses import fields, replace
 from types import ModuleType
 
 from backends.base import Backend, BackendError
 from backends.scene import Scene
+from backends.settings import checked
 
 BACKEND_NAMES: tuple[str, ...] = ("mujoco", "pybullet")
 
@@ -28,7 +28,8 @@ def make_backend(name: str, scene: Scene, overrides: dict | None = None) -> Back
     """Build `scene` in the named engine, with its converged default settings except `overrides`.
 
     Raises:
-        BackendError: If the name is not a known backend or an override is not a setting.
+        BackendError: If the name is not a known backend, or an override is not a setting or not
+            a value that setting takes (backends.settings).
     """
     module = _engine_module(name)
     return module.ENGINE(scene, _settings(module, name, overrides))
@@ -41,14 +42,7 @@ def engine_settings(name: str, overrides: dict | None = None) -> dict:
 
 
 def _settings(module: ModuleType, name: str, overrides: dict | None):
-    defaults = module.SETTINGS()
-    valid = {f.name: f.type for f in fields(defaults)}
-    for key, value in (overrides or {}).items():
-        if key not in valid:
-            raise BackendError(f"{name} has no setting {key!r}; choose from {', '.join(valid)}")
-        if isinstance(getattr(defaults, key), (int, float)) and not isinstance(value, (int, float)):
-            raise BackendError(f"{name} setting {key} must be a number, got {value!r}")
-    return replace(defaults, **(overrides or {}))
+    return checked(name, module.SETTINGS(), overrides)
 
 
 def parse_setting(text: str) -> tuple[str, str, float | int | str]:

@@ -18,6 +18,7 @@ import numpy as np
 from backends.base import Backend, Contacts
 from backends.robot import Collision
 from backends.scene import BACKGROUND_RGB, FINGER_RGBA, GRAVITY, ROBOT_RGBA, Scene
+from backends.settings import Limits, setting, timestep
 from backends.transforms import matrix_to_quat
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -45,13 +46,13 @@ class MujocoSettings:
         noslip_iterations: Extra no-slip iterations (0: off; the probe found them unneeded).
     """
 
-    timestep_s: float = 0.002
-    integrator: str = "implicitfast"
-    cone: str = "elliptic"
-    impratio: float = 10.0
-    iterations: int = 100
-    tolerance: float = 1e-8
-    noslip_iterations: int = 0
+    timestep_s: float = timestep(0.002)
+    integrator: str = setting("implicitfast", Limits(choices=("Euler", "RK4", "implicit", "implicitfast")))
+    cone: str = setting("elliptic", Limits(choices=("pyramidal", "elliptic")))
+    impratio: float = setting(10.0, Limits(0.0, low_open=True))
+    iterations: int = setting(100, Limits(1, 100_000))
+    tolerance: float = setting(1e-8, Limits(0.0))
+    noslip_iterations: int = setting(0, Limits(0, 100_000))
 
 
 def describe_settings(settings: MujocoSettings = MujocoSettings()) -> dict:

@@ -25,18 +25,38 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import os
+import sys
 import weakref
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet
 import trimesh
 
 from backends.base import Backend, BackendError, Contacts
 from backends.scene import FINGER_RGBA, GRAVITY, ROBOT_RGBA, Scene
+from backends.settings import Limits, setting, timestep
 from backends.transforms import matrix_to_quat, wxyz_to_xyzw, xyzw_to_wxyz
 from objects.files import cache_dir, write_atomic
+
+
+def _import_pybullet():
+    """Import pybullet without the "pybullet build time" banner it writes to stderr on import,
+    which every worker process would print into the progress bar."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            import pybullet as module
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    return module
+
+
+pybullet = _import_pybullet()
 
 COUPLING_FORCE_N = 1000.0
 # Bullet's broadphase filter groups (btBroadphaseProxy): what PyBullet gives a body by default,
@@ -70,14 +90,14 @@ class PybulletSettings:
         arm_velocity_gain: Velocity gain of those motors.
     """
 
-    timestep_s: float = 1.0 / 240.0
-    solver_iterations: int = 150
-    lateral_friction_robot: float = 1.0
-    linear_damping: float = 0.0
-    angular_damping: float = 0.0
+    timestep_s: float = timestep(1.0 / 240.0)
+    solver_iterations: int = setting(150, Limits(1, 100_000))
+    lateral_friction_robot: float = setting(1.0, Limits(0.0))
+    linear_damping: float = setting(0.0, Limits(0.0))
+    angular_damping: float = setting(0.0, Limits(0.0))
     friction_anchor: bool = True
-    arm_position_gain: float = 0.3
-    arm_velocity_gain: float = 1.0
+    arm_position_gain: float = setting(0.3, Limits(0.0, 1.0, low_open=True))
+    arm_velocity_gain: float = setting(1.0, Limits(0.0))
 
 
 def describe_settings(settings: PybulletSettings = PybulletSettings()) -> dict:

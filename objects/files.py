@@ -25,13 +25,32 @@ def cache_dir() -> Path:
     return Path(root) if root else Path.home() / ".cache" / "hagbench"
 
 
-def write_with(path: Path, write: Callable[[IO[bytes]], None], mode: int | None = 0o644) -> Path:
+def _umask() -> int:
+    """The process's umask, read without changing it where the system tells (Linux)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)  # elsewhere: set and put back at once
+    os.umask(mask)
+    return mask
+
+
+def user_file_mode() -> int:
+    """The mode a plainly created file gets: 0666 less the user's umask (0644 under umask 022)."""
+    return 0o666 & ~_umask()
+
+
+def write_with(path: Path, write: Callable[[IO[bytes]], None], mode: int | None = None) -> Path:
     """Write `path` atomically: `write` fills a temporary file beside it, which is then renamed.
 
     Args:
         path: The file to (re)place; its folder is created if missing.
         write: Writes the content to the binary handle it is given.
-        mode: Permission bits of the new file (mkstemp's are private); None keeps them private.
+        mode: Permission bits of the new file; None gives it the usual mode under the user's
+            umask, as open() would (mkstemp's own are private).
 
     Returns:
         `path`.
@@ -44,8 +63,7 @@ def write_with(path: Path, write: Callable[[IO[bytes]], None], mode: int | None 
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
-        if mode is not None:
-            os.chmod(tmp, mode)
+        os.chmod(tmp, user_file_mode() if mode is None else mode)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -74,6 +74,21 @@ class Workspace:
     y_range: tuple[float, float] = (-0.25, 0.25)
     z_range: tuple[float, float] = (0.0, 0.15)
 
+    def fit_problem(self, extents_m) -> str | None:
+        """Why an object of these (x, y, z) extents cannot be grasped here, or None if it fits.
+
+        It fits if, turned any way about z, its footprint lies within the table region and its
+        height within the grasp heights.
+        """
+        across = float(np.hypot(extents_m[0], extents_m[1]))
+        width = min(self.x_range[1] - self.x_range[0], self.y_range[1] - self.y_range[0])
+        height = self.z_range[1]
+        if across <= width and float(extents_m[2]) <= height:
+            return None
+        size = " x ".join(f"{float(v):.3g}" for v in extents_m)
+        return (f"is {size} m ({across:.3g} m across its footprint); the grasp workspace takes objects up to "
+                f"{width:.3g} m across and {height:.3g} m tall")
+
     def contains(self, grasp: Grasp) -> bool:
         return (
             self.x_range[0] <= grasp.x <= self.x_range[1]

@@ -15,9 +15,14 @@ from backends.camera import TopDownCamera
 from backends.planner import Planner, Workspace, top_down_rotation
 from backends.robot import RobotModel, get_robot
 from backends.transforms import make_transform, matrix_to_quat, quat_multiply, rpy_to_matrix, yaw_quat
+from objects.errors import HagbenchError
 from objects.model import ObjectModel
 
 GRAVITY = (0.0, 0.0, -9.81)
+
+
+class SceneError(HagbenchError, ValueError):
+    """An object that the scene cannot hold: too big for the grasp workspace."""
 
 # Baxter's torso stands behind the table's -x edge on its right-hand side; its right arm mount
 # sits where the URDF puts it on the torso. Objects are placed near the world origin.
@@ -134,7 +139,14 @@ def make_scene(
     xy: tuple[float, float] = (0.0, 0.0),
     yaw: float = 0.0,
 ) -> Scene:
-    """The scene with `obj` resting on the table at `xy`, turned by `yaw` about z."""
+    """The scene with `obj` resting on the table at `xy`, turned by `yaw` about z.
+
+    Raises:
+        SceneError: If the object does not fit the grasp workspace.
+    """
+    problem = Workspace().fit_problem(obj.mesh.extents)
+    if problem is not None:
+        raise SceneError(f"object {obj.name!r} {problem}")
     robot = get_robot(robot_name)
     position, body_quat = resting_pose(obj, xy, yaw)
     return Scene(

@@ -8,6 +8,7 @@ else is a bug and keeps its traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable, Sequence
 from typing import NoReturn, TypeVar
@@ -37,3 +38,37 @@ def run_main(prog: str, body: Callable[[Sequence[str] | None], int | None], argv
         print(f"{prog}: error: {error}", file=sys.stderr)
         return 2
     return 0 if code is None else int(code)
+
+
+def add_run_options(
+    parser: argparse.ArgumentParser,
+    *,
+    out_default: str,
+    preset_help: str,
+    resumable: bool = True,
+    recording: str | None = None,
+    workers_help: str = "worker processes",
+) -> None:
+    """The options every suite shares, with one name and one meaning in all of them.
+
+    Args:
+        parser: The suite's parser.
+        out_default: What --out defaults to, for its help.
+        preset_help: What the presets are, for --preset's help.
+        resumable: Whether the suite can finish an interrupted run (--resume).
+        recording: What the suite records in Rerun, for --no-rrd's help; None if it records
+            nothing, and then --no-rrd is accepted (one command line serves every suite) and says so.
+        workers_help: What the worker processes run.
+    """
+    parser.add_argument("--backend", default="all", help="engine: mujoco, pybullet or all (default all)")
+    parser.add_argument("--preset", default="standard", help=f"{preset_help} (default standard)")
+    parser.add_argument("--out", default=None, help=f"run directory (default {out_default})")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help=f"{workers_help} (default: the number of cores, {os.cpu_count() or 1} here)")
+    if resumable:
+        parser.add_argument("--resume", default=None, metavar="DIR",
+                            help="finish an interrupted run in DIR (the run's own options are kept)")
+    parser.add_argument("--no-rrd", action="store_true",
+                        help=f"do not write {recording}" if recording is not None
+                        else "accepted for every suite; this one writes no Rerun recording")

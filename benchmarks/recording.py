@@ -48,6 +48,7 @@ from backends.robot import RobotModel, baxter_urdf_path
 from backends.scene import FINGER_RGBA, ROBOT_RGBA, Scene, make_scene
 from backends.transforms import make_transform, matrix_to_quat, rpy_to_matrix
 from benchmarks.candidates import footprint
+from benchmarks.report import push_label
 from benchmarks.suite import ObjectSource, TaskOutput
 from benchmarks.trace import Track, pack, push_slot_s
 from objects.errors import HagbenchError
@@ -411,8 +412,7 @@ def outcome_markdown(record: dict, episode: int) -> str:
         for name in DIRECTION_NAMES:
             if name in pushes:
                 push = pushes[name]
-                held = "held" if push["held"] else f"dropped ({push['reason']})"
-                lines.append(f"| {name} | {push['force_n']:.1f} N | {held} |")
+                lines.append(f"| {name} | {push['force_n']:.1f} N | {push_label(push)} |")
     return "\n".join(lines)
 
 

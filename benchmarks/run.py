@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
+import math
 import sys
 import uuid
 from dataclasses import asdict
@@ -18,12 +18,12 @@ from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-from backends import BACKEND_NAMES, engine_settings, parse_backends, parse_setting
+from backends import engine_settings, parse_backends, parse_setting
 from backends.planner import Grasp
 from backends.protocol import Timing
 from backends.robot import ROBOTS
 from benchmarks.candidates import Candidate
-from benchmarks.cli import OneLineParser, UsageError, run_main
+from benchmarks.cli import OneLineParser, UsageError, add_run_options, run_main
 from benchmarks.presets import PROTOCOL_PRESETS, protocol_preset
 from benchmarks.recording import RECORDING_FILE, Recorder
 from benchmarks.records import RUN_FILE, read_episodes
@@ -46,34 +46,28 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG,
         description="Run the grasp-and-push benchmark in MuJoCo and/or PyBullet and compare the engines.",
     )
-    parser.add_argument("--backend", default="all", help=f"engine: {', '.join(BACKEND_NAMES)} or all (default all)")
     parser.add_argument("--suite", default="protocol", help=f"what to run: {', '.join(SUITES)} (default protocol)")
+    add_run_options(parser, out_default="runs/<UTC time>-<backend>/",
+                    preset_help="; ".join(f"{k}: {v.purpose}" for k, v in PROTOCOL_PRESETS.items()),
+                    recording=f"{RECORDING_FILE} (the Rerun recording of every episode)",
+                    workers_help="worker processes over the episodes")
     parser.add_argument("--objects", default=None,
                         help=f"comma-separated study objects (default all five: {','.join(OBJECT_NAMES)})")
     parser.add_argument("--object-mesh", default=None, metavar="PATH",
                         help="your own OBJ, STL or PLY mesh instead of the study objects")
-    parser.add_argument("--object-scale", type=float, default=1.0, help="scale applied to --object-mesh (default 1)")
+    parser.add_argument("--object-scale", type=float, default=None,
+                        help="scale applied to --object-mesh (default 1)")
     parser.add_argument("--object-mass", type=float, default=None, help="mass of --object-mesh in kg (default 0.1)")
     parser.add_argument("--robot", default="baxter", help="baxter (the arm, default) or gripper (floating gripper)")
-    parser.add_argument("--candidates", type=int, default=None, help="grasp candidates per object (default: preset)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the candidate draw (default 0)")
-    parser.add_argument("--preset", default="standard",
-                        help="; ".join(f"{k}: {v.purpose}" for k, v in PROTOCOL_PRESETS.items())
-                        + " (default standard)")
-    parser.add_argument("--out", default=None, help="run directory (default runs/<UTC time>-<backend>/)")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                        help="worker processes (default: the number of cores)")
-    parser.add_argument("--resume", default=None, metavar="DIR", help="finish an interrupted run in DIR")
-    parser.add_argument("--no-rrd", action="store_true",
-                        help=f"do not write {RECORDING_FILE} (the Rerun recording of every episode)")
+    parser.add_argument("--candidates", type=int, default=None,
+                        help="grasp candidates per object (default: the preset's)")
     parser.add_argument("--set", action="append", default=[], metavar="ENGINE.KEY=VALUE",
-                        help="override an engine setting, e.g. --set mujoco.timestep_s=0.001 (repeatable)")
+                        help="override an engine setting, e.g. --set mujoco.timestep_s=0.001 (repeatable; "
+                             "each value is checked for type and range)")
     parser.epilog = (
-        "--suite train runs Algorithm 1 and the test protocol for one object and adversary; it takes "
-        "--object, --adversary {none,random,learned,replay:<session>,human-model:<object>}, --batches, "
-        "--episodes-per-batch, --alpha, --random-pose, --human-logs (see python -m benchmarks.train_cli --help). "
-        "--suite study and --suite multi-object reproduce the study (options: --preset, --out, --seed, "
-        "--human-logs, --resume, --workers; see benchmarks/study_cli.py)."
+        "The other suites have options of their own: python -m benchmarks.run --suite train --help "
+        "(Algorithm 1 against one adversary, then the test protocol), --suite study --help and "
+        "--suite multi-object --help (the study's conditions)."
     )
     return parser
 
@@ -101,13 +95,13 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
     if args.workers < 1:
         raise UsageError(f"--workers must be at least 1, got {args.workers}")
     sources = _object_sources(args)
-    overrides: dict[str, dict] = {b: {} for b in backends}
-    for text in args.set:
-        engine, key, value = parse_setting(text)
-        if engine not in overrides:
-            raise UsageError(f"--set {text}: {engine} is not among the backends of this run")
-        overrides[engine][key] = value
+    overrides = _overrides(args.set, backends)
     settings = {b: engine_settings(b, overrides[b]) for b in backends}  # validates the overrides
+    # Drawn before anything is written: this builds each object's scene, which refuses an object
+    # that does not fit the workspace.
+    candidate_sets = {
+        s.name: [_candidate_json(c) for c in build_candidates(s, args.robot, candidates, args.seed)] for s in sources
+    }
     out = Path(args.out) if args.out else Path("runs") / (
         datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{args.backend}"
     )
@@ -136,19 +130,37 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
         # Names the run's Rerun recording, so that a resumed session adds to the same one.
         "recording_id": str(uuid.uuid4()),
     }
-    run["candidate_sets"] = {
-        s.name: [_candidate_json(c) for c in build_candidates(s, args.robot, candidates, args.seed)] for s in sources
-    }
+    run["candidate_sets"] = candidate_sets
     write_json(out / RUN_FILE, run)
     return run, out
 
 
+def _overrides(texts: list[str], backends: tuple[str, ...]) -> dict[str, dict]:
+    """The --set overrides per backend, each checked for name, type and range, as checked."""
+    overrides: dict[str, dict] = {b: {} for b in backends}
+    for text in texts:
+        engine, key, value = parse_setting(text)
+        if engine not in overrides:
+            raise UsageError(f"--set {text}: {engine} is not among the backends of this run")
+        overrides[engine][key] = engine_settings(engine, {key: value})[key]
+    return overrides
+
+
 def _object_sources(args: argparse.Namespace) -> list[ObjectSource]:
+    if args.object_mesh is None:
+        for flag, value in (("--object-scale", args.object_scale), ("--object-mass", args.object_mass)):
+            if value is not None:
+                raise UsageError(f"{flag} applies to --object-mesh only; the study objects have their own "
+                                 "size and mass")
+    if args.object_scale is not None and not (math.isfinite(args.object_scale) and args.object_scale > 0):
+        raise UsageError(f"--object-scale must be a positive number, got {args.object_scale}")
+    if args.object_mass is not None and not (math.isfinite(args.object_mass) and args.object_mass > 0):
+        raise UsageError(f"--object-mass must be a positive number of kg, got {args.object_mass}")
     if args.object_mesh is not None:
         if args.objects is not None:
             raise UsageError("give either --objects or --object-mesh, not both")
         source = ObjectSource(Path(args.object_mesh).stem, str(Path(args.object_mesh).resolve()),
-                              args.object_scale, args.object_mass)
+                              1.0 if args.object_scale is None else args.object_scale, args.object_mass)
         source.load()  # validates the file and fills the decomposition cache before any worker starts
         return [source]
     names = list(OBJECT_NAMES) if args.objects is None else [n.strip() for n in args.objects.split(",") if n.strip()]
@@ -172,6 +184,55 @@ def _load_run(directory: str) -> tuple[dict, Path]:
     except (OSError, ValueError, KeyError, TypeError):
         raise UsageError(f"--resume {out} is not a hagbench run directory (no readable {RUN_FILE})") from None
     return run, out
+
+
+def _given(argv: list[str]) -> dict:
+    """The options the command line itself gives (no defaults), by destination."""
+    parser = build_parser()
+    for action in parser._actions:
+        action.default = argparse.SUPPRESS
+    return vars(parser.parse_args(argv))
+
+
+def _refuse_conflicts(directory: str, given: dict, run: dict) -> None:
+    """Refuse options that differ from the run being resumed (equal ones are fine)."""
+    sources = run["object_sources"]
+    mesh = sources[0] if len(sources) == 1 and sources[0].get("mesh_path") else None
+    conflicts = []
+
+    def compare(flag: str, value, theirs, shown=None) -> None:
+        if value != theirs:
+            conflicts.append(f"{flag} {value if shown is None else shown} (the run has {theirs})")
+
+    for flag, key, theirs in (("--suite", "suite", run.get("suite", "protocol")), ("--robot", "robot", run["robot"]),
+                              ("--seed", "seed", run["seed"]), ("--preset", "preset", run["preset"]),
+                              ("--candidates", "candidates", run["candidates"])):
+        if key in given:
+            compare(flag, given[key], theirs)
+    if "backend" in given:
+        compare("--backend", ",".join(parse_backends(given["backend"])), ",".join(run["backends"]), given["backend"])
+    if "objects" in given:
+        names = sorted(dict.fromkeys(n.strip() for n in given["objects"].split(",") if n.strip()))
+        theirs = f"the mesh {mesh['mesh_path']}" if mesh else ",".join(sorted(run["objects"]))
+        compare("--objects", ",".join(names), theirs, given["objects"])
+    if "object_mesh" in given:
+        compare("--object-mesh", str(Path(given["object_mesh"]).resolve()),
+                mesh["mesh_path"] if mesh else "the objects " + ",".join(run["objects"]), given["object_mesh"])
+    for flag, key, field in (("--object-scale", "object_scale", "scale"), ("--object-mass", "object_mass", "mass_kg")):
+        if key in given:
+            compare(flag, given[key], mesh[field] if mesh else "no --object-mesh")
+    if "out" in given and Path(given["out"]).resolve() != Path(directory).resolve():
+        conflicts.append(f"--out {given['out']} (the run is in {directory})")
+    for text in given.get("set", []):
+        engine, key, value = parse_setting(text)
+        if engine not in run["backends"]:
+            conflicts.append(f"--set {text} (the run has no {engine})")
+            continue
+        checked = engine_settings(engine, {key: value})[key]
+        compare("--set", checked, run["settings"][engine][key], f"{engine}.{key}={checked}")
+    if conflicts:
+        raise UsageError(f"--resume {directory} keeps the run's own options, and these differ from them: "
+                         + "; ".join(conflicts) + ". Drop them, or start a new run with another --out")
 
 
 def _tasks(run: dict, trace: bool) -> list[Task]:
@@ -198,8 +259,10 @@ def _delegate(argv: list[str]) -> int | None:
         return None
     import importlib
 
-    backends = parse_backends(known.backend)
     cli = importlib.import_module(DELEGATED_SUITES[known.suite])
+    if "-h" in rest or "--help" in rest:
+        return cli.main(["--help"])
+    backends = parse_backends(known.backend)
     if known.suite not in PER_BACKEND_SUITES:
         return cli.main([*rest, "--suite", known.suite, "--backend", known.backend])
     for backend in backends:
@@ -215,12 +278,15 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str]) -> int:
-    if "-h" not in argv and "--help" not in argv:
-        delegated = _delegate(argv)
-        if delegated is not None:
-            return delegated
+    delegated = _delegate(argv)
+    if delegated is not None:
+        return delegated
     args = build_parser().parse_args(argv)
-    run, out = _load_run(args.resume) if args.resume else _new_run(args)
+    if args.resume:
+        run, out = _load_run(args.resume)
+        _refuse_conflicts(args.resume, _given(argv), run)
+    else:
+        run, out = _new_run(args)
     # Opened before any episode runs, so that an unwritable recording fails here, in one line.
     recorder = None if args.no_rrd else Recorder(out / RECORDING_FILE, run, finished=read_episodes(out))
     try:
@@ -249,6 +315,8 @@ def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder 
     print(results_markdown(results))
     written = [out / "results.json", out / "results.md", *([out / RECORDING_FILE] if recorder is not None else [])]
     print(f"wrote {', '.join(map(str, written[:-1]))} and {written[-1]}", file=sys.stderr)
+    if recorder is not None:
+        print(f"open the recording with: rerun {out / RECORDING_FILE}", file=sys.stderr)
     return 0
 
 

@@ -1,7 +1,8 @@
 """Rates with Wilson intervals, and agreement between two engines on paired outcomes.
 
-Every figure comes from statsmodels: Wilson 95% intervals, Cohen's kappa, and the exact
-(binomial) McNemar test on the discordant pairs.
+Every figure comes from statsmodels: Wilson 95% intervals, Cohen's kappa, the exact
+(binomial) McNemar test on the discordant pairs, and the exact one-sided binomial test of an
+agreement against a floor.
 """
 
 from __future__ import annotations
@@ -12,7 +13,10 @@ from collections.abc import Sequence
 import numpy as np
 from statsmodels.stats.contingency_tables import mcnemar
 from statsmodels.stats.inter_rater import cohens_kappa
-from statsmodels.stats.proportion import proportion_confint
+from statsmodels.stats.proportion import binom_test, proportion_confint
+
+# The significance level of every test in results: the Wilson intervals are its 1 - alpha.
+SIGNIFICANCE_ALPHA = 0.05
 
 
 def rate(outcomes: Sequence[bool]) -> dict:
@@ -21,7 +25,7 @@ def rate(outcomes: Sequence[bool]) -> dict:
     if n == 0:
         return {"rate": None, "ci95": [None, None], "n": 0}
     successes = int(sum(bool(o) for o in outcomes))
-    lo, hi = proportion_confint(successes, n, alpha=0.05, method="wilson")
+    lo, hi = proportion_confint(successes, n, alpha=SIGNIFICANCE_ALPHA, method="wilson")
     return {"rate": successes / n, "ci95": [float(lo), float(hi)], "n": n}
 
 
@@ -54,3 +58,27 @@ def agreement(a: Sequence[bool], b: Sequence[bool]) -> dict:
         "n": n,
         "table": table.tolist(),
     }
+
+
+def min_discordant_to_reject(alpha: float) -> int:
+    """The fewest discordant pairs with which an exact two-sided McNemar test can reject at `alpha`.
+
+    With d discordant pairs the most extreme split (all d one way) has p = min(1, 2 * 0.5**d), so
+    with fewer pairs than this no outcome reaches p < alpha (6 at alpha 0.05: p = 0.031; 5 give 0.0625).
+
+    Raises:
+        ValueError: alpha is not strictly between 0 and 1.
+    """
+    if not 0.0 < alpha < 1.0:
+        raise ValueError(f"alpha must be strictly between 0 and 1, got {alpha}")
+    discordant = 1
+    while mcnemar([[0, discordant], [0, 0]], exact=True).pvalue >= alpha:
+        discordant += 1
+    return discordant
+
+
+def below_floor_p(agreed: int, n: int, floor: float) -> float:
+    """Exact one-sided binomial p-value that the true agreement is below `floor`, from `agreed` of `n` pairs."""
+    if n == 0:
+        return 1.0
+    return float(binom_test(agreed, n, prop=floor, alternative="smaller"))

@@ -21,7 +21,6 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import json
-import multiprocessing
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -51,6 +50,7 @@ from grasp_net.train import make_optimizer
 from objects.catalog import OBJECT_NAMES
 from objects.files import write_atomic, write_json
 from objects.model import load_study_object
+from objects.processes import worker_pool
 from objects.seeds import derived_seed
 
 MULTI_CONDITIONS: tuple[str, ...] = ("self-trained", "learned", "random", "human-model") + tuple(
@@ -258,8 +258,7 @@ def run_multi_object(
             for (backend, condition), job in jobs.items():
                 finished(backend, condition, _run_job(*job))
         else:
-            context = multiprocessing.get_context("spawn")
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+            with worker_pool(workers) as pool:
                 futures = {pool.submit(_run_job, *job): key for key, job in jobs.items()}
                 for future in concurrent.futures.as_completed(futures):
                     finished(*futures[future], future.result())

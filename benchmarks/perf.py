@@ -18,7 +18,6 @@ import math
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -33,6 +32,7 @@ from benchmarks.cli import OneLineParser, UsageError, run_main
 from benchmarks.suite import ObjectSource, Task, build_candidates, prepare, run_task
 from objects.files import write_json
 from objects.model import load_study_object
+from objects.processes import worker_pool
 
 PERF_OBJECT = "stick"
 ROBOTS = ("baxter", "gripper")
@@ -131,7 +131,7 @@ def _time_pool(tasks: list[Task], workers: int) -> dict:
     """Seconds to start `workers` processes and build their engines, and then to run `tasks`."""
     context = get_context("spawn")
     kinds = list({(t.backend, t.robot, t.source): t for t in tasks}.values())
-    with context.Manager() as manager, ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with context.Manager() as manager, worker_pool(workers) as pool:
         barrier = manager.Barrier(workers)
         started = time.perf_counter()
         pids = set(pool.map(_warm_worker, [kinds] * workers, [barrier] * workers))
@@ -161,7 +161,7 @@ def machine_ceiling(workers: int) -> float:
     the episodes' speedup is best read against this figure, measured in the same run.
     """
     context = get_context("spawn")
-    with context.Manager() as manager, ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with context.Manager() as manager, worker_pool(workers) as pool:
         barrier = manager.Barrier(workers)
         list(pool.map(_warm_worker, [[]] * workers, [barrier] * workers))  # every process up first
         started = time.perf_counter()

@@ -16,7 +16,6 @@ import concurrent.futures
 import hashlib
 import json
 import math
-import multiprocessing
 import shutil
 import time
 from collections.abc import Callable
@@ -42,6 +41,7 @@ from grasp_net.pretrain_objects import build_pretrain_objects
 from grasp_net.train import LEARNING_RATE, TrainingRecord, grasp_record, grasp_target, make_optimizer, update
 from objects.files import cache_dir, write_json
 from objects.model import ObjectModel
+from objects.processes import worker_pool
 from objects.seeds import derived_seed, stream
 
 PRETRAIN_VERSION = 3
@@ -283,9 +283,7 @@ class _PretrainRunner:
         if workers == 1:
             _pretrain_worker_init(*init_args)
         else:
-            self.pool = concurrent.futures.ProcessPoolExecutor(
-                workers, mp_context=multiprocessing.get_context("spawn"), initializer=_pretrain_worker_init,
-                initargs=init_args)
+            self.pool = worker_pool(workers, _pretrain_worker_init, init_args)
 
     def __enter__(self) -> _PretrainRunner:
         return self

@@ -34,12 +34,11 @@ from objects.files import write_atomic, write_json
 
 PROG = "python -m benchmarks.run"
 SUITES = ("protocol", "train", "study", "multi-object")
-# Suites other than the protocol suite have their own options; their CLI modules take over,
-# the training CLI once per backend, the study CLI with all of them (it compares engines).
+# Suites other than the protocol suite have their own options; their CLI modules take over (the
+# study CLI serves two suites and is told which).
 DELEGATED_SUITES = {"train": "benchmarks.train_cli", "study": "benchmarks.study_cli",
                     "multi-object": "benchmarks.study_cli"}
-PER_BACKEND_SUITES = ("train",)
-
+SUITE_FLAG_SUITES = ("study", "multi-object")
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
@@ -250,10 +249,9 @@ def _tasks(run: dict, trace: bool) -> list[Task]:
 
 
 def _delegate(argv: list[str]) -> int | None:
-    """Hand a suite with its own options to its CLI, once per backend; None for the protocol suite."""
+    """Hand a suite with its own options to its CLI; None for the protocol suite."""
     probe = argparse.ArgumentParser(add_help=False)
     probe.add_argument("--suite", default="protocol")
-    probe.add_argument("--backend", default="all")
     known, rest = probe.parse_known_args(argv)
     if known.suite not in DELEGATED_SUITES:
         return None
@@ -262,14 +260,7 @@ def _delegate(argv: list[str]) -> int | None:
     cli = importlib.import_module(DELEGATED_SUITES[known.suite])
     if "-h" in rest or "--help" in rest:
         return cli.main(["--help"])
-    backends = parse_backends(known.backend)
-    if known.suite not in PER_BACKEND_SUITES:
-        return cli.main([*rest, "--suite", known.suite, "--backend", known.backend])
-    for backend in backends:
-        status = cli.main([*rest, "--backend", backend])
-        if status != 0:
-            return status
-    return 0
+    return cli.main([*rest, "--suite", known.suite] if known.suite in SUITE_FLAG_SUITES else rest)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import json
-import multiprocessing
 import statistics
 import time
 from collections.abc import Callable
@@ -41,6 +40,7 @@ from benchmarks.train_suite import TrainSuiteError, condition_key, run_train_sui
 from objects.catalog import OBJECT_NAMES
 from objects.errors import HagbenchError
 from objects.files import write_atomic, write_json
+from objects.processes import worker_pool
 
 USERS = 5
 """Public sessions per object: the "User 1..5" rows."""
@@ -256,8 +256,7 @@ def run_study(
                 done[key] = summary
                 bar.update()
         else:
-            context = multiprocessing.get_context("spawn")
-            with concurrent.futures.ProcessPoolExecutor(workers, mp_context=context) as pool:
+            with worker_pool(workers) as pool:
                 futures = [pool.submit(_run_task, task, settings, runs_dir, human_logs, pretrained[task.backend])
                            for task in pending]
                 for future in concurrent.futures.as_completed(futures):

@@ -7,14 +7,13 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
 from adversaries.log_reader import resolve_logs_dir
 from backends import parse_backends
-from benchmarks.cli import OneLineParser, UsageError, run_main
+from benchmarks.cli import OneLineParser, UsageError, add_run_options, run_main
 from benchmarks.multi_object import run_multi_object
 from benchmarks.study import run_study
 
@@ -27,14 +26,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog=PROG,
                      description="Reproduce the study in one or both engines.")
     parser.add_argument("--suite", required=True, help=" or ".join(SUITES))
-    parser.add_argument("--backend", default="all", help="mujoco, pybullet or all (default all)")
-    parser.add_argument("--preset", default="standard", help="smoke, standard or paper (default standard)")
-    parser.add_argument("--out", default=None, help="run folder (default runs/<suite>-<UTC time>/)")
-    parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
-    parser.add_argument("--human-logs", default=None, metavar="DIR", help="folder holding the study's logs/")
-    parser.add_argument("--resume", default=None, metavar="DIR", help="finish an interrupted run in DIR")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
-                        help="worker processes over the runs and the pretraining (default: the number of cores)")
+    add_run_options(parser, out_default="runs/<suite>-<UTC time>/", preset_help="smoke, standard or paper",
+                    workers_help="worker processes over the runs and the pretraining")
+    parser.add_argument("--human-logs", default=None, metavar="DIR",
+                        help="folder holding the study's logs/ (default $HAGBENCH_HUMAN_LOGS)")
     return parser
 
 

@@ -10,10 +10,9 @@ from __future__ import annotations
 import signal
 import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
-from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,7 @@ from benchmarks.candidates import Candidate, make_candidates
 from benchmarks.records import EpisodeLog, read_episodes
 from benchmarks.trace import Track, pack
 from objects.model import ObjectModel, load_mesh_object, load_study_object
+from objects.processes import worker_pool
 from objects.seeds import derived_seed
 
 # A task whose worker died this many times is recorded as failed instead of run again.
@@ -172,13 +172,12 @@ def execute(
     attempts = {t.key: 0 for t in tasks}
     remaining = list(tasks)
     started = time.perf_counter()
-    context = get_context("spawn")
     with EpisodeLog(run_dir) as log:
         while remaining:
             for task in remaining:
                 attempts[task.key] += 1
             broken = False
-            executor = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_worker_init)
+            executor = worker_pool(workers, _worker_init)
             try:
                 futures = {executor.submit(run_task, t): t for t in remaining}
                 unfinished = set(futures)

@@ -12,8 +12,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from adversaries.factory import ADVERSARY_CHOICES
-from backends import BACKEND_NAMES
-from benchmarks.cli import OneLineParser, run_main
+from backends import parse_backends
+from benchmarks.cli import OneLineParser, UsageError, add_run_options, run_main
 from benchmarks.presets import PRESET_NAMES
 from benchmarks.train_suite import run_train_suite
 from objects.catalog import OBJECT_NAMES
@@ -24,7 +24,8 @@ PROG = "python -m benchmarks.train_cli"
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog=PROG,
                      description="Train the grasp network against an adversary (Algorithm 1), then test it.")
-    parser.add_argument("--backend", required=True, help=f"engine: {', '.join(BACKEND_NAMES)}")
+    add_run_options(parser, out_default="runs/train-<UTC time>/", preset_help=", ".join(PRESET_NAMES),
+                    resumable=False, workers_help="worker processes for the pretraining, if it has to run")
     parser.add_argument("--object", required=True, help=f"study object: {', '.join(OBJECT_NAMES)}")
     parser.add_argument("--adversary", required=True, help=ADVERSARY_CHOICES)
     parser.add_argument("--batches", type=int, default=None, help="B, batches (default: preset; standard 5)")
@@ -37,13 +38,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="pretraining episodes (default: preset; standard 600)")
     parser.add_argument("--alpha", type=float, default=None,
                         help="adversary weight (default: the object's study value)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the condition (default 0)")
-    parser.add_argument("--preset", default="standard", help=f"{', '.join(PRESET_NAMES)} (default standard)")
-    parser.add_argument("--out", default=None, help="output folder (default runs/train-<UTC time>/)")
     parser.add_argument("--random-pose", action="store_true", help="a random object pose every episode")
     parser.add_argument("--robot", default="baxter", help="baxter (default) or gripper")
     parser.add_argument("--human-logs", default=None, metavar="DIR",
-                        help="folder holding the study's logs/ (replay and human-model adversaries)")
+                        help="folder holding the study's logs/ (replay and human-model adversaries; "
+                             "default $HAGBENCH_HUMAN_LOGS)")
     parser.add_argument("--pretrain-cache", default=None, metavar="DIR",
                         help="folder of cached pretrained networks (default $HAGBENCH_CACHE/pretrained)")
     return parser
@@ -56,29 +55,36 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    out = Path(args.out) if args.out else Path("runs") / (
+    backends = parse_backends(args.backend)
+    if args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    root = Path(args.out) if args.out else Path("runs") / (
         "train-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     )
-    run_train_suite(
-        backend=args.backend,
-        object_name=args.object,
-        adversary=args.adversary,
-        batches=args.batches,
-        episodes_per_batch=args.episodes_per_batch,
-        alpha=args.alpha,
-        seed=args.seed,
-        preset=args.preset,
-        out=out,
-        random_pose=args.random_pose,
-        robot=args.robot,
-        validation_episodes=args.validation_episodes,
-        test_episodes=args.test_episodes,
-        pretrain_episodes=args.pretrain_episodes,
-        logs_dir=args.human_logs,
-        pretrain_dir=None if args.pretrain_cache is None else Path(args.pretrain_cache),
-        echo=lambda line: print(line, file=sys.stderr),
-    )
-    print(f"wrote {out / 'results.json'}", file=sys.stderr)
+    for backend in backends:
+        # One condition trains in one engine; with several, each has its own folder under --out.
+        out = root if len(backends) == 1 else root / backend
+        run_train_suite(
+            backend=backend,
+            object_name=args.object,
+            adversary=args.adversary,
+            batches=args.batches,
+            episodes_per_batch=args.episodes_per_batch,
+            alpha=args.alpha,
+            seed=args.seed,
+            preset=args.preset,
+            out=out,
+            random_pose=args.random_pose,
+            robot=args.robot,
+            validation_episodes=args.validation_episodes,
+            test_episodes=args.test_episodes,
+            pretrain_episodes=args.pretrain_episodes,
+            logs_dir=args.human_logs,
+            pretrain_dir=None if args.pretrain_cache is None else Path(args.pretrain_cache),
+            echo=lambda line: print(line, file=sys.stderr),
+            pretrain_workers=args.workers,
+        )
+        print(f"wrote {out / 'results.json'}", file=sys.stderr)
     return 0
 
 

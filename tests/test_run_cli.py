@@ -84,6 +84,29 @@ def test_resume_runs_only_what_is_missing(tmp_path):
     assert "0 episodes to run" in again.stderr and len(log.read_text().splitlines()) == 3
 
 
+def _box(path) -> str:
+    """A 4 cm cube as an STL file."""
+    trimesh.creation.box((0.04, 0.04, 0.04)).export(path)
+    return str(path)
+
+
+def test_resume_refuses_options_that_differ_from_the_run(tmp_path):
+    out = tmp_path / "run"
+    args = ("--backend", "pybullet", "--objects", "stick", "--candidates", "1", "--workers", "1", "--no-rrd")
+    assert run_cli("benchmarks.run", *args, "--out", str(out)).returncode == 0
+    conflicting = run_cli("benchmarks.run", "--resume", str(out), "--backend", "mujoco", "--objects", "bottle",
+                          "--candidates", "5", "--seed", "7", "--set", "pybullet.solver_iterations=20", timeout=120)
+    assert conflicting.returncode == 2 and len(conflicting.stderr.strip().splitlines()) == 1
+    for part in ("--backend mujoco (the run has pybullet)", "--objects bottle (the run has stick)",
+                 "--candidates 5 (the run has 1)", "--seed 7 (the run has 0)",
+                 "--set pybullet.solver_iterations=20 (the run has 150)"):
+        assert part in conflicting.stderr
+    same = run_cli("benchmarks.run", "--resume", str(out), *args, "--set", "pybullet.solver_iterations=150",
+                   timeout=120)
+    assert same.returncode == 0, same.stderr
+    assert "0 episodes to run" in same.stderr
+
+
 def _write(path, data: bytes):
     path.write_bytes(data)
     return str(path)
@@ -104,6 +127,18 @@ def _write(path, data: bytes):
         (lambda d: ["--robot", "ur5"], "unknown robot 'ur5'; choose from baxter, gripper"),
         (lambda d: ["--resume", str(d)], "is not a hagbench run directory"),
         (lambda d: ["--candidates", "many"], "invalid int value: 'many'"),
+        # Engine settings are checked for type and range before anything is written.
+        (lambda d: ["--set", "pybullet.timestep_s=0"], "setting pybullet.timestep_s must be in (0, 0.02], got 0"),
+        (lambda d: ["--set", "mujoco.timestep_s=nan"], "setting mujoco.timestep_s must be a finite number"),
+        (lambda d: ["--set", "pybullet.timestep_s=-1"], "setting pybullet.timestep_s must be in (0, 0.02], got -1"),
+        (lambda d: ["--set", "pybullet.solver_iterations=2.5"], "pybullet.solver_iterations must be a whole number"),
+        (lambda d: ["--set", "pybullet.friction_anchor=5"], "pybullet.friction_anchor is a flag: true or false"),
+        (lambda d: ["--set", "mujoco.cone=round"], "mujoco.cone must be one of pyramidal, elliptic"),
+        # A user's mesh options without a user's mesh, and a mesh too big for the workspace.
+        (lambda d: ["--objects", "stick", "--object-scale", "2"], "--object-scale applies to --object-mesh only"),
+        (lambda d: ["--object-mass", "0.2"], "--object-mass applies to --object-mesh only"),
+        (lambda d: ["--object-mesh", _box(d / "box.stl"), "--object-scale", "1e6"],
+         "the grasp workspace takes objects up to 0.5 m across and 0.15 m tall"),
     ],
 )
 def test_bad_input_gets_one_clear_line_and_exit_code_2(tmp_path, make_args, message):
@@ -112,7 +147,7 @@ def test_bad_input_gets_one_clear_line_and_exit_code_2(tmp_path, make_args, mess
     assert done.returncode == 2, done.stderr
     assert message in done.stderr
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
-    assert not (out / "run.json").exists() and not (out / "episodes.jsonl").exists()
+    assert not out.exists()
 
 
 def test_an_unwritable_out_is_refused_before_any_simulation(tmp_path):

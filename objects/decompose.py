@@ -1,4 +1,5 @@
-"""CoACD convex decomposition with an on-disk cache keyed by the mesh's content and the parameters.
+"""CoACD convex decomposition with an on-disk cache keyed by the mesh's content, the parameters and
+the manifold preprocessing mode.
 
 A cache entry is one `.npz` file holding every hull's vertices and faces. A second load of the
 same mesh with the same parameters reads it instead of running CoACD; an entry that cannot be
@@ -14,6 +15,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal, get_args
 
 import numpy as np
 import trimesh
@@ -23,6 +25,10 @@ from objects.files import cache_dir, write_with
 
 log = logging.getLogger(__name__)
 
+PreprocessMode = Literal["auto", "on", "off"]
+"""CoACD's manifold pre-pass, which remeshes the input on a voxel grid of `preprocess_resolution`
+cells into a closed manifold (closing holes narrower than a cell): "auto" runs it only on a mesh that
+CoACD finds non-manifold, "on" always, "off" never."""
 
 
 @dataclass(frozen=True)
@@ -51,27 +57,51 @@ class Decomposition:
     from_cache: bool
 
 
-def cache_key(mesh: trimesh.Trimesh, params: CoacdParams) -> str:
-    """A content hash of the mesh geometry and the CoACD parameters."""
+def cache_key(mesh: trimesh.Trimesh, params: CoacdParams, preprocess_mode: PreprocessMode = "auto") -> str:
+    """A content hash of the mesh geometry, the CoACD parameters and the preprocessing mode."""
     digest = hashlib.sha256()
     digest.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
     digest.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
     digest.update(repr(params).encode())
+    # "auto" was the only mode before the mode was chosen per mesh; leaving it out of the hash keeps
+    # the entries written then (the study objects', every watertight mesh's) valid.
+    if preprocess_mode != "auto":
+        digest.update(f"preprocess_mode={preprocess_mode}".encode())
     return digest.hexdigest()[:32]
 
 
-def decompose(mesh: trimesh.Trimesh, params: CoacdParams = CoacdParams()) -> Decomposition:
-    """Split a watertight mesh into convex parts, reading and filling the cache."""
-    path = cache_dir() / "coacd" / f"{cache_key(mesh, params)}.npz"
+def decompose(
+    mesh: trimesh.Trimesh, params: CoacdParams = CoacdParams(), preprocess_mode: PreprocessMode = "auto"
+) -> Decomposition:
+    """Split a mesh into convex parts, reading and filling the cache.
+
+    Args:
+        mesh: A watertight mesh, or one that the manifold pre-pass is to close ("on").
+        params: CoACD's settings.
+        preprocess_mode: Whether CoACD remeshes the input into a closed manifold first.
+
+    Returns:
+        The parts (none if CoACD found no solid in the mesh; such a result is not cached).
+
+    Raises:
+        ObjectError: If CoACD crashes on the mesh.
+        ValueError: If `preprocess_mode` is not one of `PreprocessMode` (CoACD would take it as "auto").
+    """
+    if preprocess_mode not in get_args(PreprocessMode):
+        raise ValueError(f"preprocess_mode must be one of {get_args(PreprocessMode)}, got {preprocess_mode!r}")
+    path = cache_dir() / "coacd" / f"{cache_key(mesh, params, preprocess_mode)}.npz"
     parts = _read_entry(path)
     if parts is not None:
         return Decomposition(parts, path, from_cache=True)
-    parts = _run_coacd_isolated(mesh, params)
-    _write_entry(path, parts)
+    parts = _run_coacd_isolated(mesh, params, preprocess_mode)
+    if parts:
+        _write_entry(path, parts)
     return Decomposition(parts, path, from_cache=False)
 
 
-def _run_coacd_isolated(mesh: trimesh.Trimesh, params: CoacdParams) -> tuple[trimesh.Trimesh, ...]:
+def _run_coacd_isolated(
+    mesh: trimesh.Trimesh, params: CoacdParams, preprocess_mode: PreprocessMode
+) -> tuple[trimesh.Trimesh, ...]:
     """Run CoACD in a child process: on some meshes it aborts the whole process (a C++
     logic_error), which must become a clear error about the mesh, not a dead benchmark."""
     # Spawn, not fork: forking a process that already runs threads (a renderer, a recorder)
@@ -79,13 +109,17 @@ def _run_coacd_isolated(mesh: trimesh.Trimesh, params: CoacdParams) -> tuple[tri
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
         try:
-            hulls = pool.submit(_run_coacd, np.asarray(mesh.vertices), np.asarray(mesh.faces), params).result()
+            hulls = pool.submit(
+                _run_coacd, np.asarray(mesh.vertices), np.asarray(mesh.faces), params, preprocess_mode
+            ).result()
         except BrokenProcessPool:
             raise ObjectError("CoACD crashed on this mesh; repair or simplify it and try again") from None
     return tuple(trimesh.Trimesh(v, f) for v, f in hulls)
 
 
-def _run_coacd(vertices: np.ndarray, faces: np.ndarray, params: CoacdParams) -> list[tuple[np.ndarray, np.ndarray]]:
+def _run_coacd(
+    vertices: np.ndarray, faces: np.ndarray, params: CoacdParams, preprocess_mode: PreprocessMode
+) -> list[tuple[np.ndarray, np.ndarray]]:
     import coacd
 
     coacd.set_log_level("error")
@@ -93,6 +127,7 @@ def _run_coacd(vertices: np.ndarray, faces: np.ndarray, params: CoacdParams) -> 
         coacd.Mesh(vertices, faces),
         threshold=params.threshold,
         max_convex_hull=params.max_convex_hull,
+        preprocess_mode=preprocess_mode,
         preprocess_resolution=params.preprocess_resolution,
         seed=params.seed,
     )

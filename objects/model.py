@@ -3,10 +3,15 @@
 The body frame sits at the centre of mass with its axes along the principal axes of inertia, so
 both engines get the same parts, mass, centre of mass and (diagonal) inertia with no inertial
 frame offset, which sidesteps PyBullet's bounding-box inertia for compound shapes.
+
+A user's mesh is read as stored, refused if a vertex is not finite, and repaired where that is
+exact (coincident vertices merged, triangle and quad holes filled). One that is still open goes
+through CoACD's manifold pre-pass, and takes its mass properties from the closed convex parts.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +33,9 @@ from objects.errors import ObjectError
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
 
+MIN_VOLUME_M3 = 1e-9
+"""A mesh enclosing no more than this (1 mm^3) is degenerate."""
+
 
 @dataclass(frozen=True)
 class ObjectModel:
@@ -35,7 +43,8 @@ class ObjectModel:
 
     Attributes:
         name: Name in results.
-        mesh: The watertight mesh in its authored frame (resting on z = 0), for display.
+        mesh: The mesh in its authored frame (resting on z = 0), for display: watertight, except a
+            user's mesh that only CoACD's pre-pass could close, which is kept as read.
         parts: Convex collision parts in the body frame.
         mass_kg: Mass.
         inertia_diag: Principal moments of inertia about the centre of mass, kg m^2.
@@ -85,7 +94,8 @@ class ObjectModel:
 def load_study_object(name: str, params: CoacdParams = CoacdParams()) -> ObjectModel:
     """Build one of the five study objects (parts from the cache when possible)."""
     spec = get_spec(name)
-    return _build(spec.name, spec.build_mesh(), spec, params)
+    mesh = spec.build_mesh()
+    return _build(spec.name, mesh, spec, decompose(mesh, params), solid=mesh)
 
 
 def load_mesh_object(
@@ -96,11 +106,16 @@ def load_mesh_object(
 ) -> ObjectModel:
     """Build an object from a user's OBJ, STL or PLY file through the same pipeline.
 
-    The mesh is scaled, centred on the origin in x and y, and set down on z = 0.
+    The mesh is scaled, centred on the origin in x and y, and set down on z = 0. Coincident
+    vertices are merged (texture seams and vertex normals split them in OBJ files) and triangle
+    and quad holes filled; a mesh still open after that is closed by CoACD's manifold pre-pass,
+    which closes holes narrower than 1/`params.preprocess_resolution` of its longest side, and
+    its mass properties are those of the convex parts.
 
     Raises:
-        ObjectError: If the file is missing, not a mesh, corrupt or degenerate, or the scale or
-            mass is not a positive finite number.
+        ObjectError: If the file is missing, not a mesh, unreadable, empty, has non-finite
+            vertices, encloses no volume or is one CoACD cannot close, or the scale or mass is not
+            a positive finite number.
     """
     path = Path(path)
     _require_positive("--object-scale", scale)
@@ -109,20 +124,14 @@ def load_mesh_object(
         raise ObjectError(f"mesh file not found: {path}")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise ObjectError(f"{path} is not a mesh file; use one of {', '.join(MESH_SUFFIXES)}")
-    try:
-        mesh = trimesh.load(path, force="mesh", process=True)
-    except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
-        raise ObjectError(f"cannot read mesh {path}: {exc}") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ObjectError(f"cannot read mesh {path}: it holds no triangles (corrupt or empty file?)")
+    mesh = _read_mesh(path)
     mesh.apply_scale(scale)
     if not mesh.is_volume:
         trimesh.repair.fill_holes(mesh)
         trimesh.repair.fix_normals(mesh)
-    if not mesh.is_volume or mesh.volume <= 1e-9:
-        raise ObjectError(f"mesh {path} is degenerate: it does not enclose a volume")
-    lo, hi = mesh.bounds
-    mesh.apply_translation((-(lo[0] + hi[0]) / 2.0, -(lo[1] + hi[1]) / 2.0, -lo[2]))
+    if not mesh.is_volume or mesh.volume <= MIN_VOLUME_M3:
+        return _close_with_coacd(path, mesh, mass_kg, params)
+    mesh.apply_translation(_table_offset(mesh.bounds))
     return make_object(path.stem, mesh, mass_kg, params=params)
 
 
@@ -144,7 +153,13 @@ def make_object(
     _require_positive("friction", friction)
     if not mesh.is_volume:
         raise ObjectError(f"mesh of {name!r} is degenerate: it does not enclose a volume")
-    spec = ObjectSpec(
+    spec = _user_spec(name, mesh, mass_kg, friction)
+    return _build(name, mesh, spec, decompose(mesh, params), solid=mesh)
+
+
+def _user_spec(name: str, mesh: trimesh.Trimesh, mass_kg: float, friction: float) -> ObjectSpec:
+    """The study-like parameters of an object that is not one of the study's."""
+    return ObjectSpec(
         name=name,
         build_mesh=lambda: mesh,
         mass_kg=mass_kg,
@@ -153,7 +168,80 @@ def make_object(
         push_down_force_n=DEFAULT_USER_DOWN_PUSH_N,
         alpha=DEFAULT_USER_ALPHA,
     )
-    return _build(name, mesh, spec, params)
+
+
+def _read_mesh(path: Path) -> trimesh.Trimesh:
+    """The triangles stored in `path`, with coincident vertices merged whatever their UVs and normals.
+
+    Raises:
+        ObjectError: If the file is empty or unreadable, holds no triangles, or has a vertex that is
+            not finite.
+    """
+    kind = path.suffix[1:].upper()
+    if path.stat().st_size == 0:
+        raise ObjectError(f"cannot read mesh {path}: it is not a readable {kind} file (the file is empty)")
+    try:
+        # Unprocessed: processing would drop non-finite vertices, and their faces, without a word.
+        mesh = trimesh.load(path, force="mesh", process=False)
+    except Exception as exc:  # noqa: BLE001 - trimesh raises many types for bad files
+        raise ObjectError(f"cannot read mesh {path}: it is not a readable {kind} file ({_why(exc)})") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise ObjectError(f"cannot read mesh {path}: it is not a readable {kind} file (it holds no triangles)")
+    finite = np.isfinite(mesh.vertices).all(axis=1)
+    if not finite.all():
+        raise ObjectError(
+            f"mesh {path} has a NaN or infinite coordinate in {int((~finite).sum())} of its {len(finite)} "
+            "vertices; fix or remove them"
+        )
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    return mesh
+
+
+def _why(exc: Exception) -> str:
+    """What trimesh's failure to read a file says about the file, in one line."""
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
+def _close_with_coacd(path: Path, mesh: trimesh.Trimesh, mass_kg: float, params: CoacdParams) -> ObjectModel:
+    """An object from a mesh that is still open: CoACD's manifold pre-pass closes it, and the mass
+    properties come from the convex parts, which are closed (where parts overlap, twice).
+
+    Raises:
+        ObjectError: If the mesh encloses no volume even with its narrow holes closed, or CoACD did
+            not close it.
+    """
+    enclosed_m3 = _enclosed_volume_m3(mesh, params.preprocess_resolution)
+    if enclosed_m3 <= MIN_VOLUME_M3:
+        raise ObjectError(
+            f"mesh {path} is degenerate: it does not enclose a volume, even with its holes narrower than "
+            f"1/{params.preprocess_resolution} of its size closed"
+        )
+    decomposition = decompose(mesh, params, preprocess_mode="on")
+    solid = trimesh.util.concatenate(decomposition.parts) if decomposition.parts else None
+    # A pre-pass that left the surface open returns a thin skin around it, not the enclosed solid.
+    if solid is None or solid.volume < enclosed_m3 / 2.0:
+        raise ObjectError(f"CoACD's manifold pre-pass could not close mesh {path}; close its holes and try again")
+    offset = _table_offset(solid.bounds)
+    mesh.apply_translation(offset)
+    solid.apply_translation(offset)
+    parts = tuple(part.copy().apply_translation(offset) for part in decomposition.parts)
+    spec = _user_spec(path.stem, mesh, mass_kg, DEFAULT_USER_FRICTION)
+    return _build(path.stem, mesh, spec, dataclasses.replace(decomposition, parts=parts), solid=solid)
+
+
+def _enclosed_volume_m3(mesh: trimesh.Trimesh, resolution: int) -> float:
+    """The volume that the mesh's surface, as cells of 1/`resolution` of its longest side, closes off
+    from the outside (the surface's own cells not counted): zero for an open surface."""
+    pitch = float(mesh.extents.max()) / resolution
+    surface = mesh.voxelized(pitch)
+    return (surface.copy().fill().filled_count - surface.filled_count) * pitch**3
+
+
+def _table_offset(bounds: np.ndarray) -> tuple[float, float, float]:
+    """The translation that centres `bounds` on the origin in x and y and sets them down on z = 0."""
+    lo, hi = bounds
+    return (-(lo[0] + hi[0]) / 2.0, -(lo[1] + hi[1]) / 2.0, -lo[2])
 
 
 def _require_positive(option: str, value: float) -> None:
@@ -161,9 +249,11 @@ def _require_positive(option: str, value: float) -> None:
         raise ObjectError(f"{option} must be a positive number, got {value!r}")
 
 
-def _build(name: str, mesh: trimesh.Trimesh, spec: ObjectSpec, params: CoacdParams) -> ObjectModel:
-    body_from_mesh, inertia_diag = _principal_frame(mesh, spec.mass_kg)
-    decomposition = decompose(mesh, params)
+def _build(
+    name: str, mesh: trimesh.Trimesh, spec: ObjectSpec, decomposition: Decomposition, solid: trimesh.Trimesh
+) -> ObjectModel:
+    """The object whose mass properties are those of the closed mesh `solid`, in `mesh`'s frame."""
+    body_from_mesh, inertia_diag = _principal_frame(solid, spec.mass_kg)
     parts = tuple(part.copy().apply_transform(body_from_mesh) for part in decomposition.parts)
     return ObjectModel(
         name=name,

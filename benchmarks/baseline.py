@@ -10,6 +10,11 @@ Refresh the baseline on purpose, after a change that is meant to move results:
 
     python -m benchmarks.baseline --refresh
 
+The baseline records the engine versions it was made with (constraints.txt installs them). Where
+the installed ones differ, the comparison still runs, since a new engine version that moves no
+outcome past the noise floor is no regression; a warning names the difference, and a failure's
+message starts with it, since the engine and not the code may be what moved.
+
 Where the tolerances come from (measured with this project's code, standard sweep: 40
 candidates x 5 objects, Baxter):
 - Within one engine, two converged settings (MuJoCo 2 ms vs 1 ms; PyBullet 1/240 s with 150
@@ -46,6 +51,9 @@ BASELINE_PATH = Path(__file__).resolve().parent / "baselines" / "regression.json
 REGRESSION_CANDIDATES = 8
 REGRESSION_SEED = 2026
 REGRESSION_ROBOT = "baxter"
+
+ENGINE_PACKAGES = ("mujoco", "pybullet")
+"""The distributions whose versions the baseline records: the engines' own packages."""
 
 CROSS_ENGINE = {"min_grasp_agreement": 0.70, "min_push_agreement": 0.70, "max_rate_delta": 0.20}
 WITHIN_ENGINE = {"max_grasp_changed": 0.15, "max_push_changed": 0.15}
@@ -84,10 +92,45 @@ def make_baseline(records: list[dict]) -> dict:
     return {
         "sweep": {"objects": list(OBJECT_NAMES), "candidates": REGRESSION_CANDIDATES, "seed": REGRESSION_SEED,
                   "robot": REGRESSION_ROBOT},
-        "versions": {name: version(name) for name in ("mujoco", "pybullet")},
+        "versions": installed_engine_versions(),
         "outcomes": _outcomes(records),
         "cross_engine": cross_engine(records),
     }
+
+
+def installed_engine_versions() -> dict[str, str]:
+    """The installed version of each of ENGINE_PACKAGES."""
+    return {name: version(name) for name in ENGINE_PACKAGES}
+
+
+def version_mismatches(baseline: dict, installed: dict[str, str]) -> list[str]:
+    """Each engine whose installed version is not the one the baseline was made with.
+
+    Args:
+        baseline: The baseline (its "versions" maps each of ENGINE_PACKAGES to a version).
+        installed: The installed versions (installed_engine_versions()).
+
+    Returns:
+        One phrase per differing engine, e.g. "installed mujoco 4.1.0 differs from the baseline's 4.0.1";
+        empty when they all match.
+    """
+    recorded = baseline.get("versions", {})
+    mismatches = []
+    for name in ENGINE_PACKAGES:
+        if name not in recorded:
+            mismatches.append(f"installed {name} {installed[name]} differs from the baseline's (none recorded)")
+        elif recorded[name] != installed[name]:
+            mismatches.append(f"installed {name} {installed[name]} differs from the baseline's {recorded[name]}")
+    return mismatches
+
+
+def baseline_failure(problems: list[str], mismatches: list[str]) -> str:
+    """The message of a failed check against the baseline: any engine version that differs from the
+    baseline's first, then what moved past the noise floor."""
+    moved = "; ".join(problems)
+    if not mismatches:
+        return moved
+    return f"{'; '.join(mismatches)}; so the engine, not the code, may have moved these outcomes: {moved}"
 
 
 def cross_engine_violations(records: list[dict]) -> list[str]:
@@ -143,7 +186,11 @@ def _main(argv: list[str] | None) -> int:
         write_json(BASELINE_PATH, make_baseline(records))
         print(f"wrote {BASELINE_PATH}")
     else:
-        problems += baseline_violations(records, json.loads(BASELINE_PATH.read_text()))
+        baseline = json.loads(BASELINE_PATH.read_text())
+        # Printed first: a differing engine version is the first suspect for any outcome that moved.
+        for mismatch in version_mismatches(baseline, installed_engine_versions()):
+            print(f"regression: warning: {mismatch}", file=sys.stderr)
+        problems += baseline_violations(records, baseline)
     for problem in problems:
         print(f"regression: {problem}", file=sys.stderr)
     return 1 if problems and not args.refresh else 0

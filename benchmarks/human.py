@@ -21,7 +21,7 @@ import functools
 import math
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +37,17 @@ from backends.scene import Scene, make_scene
 from benchmarks.algorithm import Algorithm1, Batch, LoopHooks, Streams, batch_update_seed
 from benchmarks.cli import OneLineParser, UsageError, run_main
 from benchmarks.episodes import Attempt, Game, Round, draw_world_state, play_round
-from benchmarks.human_views import RERUN_VIEWERS, UI_NAMES, SessionView, open_view
-from benchmarks.presets import TrainSettings, train_settings
+from benchmarks.human_views import (
+    GRPC_PORT,
+    LIVE_VIEW_BIND,
+    RERUN_VIEWERS,
+    UI_NAMES,
+    WEB_PORT,
+    SessionView,
+    bind_address,
+    open_view,
+)
+from benchmarks.presets import PRESET_NAMES, TrainSettings, train_settings
 from benchmarks.pretrain import ensure_pretrained
 from benchmarks.recording import Recorder
 from benchmarks.stats import rate
@@ -385,29 +394,55 @@ def _force_of(push: PushDirection, attempt: Attempt) -> float:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The session's options; every help text ends with the option's default (or says it is required)."""
+    default = {f.name: f.default for f in fields(SessionConfig)}
     parser = OneLineParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    parser.add_argument("--backend", required=True, choices=BACKEND_NAMES, help="the engine")
+    parser.add_argument("--backend", required=True, choices=BACKEND_NAMES, help="the engine (required)")
     parser.add_argument("--object", required=True, dest="object_name", metavar="O",
-                        help=f"study object: {', '.join(STUDY_OBJECTS)}")
-    parser.add_argument("--ui", choices=UI_NAMES, default="viewer",
-                        help="viewer: the engine's window; terminal: keys in the terminal, scene in Rerun")
+                        help=f"study object: {', '.join(STUDY_OBJECTS)} (required)")
+    parser.add_argument("--ui", choices=UI_NAMES, default=default["ui"],
+                        help="viewer: the engine's window; terminal: keys in the terminal, scene in Rerun "
+                             f"(default {default['ui']})")
     parser.add_argument("--rerun-viewer", choices=RERUN_VIEWERS, default="web",
                         help="terminal UI's live view: web (served here, open it in a browser), native "
-                             "(Rerun's desktop viewer; needs a GPU driver)")
-    parser.add_argument("--web-port", type=int, default=9090, help="port of the web viewer (--rerun-viewer web)")
-    parser.add_argument("--grpc-port", type=int, default=9876, help="port the live data is served on")
-    parser.add_argument("--batches", type=int, default=5, help="B (study: 5)")
-    parser.add_argument("--episodes-per-batch", type=int, default=9, help="M (study: 9)")
-    parser.add_argument("--practice", type=int, default=10, help="practice attempts first (study: 10)")
-    parser.add_argument("--response-s", type=float, default=4.0, help="seconds to press a key after a lift")
-    parser.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second (0: flat out)")
-    parser.add_argument("--out", type=Path, default=Path("runs/human"), help="folder of the session logs")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--preset", default="standard", help="pretraining preset: smoke, standard or paper")
-    parser.add_argument("--pretrained", type=Path, metavar="FILE", help="start from this grasp-network checkpoint")
-    parser.add_argument("--pretrain-cache", type=Path, metavar="DIR", help="cache of pretrained networks")
-    parser.add_argument("--no-recording", action="store_true", help="write no Rerun recording")
-    parser.add_argument("--no-questions", action="store_true", help="skip the end-of-session questions")
+                             "(Rerun's desktop viewer; needs a GPU driver) (default web)")
+    parser.add_argument("--web-port", type=int, default=WEB_PORT,
+                        help=f"port of the web viewer (--rerun-viewer web) (default {WEB_PORT})")
+    parser.add_argument("--grpc-port", type=int, default=GRPC_PORT,
+                        help=f"port the live data is served on, or the desktop viewer listens on (default {GRPC_PORT})")
+    parser.add_argument("--bind", default=LIVE_VIEW_BIND, metavar="ADDRESS",
+                        help="IP address the terminal UI's live view listens on: 127.0.0.1 this machine only "
+                             f"(reach it from elsewhere through ssh -L), 0.0.0.0 every interface (default "
+                             f"{LIVE_VIEW_BIND})")
+    parser.add_argument("--batches", type=int, default=default["batches"],
+                        help=f"B, batches of Algorithm 1 (default {default['batches']}, as in the study)")
+    parser.add_argument("--episodes-per-batch", type=int, default=default["episodes_per_batch"],
+                        help=f"M, episodes per batch (default {default['episodes_per_batch']}, as in the study)")
+    parser.add_argument("--practice", type=int, default=default["practice"],
+                        help="practice attempts first, from which the robot does not learn "
+                             f"(default {default['practice']}, as in the study)")
+    parser.add_argument("--response-s", type=float, default=default["response_s"],
+                        help=f"seconds to press a key after a lift (default {default['response_s']:g})")
+    parser.add_argument("--speed", type=float, default=default["speed"],
+                        help=f"simulated seconds per second, 0: as fast as it goes (default {default['speed']:g})")
+    parser.add_argument("--out", type=Path, default=default["out"],
+                        help=f"folder of the session logs (default {default['out']})")
+    parser.add_argument("--seed", type=int, default=default["seed"],
+                        help=f"seed of the world states, the robot's exploration and its updates "
+                             f"(default {default['seed']})")
+    parser.add_argument("--preset", default=default["preset"],
+                        help=f"pretraining preset: {', '.join(PRESET_NAMES)} (default {default['preset']})")
+    parser.add_argument("--pretrained", type=Path, metavar="FILE",
+                        help="start from this grasp-network checkpoint (default: the cached pretraining of --preset)")
+    parser.add_argument("--pretrain-cache", type=Path, metavar="DIR",
+                        help="cache of pretrained networks (default: pretrained/ in $HAGBENCH_CACHE, else in "
+                             "~/.cache/hagbench)")
+    parser.add_argument("--no-rrd", action="store_true",
+                        help="write no Rerun recording of the session (default: write sessions/session_N.rrd)")
+    # The switch's name before it took benchmarks.run's: old command lines keep working.
+    parser.add_argument("--no-recording", action="store_true", dest="no_rrd", help=argparse.SUPPRESS)
+    parser.add_argument("--no-questions", action="store_true",
+                        help="skip the end-of-session questions (default: ask them)")
     return parser
 
 
@@ -420,14 +455,15 @@ def _main(argv: Sequence[str] | None) -> None:
     args = build_parser().parse_args(argv)
     if not (math.isfinite(args.response_s) and args.response_s > 0):
         raise UsageError(f"--response-s must be a positive number of seconds, got {args.response_s}")
+    bind = bind_address(args.bind)
     config = SessionConfig(
         backend=args.backend, object_name=args.object_name, ui=args.ui, batches=args.batches,
         episodes_per_batch=args.episodes_per_batch, practice=args.practice, response_s=args.response_s,
         speed=args.speed, out=args.out, seed=args.seed, preset=args.preset, pretrained=args.pretrained,
-        pretrain_cache=args.pretrain_cache, record=not args.no_recording, ask=not args.no_questions,
+        pretrain_cache=args.pretrain_cache, record=not args.no_rrd, ask=not args.no_questions,
     )
     run_session(config, view_opener=functools.partial(open_view, rerun_viewer=args.rerun_viewer,
-                                                      web_port=args.web_port, grpc_port=args.grpc_port))
+                                                      web_port=args.web_port, grpc_port=args.grpc_port, bind=bind))
 
 
 if __name__ == "__main__":

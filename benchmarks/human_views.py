@@ -4,16 +4,22 @@ Rerun viewer, and the live backends that report every step to it.
 MuJoCo's window is the `mujoco.viewer` passive viewer; PyBullet's GUI runs in a child process
 (adversaries.pybullet_gui) that mirrors the session's DIRECT physics client, so closing it ends
 only that child; `--ui terminal` reads keys from the terminal while a live Rerun viewer (web or
-native) shows the scene. Every view is also the session's `KeySource`.
+native) shows the scene, listening on this machine only unless `--bind` says otherwise. Every view
+is also the session's `KeySource`.
 """
 
 from __future__ import annotations
 
 import importlib
+import ipaddress
 import math
 import os
+import re
 import select
+import socket
+import subprocess
 import sys
+import tempfile
 import threading
 import time
 import urllib.parse
@@ -33,6 +39,18 @@ from benchmarks.recording import ARROW_RGBA as PUSH_RGBA
 
 UI_NAMES = ("viewer", "terminal")
 RERUN_VIEWERS = ("web", "native")
+
+LIVE_VIEW_BIND = "127.0.0.1"
+"""Where the terminal UI's live view listens unless told otherwise: this machine only, so that no one
+else on the network can watch a participant's session (an ssh tunnel reaches it from elsewhere)."""
+
+WEB_PORT = 9090
+"""The web viewer's HTTP port unless told otherwise (Rerun's own default)."""
+GRPC_PORT = 9876
+"""The port the live data is served on, or the desktop viewer listens on, unless told otherwise (Rerun's)."""
+
+RERUN_START_S = 15.0
+"""How long a Rerun process started by the session may take to listen on its port."""
 
 FRAME_INTERVAL_S = 1.0 / 30.0
 """Shortest wall-clock interval between two redraws of the scene."""
@@ -290,6 +308,83 @@ class PybulletGuiView(SessionView):
 # -- the terminal and a live Rerun viewer ----------------------------------------------------------
 
 
+def bind_address(text: str) -> str:
+    """The IP address a live view is to listen on, as Rerun's own `--bind` takes it.
+
+    Raises:
+        BackendError: If the text is not an IP address.
+    """
+    try:
+        return str(ipaddress.ip_address(text))
+    except ValueError:
+        raise BackendError(f"--bind takes an IP address to listen on (127.0.0.1: this machine only, 0.0.0.0: "
+                           f"every interface), got {text!r}") from None
+
+
+def _reach_host(address: str) -> str:
+    """The host, as written in a URL, at which this machine reaches a server listening on `address`."""
+    ip = ipaddress.ip_address(address)
+    if ip.is_unspecified:
+        return "127.0.0.1"
+    return f"[{ip}]" if ip.version == 6 else str(ip)
+
+
+def _is_listening(host: str, port: int) -> bool:
+    try:
+        with socket.create_connection((host.strip("[]"), port), timeout=0.5):
+            return True
+    except OSError:
+        return False
+
+
+def _rerun_cli() -> str:
+    """The Rerun CLI binary that rerun-sdk installs, or $RERUN_CLI_PATH (rerun_cli's own override).
+
+    The binary itself, not the `rerun` script on PATH: that script is a Python wrapper around a child
+    process, and stopping the wrapper would leave the child running.
+    """
+    if os.environ.get("RERUN_CLI_PATH"):
+        return os.environ["RERUN_CLI_PATH"]
+    import rerun_cli
+
+    return str(Path(rerun_cli.__file__).with_name("rerun"))
+
+
+def _start_rerun(arguments: list[str], reach: str, port: int, what: str, detach: bool) -> subprocess.Popen:
+    """Start the Rerun CLI and wait until it listens on `port`.
+
+    Raises:
+        BackendError: If it exits first (with its last line of output) or does not listen in time.
+    """
+    output = tempfile.TemporaryFile()
+    # RERUN_APP_ONLY, as rerun.spawn sets it: the process is only an app (no analytics prompt).
+    process = subprocess.Popen([_rerun_cli(), *arguments], stdin=subprocess.DEVNULL, stdout=output,
+                               stderr=subprocess.STDOUT, start_new_session=detach,
+                               env=os.environ | {"RERUN_APP_ONLY": "true"})
+    deadline = time.monotonic() + RERUN_START_S
+    while not _is_listening(reach, port):
+        if process.poll() is not None:
+            output.seek(0)
+            lines = [re.sub(r"\x1b\[[0-9;]*m", "", line).strip()
+                     for line in output.read().decode(errors="replace").splitlines()]
+            last = next((line for line in reversed(lines) if line), f"exit code {process.returncode}")
+            raise BackendError(f"cannot start Rerun's {what}: {last}")
+        if time.monotonic() > deadline:
+            _terminate(process)
+            raise BackendError(f"Rerun's {what} did not listen on port {port} within {RERUN_START_S:g} s")
+        time.sleep(0.05)
+    return process
+
+
+def _terminate(process: subprocess.Popen) -> None:
+    process.terminate()
+    try:
+        process.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+
+
 class TerminalView(SessionView):
     """Keys from the terminal (no Enter needed when it is a terminal), the scene in a live Rerun viewer.
 
@@ -300,43 +395,58 @@ class TerminalView(SessionView):
         backend: The live backend whose state is shown.
         speed: Simulated seconds per wall-clock second.
         stdin: Where the keys come from.
-        viewer: "web": this process serves Rerun's web viewer on `web_port` (and the data over
-            gRPC on `grpc_port`) and prints its address; open it in a browser. It renders with
-            software WebGL too (Chromium: --enable-unsafe-swiftshader), and stops with the session.
-            "native": spawns Rerun's desktop viewer (or streams to one already listening on
-            `grpc_port`); it needs a GPU driver that wgpu can draw with (Mesa's llvmpipe cannot:
-            it exits, or shows black), and it stays open after the session.
+        viewer: "web": this process serves the data over gRPC on `grpc_port`, a Rerun CLI child
+            process serves the web viewer on `web_port`, and the view prints the viewer's address;
+            open it in a browser. It renders with software WebGL too (Chromium:
+            --enable-unsafe-swiftshader), and both stop when the view closes.
+            "native": spawns Rerun's desktop viewer listening on `grpc_port` (or streams to one
+            already listening there); it needs a GPU driver that wgpu can draw with (Mesa's llvmpipe
+            cannot: it exits, or shows black), and it stays open after the session.
         web_port: The web viewer's HTTP port.
         grpc_port: The port the data is served on (web) or the desktop viewer listens on (native).
+        bind: The IP address both listen on (LIVE_VIEW_BIND: this machine only; "0.0.0.0": every
+            interface).
         echo: Receives the line that says where the viewer is.
+
+    Raises:
+        BackendError: If `viewer` or `bind` cannot be used, or the viewer cannot start.
     """
 
     def __init__(self, backend: Backend, speed: float, stdin: TextIO = sys.stdin, viewer: str = "web",
-                 web_port: int = 9090, grpc_port: int = 9876, echo: Callable[[str], None] = print) -> None:
+                 web_port: int = WEB_PORT, grpc_port: int = GRPC_PORT, bind: str = LIVE_VIEW_BIND,
+                 echo: Callable[[str], None] = print) -> None:
         import rerun as rr
 
         if viewer not in RERUN_VIEWERS:
             raise BackendError(f"unknown Rerun viewer {viewer!r}; choose from {', '.join(RERUN_VIEWERS)}")
+        bind = bind_address(bind)
         super().__init__(speed)
         self.backend = backend
         self._rr = rr
         self._stdin = stdin
         self._stop = threading.Event()
         self._saved_tty = None
+        self._web_viewer: subprocess.Popen | None = None
+        self._desktop_viewer: subprocess.Popen | None = None
         self.stream = rr.RecordingStream("hagbench-human")
+        reach = _reach_host(bind)
+        grpc_url = f"rerun+http://{reach}:{grpc_port}/proxy"
         try:
             if viewer == "web":
-                server = rr.serve_grpc(grpc_port=grpc_port, recording=self.stream)
-                rr.serve_web_viewer(web_port=web_port, open_browser=False, connect_to=server)
-                echo(f"live view: open http://localhost:{web_port}/?url={urllib.parse.quote(server, safe='')} "
-                     "in a browser")
+                self._serve_web(bind, reach, web_port, grpc_port, grpc_url, echo)
             elif viewer == "native":
-                # The viewer installed beside this Python, found without an activated environment.
-                installed = Path(sys.executable).with_name("rerun")
-                rr.spawn(port=grpc_port, recording=self.stream,
-                         executable_path=str(installed) if installed.exists() else None)
+                if not _is_listening(reach, grpc_port):
+                    # rerun.spawn takes no bind address, and its viewer listens on every interface.
+                    self._desktop_viewer = _start_rerun(
+                        [f"--port={grpc_port}", "--bind", bind, "--memory-limit=75%", "--expect-data-soon"],
+                        reach, grpc_port, "desktop viewer", detach=True)
+                self.stream.connect_grpc(grpc_url)
                 echo("live view: Rerun's desktop viewer (it stays open after the session; close it when done)")
-        except (RuntimeError, OSError) as error:
+        except (RuntimeError, OSError, BackendError) as error:
+            self._stop_web_viewer()
+            self.stream.disconnect()
+            if isinstance(error, BackendError):
+                raise
             raise BackendError(f"cannot start Rerun's {viewer} viewer: {str(error).splitlines()[0]}") from None
         scene = backend.scene
         log = self.stream.log
@@ -354,6 +464,38 @@ class TerminalView(SessionView):
         self._frame = 0
         self._reader = threading.Thread(target=self._read_keys, daemon=True)
         self._reader.start()
+
+    def _serve_web(self, bind: str, reach: str, web_port: int, grpc_port: int, grpc_url: str,
+                   echo: Callable[[str], None]) -> None:
+        """Serve the data over gRPC from this process and the web viewer from a Rerun CLI child, both on `bind`.
+
+        rerun.serve_grpc and rerun.serve_web_viewer listen on every interface and take no address; the
+        gRPC server sink takes one (bind_ip), and for the web viewer the CLI's --bind is the supported way.
+        """
+        rr = self._rr
+        page_host = "localhost" if reach == "127.0.0.1" else reach
+        everywhere = ipaddress.ip_address(bind).is_unspecified
+        # The page fetches the data from another origin (port), and Rerun's server allows only
+        # localhost's origins unless told more.
+        if everywhere:
+            origins = [f"http://*:{web_port}"]  # the page is opened by whatever name this machine has
+        elif page_host == "localhost":
+            origins = []
+        else:
+            origins = [f"http://{page_host}:{web_port}"]
+        if _is_listening(reach, web_port):
+            raise BackendError(f"port {web_port} is already in use; choose another --web-port")
+        self.stream.set_sinks(rr.GrpcServerSink(bind_ip=bind, port=grpc_port, cors_allow_origin=origins))
+        self._web_viewer = _start_rerun(["--serve-web", "--bind", bind, f"--web-viewer-port={web_port}", grpc_url],
+                                        reach, web_port, "web viewer", detach=False)
+        where = " (from another machine: this machine's name for localhost and 127.0.0.1)" if everywhere else ""
+        echo(f"live view: open http://{page_host}:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')} "
+             f"in a browser{where}")
+
+    def _stop_web_viewer(self) -> None:
+        if self._web_viewer is not None:
+            _terminate(self._web_viewer)
+            self._web_viewer = None
 
     def _read_keys(self) -> None:
         stdin = self._stdin
@@ -412,8 +554,13 @@ class TerminalView(SessionView):
             self._saved_tty = None
 
     def close(self) -> None:
+        """Stop reading keys and flush; the web viewer and its gRPC server stop listening (a desktop
+        viewer stays open)."""
         self.stop_keys()
         self.stream.flush()
+        if self._web_viewer is not None:
+            self._stop_web_viewer()
+            self.stream.disconnect()
 
 
 def live_backend(backend_name: str, scene: Scene) -> Backend:
@@ -430,10 +577,11 @@ def live_backend(backend_name: str, scene: Scene) -> Backend:
 
 
 def open_view(ui: str, backend_name: str, scene: Scene, speed: float, rerun_viewer: str = "web",
-              web_port: int = 9090, grpc_port: int = 9876) -> tuple[Backend, SessionView]:
+              web_port: int = WEB_PORT, grpc_port: int = GRPC_PORT,
+              bind: str = LIVE_VIEW_BIND) -> tuple[Backend, SessionView]:
     """Build the scene in a backend that shows itself in the chosen UI.
 
-    rerun_viewer, web_port and grpc_port choose the terminal UI's live view (see TerminalView).
+    rerun_viewer, web_port, grpc_port and bind choose the terminal UI's live view (see TerminalView).
 
     Raises:
         BackendError: If the backend or UI is unknown, or the engine's window cannot open.
@@ -443,7 +591,8 @@ def open_view(ui: str, backend_name: str, scene: Scene, speed: float, rerun_view
     if ui == "terminal":
         backend = live_backend(backend_name, scene)
         try:
-            view = TerminalView(backend, speed, viewer=rerun_viewer, web_port=web_port, grpc_port=grpc_port)
+            view = TerminalView(backend, speed, viewer=rerun_viewer, web_port=web_port, grpc_port=grpc_port,
+                                bind=bind)
         except BackendError:
             backend.close()
             raise

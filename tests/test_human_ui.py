@@ -20,6 +20,7 @@ import urllib.request
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 
 from adversaries.keyboard import KEY_DIRECTIONS, KeyboardAdversary
@@ -282,7 +283,7 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
     env = os.environ | {"DISPLAY": display, "PYTHONPATH": str(ROOT)}
     command = [sys.executable, "-m", "benchmarks.human", "--backend", backend, "--object", "bottle",
                "--batches", "1", "--episodes-per-batch", "9", "--practice", "0", "--response-s", "20",
-               "--speed", "0", "--out", str(tmp_path), "--pretrained", str(start), "--no-recording"]
+               "--speed", "0", "--out", str(tmp_path), "--pretrained", str(start), "--no-rrd"]
     session, lines, lifted = _start_session(command, tmp_path, env)
     try:
         assert lifted.wait(90), f"no lift announced; stdout: {''.join(lines)}"
@@ -366,13 +367,19 @@ def test_terminal_ui_serves_the_live_view_and_stops_with_the_session(tmp_path, s
     command = [sys.executable, "-m", "benchmarks.human", "--backend", "mujoco", "--object", "bottle", "--ui",
                "terminal", "--web-port", str(web_port), "--grpc-port", str(grpc_port), "--batches", "1",
                "--episodes-per-batch", "9", "--practice", "0", "--response-s", "20", "--speed", "0", "--out",
-               str(tmp_path), "--pretrained", str(start_checkpoint), "--no-recording"]
+               str(tmp_path), "--pretrained", str(start_checkpoint), "--no-rrd"]
     session, lines, lifted = _start_session(command, tmp_path, os.environ | {"PYTHONPATH": str(ROOT)})
     try:
         assert lifted.wait(90), f"no lift announced; stdout: {''.join(lines)}"
         (address,) = [line.split()[3] for line in lines if line.startswith("live view: open http://")]
         assert address.startswith(f"http://localhost:{web_port}/?url=")
         assert _http_status(address) == 200
+        # By default the session and the web viewer it starts listen on this machine only.
+        listening = {(c.laddr.ip, c.laddr.port) for process in [psutil.Process(session.pid),
+                                                                 *psutil.Process(session.pid).children(recursive=True)]
+                     for c in process.net_connections("inet") if c.status == psutil.CONN_LISTEN}
+        assert listening >= {("127.0.0.1", web_port), ("127.0.0.1", grpc_port)}
+        assert {ip for ip, _ in listening} == {"127.0.0.1"}, listening
         session.stdin.write("3")
         session.stdin.flush()
         _wait_for_logged_push(tmp_path)

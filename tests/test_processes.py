@@ -46,9 +46,9 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads processes from Linux's /proc")
 def test_workers_exit_when_the_parent_is_killed(tmp_path):
     out = tmp_path / "run"
-    parent = subprocess.Popen([*RUN, "--backend", "pybullet", "--candidates", "60", "--workers", "2", "--out", str(out)],
-                              cwd=tmp_path, env=_environment(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                              start_new_session=True)
+    command = [*RUN, "--backend", "pybullet", "--candidates", "60", "--workers", "2", "--out", str(out)]
+    parent = subprocess.Popen(command, cwd=tmp_path, env=_environment(), stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         # Both workers are running episodes once the first ones are in the log.

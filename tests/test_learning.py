@@ -205,7 +205,7 @@ def test_cli_refuses_an_unknown_adversary_in_one_line(tmp_path):
         (["--preset", "huge"], "error: unknown preset 'huge'; choose from smoke, standard, paper"),
         (["--object", "teapot"], "error: unknown object 'teapot'; choose from bottle, t-shape, half-nut, round-nut, "
                                  "stick"),
-        (["--backend", "bullet"], "error: unknown backend 'bullet'; choose from mujoco, pybullet"),
+        (["--backend", "bullet"], "error: unknown backend 'bullet'; choose from mujoco, pybullet or all"),
     ],
 )
 def test_cli_refuses_bad_options_with_exit_code_2(option, message, tmp_path, capsys):

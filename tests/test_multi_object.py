@@ -14,6 +14,10 @@ from benchmarks.records import read_episodes
 from tests.conftest import run_cli
 
 LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
+needs_logs = pytest.mark.skipif(
+    not (LOGS / "logs" / "human").is_dir(),
+    reason=f"the study's public logs are not at {LOGS} (shared/ beside the repository)",
+)
 SMOKE = STUDY_PRESETS["smoke"]
 
 
@@ -26,6 +30,7 @@ def smoke_run(tmp_path_factory) -> Path:
     return out
 
 
+@needs_logs
 def test_smoke_run_trains_and_tests_every_condition(smoke_run):
     results = json.loads((smoke_run / "results.json").read_text())
     assert list(results["conditions"]) == list(MULTI_CONDITIONS)
@@ -47,6 +52,7 @@ def test_smoke_run_trains_and_tests_every_condition(smoke_run):
     assert set(results["statistics"]["mujoco"]["overall"]) == set(MULTI_CONDITIONS) - {"self-trained"}
 
 
+@needs_logs
 def test_resume_keeps_finished_conditions(smoke_run):
     results = json.loads((smoke_run / "results.json").read_text())
     del results["conditions"]["random"]["mujoco"]

@@ -15,6 +15,10 @@ from benchmarks.study_stats import analyse_counts
 from objects.catalog import OBJECT_NAMES
 
 LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
+needs_logs = pytest.mark.skipif(
+    not (LOGS / "logs" / "human").is_dir(),
+    reason=f"the study's public logs are not at {LOGS} (shared/ beside the repository)",
+)
 BACKENDS = ("mujoco", "pybullet")
 
 
@@ -27,6 +31,7 @@ def smoke_study(tmp_path_factory) -> tuple[Path, dict, float]:
     return out, results, time.perf_counter() - started
 
 
+@needs_logs
 def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     out, _, _ = smoke_study
     results = json.loads((out / "results.json").read_text())
@@ -52,6 +57,7 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
         assert f"]({name})" in markdown
 
 
+@needs_logs
 def test_resume_skips_recorded_runs(smoke_study):
     out, first, _ = smoke_study
     started = time.perf_counter()

@@ -191,6 +191,9 @@ def _start_run(out, *extra, candidates: int = 6):
         [sys.executable, "-m", "benchmarks.run", "--backend", "pybullet", "--objects", "stick,bottle",
          "--candidates", str(candidates), "--out", str(out), *extra],
         cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # As from a terminal: a shell without job control starts background jobs with SIGINT
+        # ignored, and the run would inherit that.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
 
 

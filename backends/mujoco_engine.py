@@ -294,7 +294,8 @@ class MujocoBackend(Backend):
         # Column access over all contacts at once: a Python loop over them dominated traced runs.
         geoms = np.stack([data.contact.geom1[:n], data.contact.geom2[:n]], axis=1)
         bodies = model.geom_bodyid[geoms]
-        mine = (bodies == self._object_body).any(axis=1)
+        # Touching is distance <= 0, the rule of every engine (a geom margin would report nearer ones).
+        mine = (bodies == self._object_body).any(axis=1) & (data.contact.dist[:n] <= 0.0)
         if not mine.any():
             return Contacts(False, False, False)
         bodies, geoms = bodies[mine], geoms[mine]

@@ -389,17 +389,22 @@ class PybulletBackend(Backend):
         return float(left[0]), float(right[0])
 
     def contacts(self) -> Contacts:
+        # PyBullet also reports points within its contact margin that do not touch yet (distance
+        # > 0); MuJoCo reports penetrating ones (distance <= 0) only. One rule: touching is <= 0.
         call = self._call
         left = right = False
         points, normals = [], []
         for contact in call(pybullet.getContactPoints, bodyA=self.object, bodyB=self.robot):
+            if contact[8] > 0.0:
+                continue
             points.append(tuple(contact[5]))
             on_left, on_right = contact[4] in self._left_links, contact[4] in self._right_links
             if on_left or on_right:
                 normals.append(tuple(contact[7]))
             left |= on_left
             right |= on_right
-        table_contacts = call(pybullet.getContactPoints, bodyA=self.object, bodyB=self.table)
+        table_contacts = [c for c in call(pybullet.getContactPoints, bodyA=self.object, bodyB=self.table)
+                          if c[8] <= 0.0]
         points += [tuple(c[5]) for c in table_contacts]
         return Contacts(left, right, bool(table_contacts), tuple(points), tuple(normals))
 

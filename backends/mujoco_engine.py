@@ -2,7 +2,8 @@
 
 MuJoCo specifics handled here, and only here:
 - friction: MuJoCo takes the larger of two geoms' coefficients; the object's geoms get a
-  higher `priority`, so every object contact uses the object's friction, as in PyBullet;
+  higher `priority`, so every object contact uses the object's friction, as in PyBullet, and
+  its torsional friction (the scene's: condim 4; no rolling friction, as in PyBullet);
 - position actuators sag under gravity, so robot bodies get gravity compensation;
 - the finger pair is coupled by a joint equality (right = -left), as the URDF's mimic joint;
 - the headlight is off and one directional light matches the PyBullet renderer's lighting.
@@ -118,7 +119,8 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
         )
         object_geoms.append(
             f'<geom type="mesh" mesh="part{i}" rgba="{_vec(obj.rgba)}" priority="1" '
-            f'friction="{obj.friction:.9g} 0.005 0.0001" contype="{WORLD_CONTYPE}" '
+            f'condim="4" friction="{obj.friction:.9g} {scene.torsional_friction_m:.9g} 0" '
+            f'contype="{WORLD_CONTYPE}" '
             f'conaffinity="{WORLD_CONAFFINITY}" density="0"/>'
         )
 

@@ -5,6 +5,10 @@ grasp; descend; close; lift; hold; judge. A grasp succeeds only if the object is
 height threshold and touches both fingers. Then, from the saved post-lift state, each push acts
 for a fixed time at the object's fixed magnitude, the object settles, and the same judgement
 says held or dropped. Nothing here knows which engine runs it.
+
+Every episode also samples the object's pose and the tool's once per control interval during the
+close, the lift and hold, and each push, and reduces them to a few numbers on how the object moved
+in the hand (backends.diagnostics): the report classifies the engines' disagreements by them.
 """
 
 from __future__ import annotations
@@ -16,6 +20,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from backends.base import Backend
+from backends.diagnostics import (
+    GraspDiagnostics,
+    MotionLimits,
+    MotionSamples,
+    PushDiagnostics,
+    grasp_diagnostics,
+    push_diagnostics,
+)
 from backends.planner import Grasp, GraspPlan
 from backends.pushes import PUSH_DIRECTIONS, PushDirection, push_force_n
 from backends.robot import RobotModel
@@ -85,10 +97,21 @@ class Timing:
 
 @dataclass(frozen=True)
 class PushOutcome:
+    """One push's outcome.
+
+    Attributes:
+        direction: The push direction's name.
+        force_n: Its magnitude.
+        held: Whether the object was still held at the judgement.
+        reason: Why not ("" when held), in the words of a grasp's reasons.
+        diagnostics: How the object moved in the hand from the push's start to the judgement.
+    """
+
     direction: str
     force_n: float
     held: bool
     reason: str = ""
+    diagnostics: PushDiagnostics | None = None
 
 
 @dataclass(frozen=True)
@@ -131,6 +154,8 @@ class EpisodeResult:
         lifted_position: Object position after the lift.
         lift_time_s: Simulated time at the end of the grasp; pushes start from there.
         trace: Frames of the grasp and its pushes, when asked for.
+        diagnostics: How the object moved in the hand from the start of the close to the
+            judgement; None for a grasp that never closed (a failed plan, a finger landing).
     """
 
     grasp: Grasp
@@ -144,6 +169,7 @@ class EpisodeResult:
     lifted_position: np.ndarray | None = None
     lift_time_s: float = 0.0
     trace: list[Frame] | None = None
+    diagnostics: GraspDiagnostics | None = None
 
 
 def grasp_height(robot: RobotModel) -> float:
@@ -175,16 +201,15 @@ class Protocol:
         self._segment = "grasp"
         self._segment_time_s = 0.0
         self._force = np.zeros(3)
+        self._limits = MotionLimits.of(backend.scene.robot, RELEASE_DISTANCE_M)
+        self._samples: MotionSamples | None = None
 
     # -- stepping ---------------------------------------------------------------------------
 
     def _advance(self, n_steps: int) -> None:
-        """Step the engine; when tracing, in control intervals, with a frame after every
-        TRACE_STRIDE-th (a recording at 25 Hz shows the motion; each frame costs queries)."""
-        if self._trace is None:
-            self.backend.step(n_steps)
-            self.sim_steps += n_steps
-            return
+        """Step the engine in control intervals: while sampling, a motion sample after each (two pose
+        queries); when tracing, a frame after every TRACE_STRIDE-th (a recording at 25 Hz shows the
+        motion; each frame costs many queries). Stepping in pieces is the same physics."""
         remaining = n_steps
         while remaining > 0:
             chunk = min(self._steps_per_control, remaining)
@@ -193,8 +218,25 @@ class Protocol:
             remaining -= chunk
             self._segment_time_s += chunk * self.backend.timestep_s
             self._chunks += 1
-            if self._chunks % TRACE_STRIDE == 0:
+            if self._samples is not None:
+                self._sample()
+            if self._trace is not None and self._chunks % TRACE_STRIDE == 0:
                 self._trace.append(self._frame())
+
+    def _sample(self) -> None:
+        backend = self.backend
+        self._samples.add(self._segment_time_s, backend.object_pose(),
+                          backend.link_poses()[backend.scene.robot.tool_link])
+
+    def _start_sampling(self) -> MotionSamples:
+        """Sample the object's and the tool's motion from now on, with a first sample now."""
+        self._samples = MotionSamples()
+        self._sample()
+        return self._samples
+
+    def _stop_sampling(self) -> MotionSamples:
+        samples, self._samples = self._samples, None
+        return samples
 
     def _mark(self) -> None:
         """A frame now, when tracing: at a push's start and end and at the end of each segment."""
@@ -323,6 +365,7 @@ class Protocol:
         self.sim_steps = 0
         self._trace = [] if trace else None
         self._segment, self._segment_time_s, self._force, self._chunks = "grasp", 0.0, np.zeros(3), 0
+        self._samples = None  # an engine error may have left an earlier phase's sampling on
         plan = plan if plan is not None else self.planner.plan(grasp)
         backend.reset()
         image = self.take_picture() if with_image else None
@@ -335,13 +378,17 @@ class Protocol:
             self._mark()
             return EpisodeResult(grasp, False, "finger_landed", sim_steps=self.sim_steps, image=image,
                                  trace=self._trace)
+        samples = self._start_sampling()
         self._close(robot.finger_open, timing.close_s)
+        samples.mark("close_end")
         self._follow(plan.descent[-1], plan.lift, timing.lift_s)
         self._run(timing.hold_s)
+        self._stop_sampling()
         self._mark()
         success, reason = self._judge()
         result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image, trace=self._trace,
-                               hold_q=np.array(plan.lift[-1], dtype=float))
+                               hold_q=np.array(plan.lift[-1], dtype=float),
+                               diagnostics=grasp_diagnostics(samples, robot, self._limits))
         result.lift_time_s = self._segment_time_s
         if success:
             result.lift_state = backend.save_state()
@@ -372,15 +419,19 @@ class Protocol:
         steps_before = self.sim_steps
         self._trace = result.trace
         self._segment, self._segment_time_s, self._chunks = f"push:{direction.name}", result.lift_time_s, 0
+        self._samples = None
         backend.restore_state(result.lift_state)
         backend.command_arm(result.hold_q)
         backend.command_fingers(FINGER_CLOSE_TARGET)
+        samples = self._start_sampling()
         self._push_while_held(direction.vector * magnitude, timing.push_s)
         self._run(timing.push_settle_s)
+        self._stop_sampling()
         self._mark()
         held, reason = self._judge()
         result.sim_steps += self.sim_steps - steps_before
-        return PushOutcome(direction.name, float(magnitude), held, reason)
+        return PushOutcome(direction.name, float(magnitude), held, reason,
+                           push_diagnostics(samples, backend.scene.robot, self._limits))
 
     def episode(self, grasp: Grasp, with_image: bool = False, trace: bool = False) -> EpisodeResult:
         """A grasp and, if it lifted the object, all six pushes."""

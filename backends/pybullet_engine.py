@@ -18,7 +18,9 @@ PyBullet specifics handled here, and only here:
 - a blow-up leaves non-finite bounds in PyBullet's broadphase that restoreState does not mend
   (the object then falls through the table in every later episode), so after one the world is
   built again, which loses the saved states: restoring one of them raises BackendError;
-- a fingertip's line contact gets the torsional friction PyBullet's few contact points lack.
+- torsional friction (the scene's, as in MuJoCo) is the object's spinning friction: PyBullet
+  combines it as spin_object * friction_robot + friction_object * spin_robot, and the robot's
+  friction is 1 and its spinning friction 0.
 """
 
 from __future__ import annotations
@@ -125,18 +127,6 @@ def _part_obj_text(part: trimesh.Trimesh) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _line_contact_spin(friction: float, scene: Scene) -> float:
-    """Spinning friction that gives a fingertip contact the torsional grip of a line contact.
-
-    PyBullet keeps one or two points per convex pair, so an object held between the tips can
-    pivot about the closing axis; MuJoCo keeps points along the tip's line contact, which resist
-    that turn with up to mu * N * L / 4 (L: the tip's length, uniform load). PyBullet combines
-    spinning friction as spin_object * friction_robot + friction_object * spin_robot, and it
-    ignored the robot's term in our tests, so the object carries it (the robot's friction is 1).
-    """
-    return friction * 2.0 * scene.robot.tip_half_length / 4.0
-
-
 _BACKEND_SERIALS = itertools.count()
 
 
@@ -219,7 +209,7 @@ class PybulletBackend(Backend):
                            list(scene.object_position), wxyz_to_xyzw(scene.object_quaternion))
         call(pybullet.changeVisualShape, self.object, -1, rgbaColor=obj.rgba)
         call(pybullet.changeDynamics, self.object, -1, mass=obj.mass_kg, localInertiaDiagonal=list(obj.inertia_diag),
-             lateralFriction=obj.friction, spinningFriction=_line_contact_spin(obj.friction, scene),
+             lateralFriction=obj.friction, spinningFriction=scene.torsional_friction_m,
              rollingFriction=0.0, linearDamping=settings.linear_damping, angularDamping=settings.angular_damping,
              frictionAnchor=int(settings.friction_anchor))
         call(pybullet.changeDynamics, self.table, -1, lateralFriction=settings.lateral_friction_robot,

@@ -94,6 +94,20 @@ class Scene:
     def planner(self) -> Planner:
         return _planner(self.robot.name)
 
+    @property
+    def torsional_friction_m(self) -> float:
+        """The object's torsional friction coefficient, metres: torque limit per newton of normal
+        force at a contact, in every engine.
+
+        A fingertip is a cylinder along the fingers, so it presses on the object along a line of
+        length L (the tip's length). Under a uniform load N, turning the object about the contact
+        normal (the closing axis) is resisted by at most the integral of mu * (N / L) * |s| ds
+        over s in [-L/2, L/2], that is mu * N * L / 4. Each engine applies this coefficient at
+        every contact point in proportion to that point's normal force, so the total limit is the
+        same however many points an engine keeps along the line.
+        """
+        return self.obj.friction * 2.0 * self.robot.tip_half_length / 4.0
+
 
 def robot_base(robot: RobotModel) -> np.ndarray:
     """World pose of the robot's root link."""

@@ -1,0 +1,313 @@
+"""How the object moved in the hand: a few numbers per grasp and per push, from poses sampled cheaply.
+
+The protocol samples the object's pose and the pose of the tool frame's link once per control
+interval during the close, the lift and hold, and each push (push and settling), and reduces the
+samples here, once per phase. Everything is measured relative to the tool frame
+(RobotModel.tool_offset on RobotModel.tool_link: the origin between the fingertip centres, y along
+the closing axis, z along the fingers, pointing down in a top-down grasp, x = y cross z across the
+pads' faces), so that the hand's own motion (the lift) does not count as the object's.
+
+Two measures of the object's motion from a reference sample:
+- its rotation in the hand: the rotation that takes its orientation in the tool frame at the
+  reference to its orientation now. Its angle about the closing axis (the twist of a swing-twist
+  decomposition about tool y) is the *pivot*; what is left (a turn about an axis across the
+  closing axis, which needs the object to leave the pads' faces) is the *swing*;
+- the displacement of its *held point*: the point of the object that sat at the tool frame's
+  origin (between the pads) at the reference, in tool axes. A turn about that point moves it not
+  at all, so a pivot does not read as a slide.
+
+Thresholds, fixed from the gripper's geometry before any run was looked at (MotionLimits), turn
+these into first-crossing times: when the object first pivoted, moved across the pads, slid down
+them, turned, or left the hand. benchmarks/mechanisms.py classifies disagreements from them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from backends.robot import RobotModel
+from backends.transforms import matrix_to_quat
+
+# Two of the grasp network's 10-degree angle bins: an object turned this far in the hand is held at
+# another grasp than the one chosen. A firm grasp turns by a few degrees under the lift or a push.
+TURNED_DEG = 20.0
+# Grasp-phase motions, in the order that breaks a tie (two crossed in the same control interval):
+# a pivot moves the held point a little too, while a slide does not turn the object.
+GRASP_MOTIONS = ("pivot", "squeeze_out", "creep")
+# Samples are a few hundred per episode; these digits keep episodes.jsonl short.
+MM_DIGITS, DEG_DIGITS, S_DIGITS = 1, 1, 3
+
+
+@dataclass(frozen=True)
+class MotionLimits:
+    """The thresholds of the first-crossing times, from the gripper's geometry.
+
+    Attributes:
+        turned_deg: A pivot (grasp) or a turn (push) of the object in the hand: TURNED_DEG.
+        squeeze_out_m: The held point moved this far across the pads (tool x): the fingertip's
+            radius, so the object's held point has gone from the pads' centre line to their edge
+            and the squeeze no longer passes through it.
+        creep_m: The held point slid this far down the pads (tool +z): half the fingertip's length,
+            so the contact has moved half a pad from where the grasp was made.
+        out_of_hand_m: The held point is this far from where it was: the object has left the hand
+            (the protocol's release distance, at which a push stops).
+    """
+
+    turned_deg: float
+    squeeze_out_m: float
+    creep_m: float
+    out_of_hand_m: float
+
+    @classmethod
+    def of(cls, robot: RobotModel, out_of_hand_m: float) -> MotionLimits:
+        return cls(TURNED_DEG, fingertip_radius(robot), robot.tip_half_length, out_of_hand_m)
+
+
+def fingertip_radius(robot: RobotModel) -> float:
+    """Half the fingertip's width across the pad (tool x): a cylinder tip's radius, a box tip's half x extent.
+
+    The tips are the finger links' cylinders (robot.py keeps them as primitives); a finger with box
+    tips only has its narrowest box taken.
+
+    Raises:
+        ValueError: If the finger links have no collision shapes.
+    """
+    shapes = [c for link in robot.links if link.name in robot.finger_links for c in link.collisions]
+    cylinders = [c.size[0] for c in shapes if c.kind == "cylinder"]
+    if cylinders:
+        return float(max(cylinders))
+    boxes = [c.size[0] / 2.0 for c in shapes if c.kind == "box"]
+    if not boxes:
+        raise ValueError(f"robot {robot.name!r} has no finger collision shapes to measure its fingertips by")
+    return float(min(boxes))
+
+
+class MotionSamples:
+    """Poses sampled during one phase: time, object (position, quaternion), tool link (position, quaternion)."""
+
+    def __init__(self) -> None:
+        self.rows: list[np.ndarray] = []
+        self.marks: dict[str, int] = {}
+
+    def add(self, t_s: float, object_pose: tuple[np.ndarray, np.ndarray], link_pose: tuple[np.ndarray, np.ndarray]) -> None:
+        self.rows.append(np.concatenate([[t_s], object_pose[0], object_pose[1], link_pose[0], link_pose[1]]))
+
+    def mark(self, name: str) -> None:
+        """Name the last sample (e.g. the end of the close)."""
+        self.marks[name] = len(self.rows) - 1
+
+    def array(self) -> np.ndarray:
+        return np.array(self.rows, dtype=float).reshape(-1, 15)
+
+
+@dataclass(frozen=True)
+class GraspDiagnostics:
+    """How the object moved in the hand from the start of the close to the grasp's judgement.
+
+    Attributes:
+        object_in_tool_mm: The object's centre of mass in the tool frame at the end of the close.
+        close_held_point_mm: How far the close moved the held point (from the close's start).
+        close_rotation_deg: How far the close turned the object.
+        max_pivot_deg: Largest pivot over the lift and hold (from the end of the close), either way.
+        max_swing_deg: Largest swing over the lift and hold.
+        max_across_mm: Largest move of the held point across the pads (|tool x|), from the close's
+            start, over the close, lift and hold.
+        max_down_mm: Largest slide of the held point down the pads (tool +z) over the lift and hold.
+        end_held_point_mm: The held point's displacement at the judgement (from the end of the close).
+        end_rotation_deg: The object's rotation at the judgement (from the end of the close).
+        first_exceeded_s: For each of GRASP_MOTIONS, seconds from the close's start to the first
+            sample past its limit (pivot, creep: over the lift and hold; squeeze_out: from the
+            close's start), or None.
+    """
+
+    object_in_tool_mm: tuple[float, float, float]
+    close_held_point_mm: tuple[float, float, float]
+    close_rotation_deg: float
+    max_pivot_deg: float
+    max_swing_deg: float
+    max_across_mm: float
+    max_down_mm: float
+    end_held_point_mm: tuple[float, float, float]
+    end_rotation_deg: float
+    first_exceeded_s: dict[str, float | None]
+
+    def to_json(self) -> dict:
+        return _rounded_fields(self)
+
+
+@dataclass(frozen=True)
+class PushDiagnostics:
+    """How the object moved in the hand from a push's start (the post-lift state) to its judgement.
+
+    Attributes:
+        max_rotation_in_hand_deg: Largest rotation while the held point stayed within
+            out_of_hand_m (every sample, if it never left).
+        turned_s: Seconds from the push's start to the first rotation past turned_deg, or None.
+        left_hand_s: Seconds to the first sample with the held point beyond out_of_hand_m, or None.
+        end_held_point_mm: The held point's displacement at the judgement, tool axes.
+        end_rotation_deg: The rotation at the judgement.
+        end_pivot_deg: Its part about the closing axis.
+    """
+
+    max_rotation_in_hand_deg: float
+    turned_s: float | None
+    left_hand_s: float | None
+    end_held_point_mm: tuple[float, float, float]
+    end_rotation_deg: float
+    end_pivot_deg: float
+
+    def to_json(self) -> dict:
+        return _rounded_fields(self)
+
+
+def grasp_diagnostics(samples: MotionSamples, robot: RobotModel, limits: MotionLimits) -> GraspDiagnostics:
+    """The grasp's diagnostics from samples taken from the close's start to the hold's end.
+
+    Args:
+        samples: At least the close's first and last samples, the last one marked "close_end".
+        robot: The robot (its tool frame).
+        limits: The first-crossing thresholds.
+    """
+    rows = samples.array()
+    t_s = rows[:, 0] - rows[0, 0]
+    end = samples.marks["close_end"]
+    position, quaternion = object_in_tool(rows, robot)
+    from_start = held_point_motion(position, quaternion, 0)
+    from_close = held_point_motion(position, quaternion, end)
+    after = slice(end, None)
+    pivot, swing, angle = (a[after] for a in rotation_angles_deg(from_close[1]))
+    across = np.abs(from_start[0][:, 0])
+    down = from_close[0][after, 2]
+    first = {
+        "pivot": _first_time(t_s[after], np.abs(pivot) >= limits.turned_deg),
+        "squeeze_out": _first_time(t_s, across >= limits.squeeze_out_m),
+        "creep": _first_time(t_s[after], down >= limits.creep_m),
+    }
+    return GraspDiagnostics(
+        object_in_tool_mm=_mm(position[end]),
+        close_held_point_mm=_mm(from_start[0][end]),
+        close_rotation_deg=float(rotation_angles_deg(from_start[1][end:end + 1])[2][0]),
+        max_pivot_deg=float(np.max(np.abs(pivot))),
+        max_swing_deg=float(np.max(swing)),
+        max_across_mm=1000.0 * float(np.max(across)),
+        max_down_mm=1000.0 * float(np.max(down)),
+        end_held_point_mm=_mm(from_close[0][-1]),
+        end_rotation_deg=float(angle[-1]),
+        first_exceeded_s=first,
+    )
+
+
+def push_diagnostics(samples: MotionSamples, robot: RobotModel, limits: MotionLimits) -> PushDiagnostics:
+    """A push's diagnostics from samples taken from its start (the restored post-lift state) to its judgement."""
+    rows = samples.array()
+    t_s = rows[:, 0] - rows[0, 0]
+    position, quaternion = object_in_tool(rows, robot)
+    held_point, rotation = held_point_motion(position, quaternion, 0)
+    pivot, _, angle = rotation_angles_deg(rotation)
+    out = np.linalg.norm(held_point, axis=1) > limits.out_of_hand_m
+    in_hand = angle[: int(np.argmax(out))] if out.any() else angle
+    return PushDiagnostics(
+        max_rotation_in_hand_deg=float(np.max(in_hand)) if len(in_hand) else 0.0,
+        turned_s=_first_time(t_s, angle >= limits.turned_deg),
+        left_hand_s=_first_time(t_s, out),
+        end_held_point_mm=_mm(held_point[-1]),
+        end_rotation_deg=float(angle[-1]),
+        end_pivot_deg=float(pivot[-1]),
+    )
+
+
+# -- the geometry, vectorised over samples -------------------------------------------------------
+
+
+def object_in_tool(rows: np.ndarray, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+    """The object's position and orientation quaternion (w, x, y, z) in the tool frame, per sample row."""
+    object_position, object_quaternion = rows[:, 1:4], rows[:, 4:8]
+    link_position, link_quaternion = rows[:, 8:11], rows[:, 11:15]
+    offset = robot.tool_offset
+    link_rotation = quaternion_matrices(link_quaternion)
+    tool_position = link_position + link_rotation @ offset[:3, 3]
+    tool_quaternion = quaternion_products(link_quaternion, np.broadcast_to(matrix_to_quat(offset[:3, :3]),
+                                                                            link_quaternion.shape))
+    tool_rotation = quaternion_matrices(tool_quaternion)
+    position = np.einsum("nji,nj->ni", tool_rotation, object_position - tool_position)
+    return position, quaternion_products(conjugates(tool_quaternion), object_quaternion)
+
+
+def held_point_motion(position: np.ndarray, quaternion: np.ndarray, reference: int) -> tuple[np.ndarray, np.ndarray]:
+    """From the reference sample on: the held point's displacement (tool axes) and the rotation quaternion.
+
+    The rotation, expressed in the tool frame, takes the object's orientation in the tool frame at
+    the reference to its orientation at each sample; the held point is the object's point that sat
+    at the tool frame's origin at the reference.
+    """
+    rotation = quaternion_products(quaternion, np.broadcast_to(conjugates(quaternion[reference]), quaternion.shape))
+    held_point = position - quaternion_matrices(rotation) @ position[reference]
+    return held_point, rotation
+
+
+def rotation_angles_deg(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(pivot, swing, angle) of rotation quaternions, in degrees.
+
+    pivot: the signed twist about the closing axis (tool y) in (-180, 180]; swing: the angle of
+    what is left; angle: the whole rotation's angle, in [0, 180].
+    """
+    q = np.where(rotation[:, :1] < 0.0, -rotation, rotation)
+    w, y = q[:, 0], q[:, 2]
+    pivot = np.degrees(2.0 * np.arctan2(y, w))
+    swing = np.degrees(2.0 * np.arccos(np.clip(np.sqrt(w * w + y * y), 0.0, 1.0)))
+    angle = np.degrees(2.0 * np.arccos(np.clip(w, 0.0, 1.0)))
+    return pivot, swing, angle
+
+
+def quaternion_products(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise Hamilton products a * b of (n, 4) quaternions (w, x, y, z)."""
+    w1, x1, y1, z1 = a.T
+    w2, x2, y2, z2 = b.T
+    return np.stack([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ], axis=1)
+
+
+def conjugates(q: np.ndarray) -> np.ndarray:
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quaternion_matrices(q: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotation matrices of (n, 4) quaternions (w, x, y, z), normalised first."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=1),
+    ], axis=1)
+
+
+def _first_time(t_s: np.ndarray, crossed: np.ndarray) -> float | None:
+    return float(t_s[int(np.argmax(crossed))]) if crossed.any() else None
+
+
+def _mm(vector: np.ndarray) -> tuple[float, float, float]:
+    x, y, z = 1000.0 * np.asarray(vector, dtype=float)
+    return float(x), float(y), float(z)
+
+
+def _rounded_fields(diagnostics) -> dict:
+    """The dataclass as JSON: mm and degrees to 0.1, seconds to 1 ms, a non-finite value (a blow-up) as None."""
+    def rounded(name: str, value):
+        if isinstance(value, dict):
+            return {k: rounded(name, v) for k, v in value.items()}
+        if isinstance(value, tuple):
+            return [rounded(name, v) for v in value]
+        if value is None or not math.isfinite(value):
+            return None
+        digits = S_DIGITS if name.endswith("_s") else DEG_DIGITS if name.endswith("_deg") else MM_DIGITS
+        return round(float(value), digits) + 0.0
+
+    return {name: rounded(name, getattr(diagnostics, name)) for name in diagnostics.__dataclass_fields__}

@@ -6,6 +6,10 @@ PyBullet specifics handled here, and only here:
 - the default lateral friction (0.5) and damping (0.04) are replaced explicitly;
 - the object's inertia is set explicitly (PyBullet would give a compound a bounding-box one),
   and its convex parts are passed as OBJ files, which createCollisionShapeArray accepts;
+- the collision shapes are the scene's, at their size: the URDF's cylinders load as true
+  cylinders (URDF_USE_IMPLICIT_CYLINDER; otherwise faceted hulls), whose margin, like a box's,
+  lies inside the shape, and the object's convex parts get no margin (PyBullet's 1 mm lies
+  outside a hull, so the object rested 1 mm high and was 2 mm wider), as in MuJoCo;
 - the finger pair is coupled by a gear constraint (right = -left), as the URDF's mimic joint;
 - an external force lasts one step, so pushes re-apply it every step;
 - restoreState sets positions and velocities but keeps the contact manifolds (their points,
@@ -211,7 +215,7 @@ class PybulletBackend(Backend):
         call(pybullet.changeDynamics, self.object, -1, mass=obj.mass_kg, localInertiaDiagonal=list(obj.inertia_diag),
              lateralFriction=obj.friction, spinningFriction=scene.torsional_friction_m,
              rollingFriction=0.0, linearDamping=settings.linear_damping, angularDamping=settings.angular_damping,
-             frictionAnchor=int(settings.friction_anchor))
+             frictionAnchor=int(settings.friction_anchor), collisionMargin=0.0)
         call(pybullet.changeDynamics, self.table, -1, lateralFriction=settings.lateral_friction_robot,
              spinningFriction=0.0, rollingFriction=0.0)
 
@@ -220,7 +224,7 @@ class PybulletBackend(Backend):
         base_position = scene.base[:3, 3]
         base_quat = wxyz_to_xyzw(matrix_to_quat(scene.base[:3, :3]))
         self.robot = call(pybullet.loadURDF, str(urdf), list(base_position), base_quat, useFixedBase=True,
-                          flags=pybullet.URDF_USE_INERTIA_FROM_FILE)
+                          flags=pybullet.URDF_USE_INERTIA_FROM_FILE | pybullet.URDF_USE_IMPLICIT_CYLINDER)
         self._joint_index: dict[str, int] = {}
         self._link_index: dict[str, int] = {robot.root: -1}
         for i in range(call(pybullet.getNumJoints, self.robot)):

@@ -28,6 +28,11 @@ import mujoco  # noqa: E402 - MUJOCO_GL must be set before the import
 
 ARM_ARMATURE = 0.01
 FINGER_KP = 5000.0
+# The finger coupling and the finger limits as rigid as MuJoCo's soft constraints allow: the
+# shortest time constant MuJoCo takes at the default 2 ms step (2 steps) and an impedance near
+# 1, so that they match PyBullet's gear constraint and hard limits (measured in the README).
+HARD_SOLREF = "0.004 1"
+HARD_SOLIMP = "0.99 0.999 0.0001"
 # Robot geoms collide with the table and the object but not with each other.
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
@@ -86,6 +91,7 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
         children.setdefault(joint.parent, []).append(joint)
     links = {link.name: link for link in robot.links}
     finger_links = set(robot.finger_links)
+    fingers = {robot.left_finger, robot.right_finger}
     robot_geom = f'contype="{ROBOT_CONTYPE}" conaffinity="{ROBOT_CONAFFINITY}" friction="1 0.005 0.0001"'
 
     def body(name: str, pos: np.ndarray, rotation: np.ndarray, joint_xml: str) -> str:
@@ -100,10 +106,12 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
         for joint in children.get(name, []):
             kind = "slide" if joint.kind == "prismatic" else "hinge"
             armature = ARM_ARMATURE if joint.name in robot.arm_joints else 0.0
+            # The fingers' limits are as hard as MuJoCo's constraints get (PyBullet's are hard).
+            hard = f' solreflimit="{HARD_SOLREF}" solimplimit="{HARD_SOLIMP}"' if joint.name in fingers else ""
             joint_el = (
                 f'<joint name="{joint.name}" type="{kind}" axis="{_vec(joint.axis)}" limited="true" '
                 f'range="{joint.lower:.9g} {joint.upper:.9g}" damping="{joint.damping:.9g}" '
-                f'armature="{armature}"/>'
+                f'armature="{armature}"{hard}/>'
             )
             parts.append(body(joint.child, joint.origin[:3, 3], joint.origin[:3, :3], joint_el))
         parts.append("</body>")
@@ -173,7 +181,7 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
   </worldbody>
   <equality>
     <joint joint1="{robot.right_finger}" joint2="{robot.left_finger}" polycoef="0 -1 0 0 0"
-           solref="0.004 1"/>
+           solref="{HARD_SOLREF}" solimp="{HARD_SOLIMP}"/>
   </equality>
   <actuator>
     {"".join(actuators)}

@@ -11,6 +11,8 @@ PyBullet specifics handled here, and only here:
   lies inside the shape, and the object's convex parts get no margin (PyBullet's 1 mm lies
   outside a hull, so the object rested 1 mm high and was 2 mm wider), as in MuJoCo;
 - the finger pair is coupled by a gear constraint (right = -left), as the URDF's mimic joint;
+  the finger motor has no speed cap of its own: the protocol's closing ramp sets the speed in
+  every engine;
 - an external force lasts one step, so pushes re-apply it every step;
 - restoreState sets positions and velocities but keeps the contact manifolds (their points,
   friction anchors and warm-start impulses), so the motion after a restore depended on what ran
@@ -341,7 +343,7 @@ class PybulletBackend(Backend):
 
     def command_fingers(self, opening: float) -> None:
         self._call(pybullet.setJointMotorControl2, self.robot, self._left, pybullet.POSITION_CONTROL,
-                   targetPosition=float(opening), force=self.scene.gripper_force_n, maxVelocity=0.2)
+                   targetPosition=float(opening), force=self.scene.gripper_force_n)
 
     def apply_object_force(self, force_n: np.ndarray) -> None:
         self._force = np.asarray(force_n, dtype=float).copy()

@@ -1,8 +1,11 @@
 """How the object moved in the hand: a few numbers per grasp and per push, from poses sampled cheaply.
 
-The protocol samples the object's pose and the pose of the tool frame's link once per control
-interval during the close, the lift and hold, and each push (push and settling), and reduces the
-samples here, once per phase. Everything is measured relative to the tool frame
+The protocol samples the object's pose and the arm's joint positions once per control interval
+during the close, the lift and hold, and each push (push and settling): two cheap queries. Here,
+once per phase, the tool frame's pose at each sample comes from the robot model's forward
+kinematics of those joint positions (the same kinematics every engine builds from the model: it
+matches the engines' own link poses to 1e-7 m), and the samples are reduced to a few numbers.
+Everything is measured relative to the tool frame
 (RobotModel.tool_offset on RobotModel.tool_link: the origin between the fingertip centres, y along
 the closing axis, z along the fingers, pointing down in a top-down grasp, x = y cross z across the
 pads' faces), so that the hand's own motion (the lift) does not count as the object's.
@@ -29,7 +32,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from backends.robot import RobotModel
-from backends.transforms import matrix_to_quat
 
 # Two of the grasp network's 10-degree angle bins: an object turned this far in the hand is held at
 # another grasp than the one chosen. A firm grasp turns by a few degrees under the lift or a push.
@@ -85,22 +87,77 @@ def fingertip_radius(robot: RobotModel) -> float:
     return float(min(boxes))
 
 
+class ToolKinematics:
+    """The tool frame's world pose as a function of the arm's joint positions, for many samples at once.
+
+    Args:
+        robot: The robot model (its joints from the root to tool_link, and tool_offset).
+        base: 4x4 world pose of the robot's root link.
+    """
+
+    def __init__(self, robot: RobotModel, base: np.ndarray):
+        by_child = {j.child: j for j in robot.joints}
+        chain, link = [], robot.tool_link
+        while link in by_child:
+            chain.append(by_child[link])
+            link = by_child[link].parent
+        # Per joint, its origin's rotation A and translation, and for a revolute joint A K and A K^2
+        # (K the axis' cross-product matrix), so that A Rot(axis, q) = A + sin q A K + (1 - cos q) A K^2.
+        self._chain = []
+        for joint in reversed(chain):
+            column = robot.arm_joints.index(joint.name) if joint.name in robot.arm_joints else None
+            axis = joint.axis / np.linalg.norm(joint.axis)
+            rotation, translation = joint.origin[:3, :3], joint.origin[:3, 3]
+            x, y, z = axis
+            cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+            self._chain.append((joint.kind == "prismatic", column, rotation, translation, rotation @ axis,
+                                rotation @ cross, rotation @ cross @ cross))
+        self._base = np.asarray(base, dtype=float)
+        self._offset = robot.tool_offset
+
+    def frames(self, q_arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World positions (n, 3) and rotation matrices (n, 3, 3) of the tool frame at (n, arm joints) values."""
+        n = len(q_arm)
+        position = np.broadcast_to(self._base[:3, 3], (n, 3))
+        orientation = np.broadcast_to(self._base[:3, :3], (n, 3, 3))
+        for prismatic, column, rotation, translation, moved_axis, sine_part, cosine_part in self._chain:
+            value = np.zeros(n) if column is None else q_arm[:, column]
+            position = position + orientation @ translation
+            if prismatic:
+                position = position + orientation @ moved_axis * value[:, None]
+                orientation = orientation @ rotation
+            else:
+                joint = (rotation + np.sin(value)[:, None, None] * sine_part
+                         + (1.0 - np.cos(value))[:, None, None] * cosine_part)
+                orientation = orientation @ joint
+        return position + orientation @ self._offset[:3, 3], orientation @ self._offset[:3, :3]
+
+
 class MotionSamples:
-    """Poses sampled during one phase: time, object (position, quaternion), tool link (position, quaternion)."""
+    """What one phase sampled: times, the object's positions and quaternions, the arm's joint positions."""
 
     def __init__(self) -> None:
-        self.rows: list[np.ndarray] = []
+        # Kept as Python lists until the phase ends: an append is far cheaper than an array per sample.
+        self.times_s: list[float] = []
+        self.object_poses: list[tuple[np.ndarray, np.ndarray]] = []
+        self.q_arm: list[np.ndarray] = []
         self.marks: dict[str, int] = {}
 
-    def add(self, t_s: float, object_pose: tuple[np.ndarray, np.ndarray], link_pose: tuple[np.ndarray, np.ndarray]) -> None:
-        self.rows.append(np.concatenate([[t_s], object_pose[0], object_pose[1], link_pose[0], link_pose[1]]))
+    def add(self, t_s: float, object_pose: tuple[np.ndarray, np.ndarray], q_arm: np.ndarray) -> None:
+        self.times_s.append(t_s)
+        self.object_poses.append(object_pose)
+        self.q_arm.append(q_arm)
 
     def mark(self, name: str) -> None:
         """Name the last sample (e.g. the end of the close)."""
-        self.marks[name] = len(self.rows) - 1
+        self.marks[name] = len(self.times_s) - 1
 
-    def array(self) -> np.ndarray:
-        return np.array(self.rows, dtype=float).reshape(-1, 15)
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Seconds from the first sample (n,), object positions (n, 3), quaternions (n, 4), arm joints (n, k)."""
+        times = np.array(self.times_s, dtype=float)
+        positions = np.array([p for p, _ in self.object_poses], dtype=float)
+        quaternions = np.array([q for _, q in self.object_poses], dtype=float)
+        return times - times[0], positions, quaternions, np.array(self.q_arm, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -163,18 +220,17 @@ class PushDiagnostics:
         return _rounded_fields(self)
 
 
-def grasp_diagnostics(samples: MotionSamples, robot: RobotModel, limits: MotionLimits) -> GraspDiagnostics:
+def grasp_diagnostics(samples: MotionSamples, tool: ToolKinematics, limits: MotionLimits) -> GraspDiagnostics:
     """The grasp's diagnostics from samples taken from the close's start to the hold's end.
 
     Args:
         samples: At least the close's first and last samples, the last one marked "close_end".
-        robot: The robot (its tool frame).
+        tool: The tool frame's kinematics.
         limits: The first-crossing thresholds.
     """
-    rows = samples.array()
-    t_s = rows[:, 0] - rows[0, 0]
+    t_s, *poses = samples.arrays()
     end = samples.marks["close_end"]
-    position, quaternion = object_in_tool(rows, robot)
+    position, quaternion = object_in_tool(*poses, tool)
     from_start = held_point_motion(position, quaternion, 0)
     from_close = held_point_motion(position, quaternion, end)
     after = slice(end, None)
@@ -200,11 +256,10 @@ def grasp_diagnostics(samples: MotionSamples, robot: RobotModel, limits: MotionL
     )
 
 
-def push_diagnostics(samples: MotionSamples, robot: RobotModel, limits: MotionLimits) -> PushDiagnostics:
+def push_diagnostics(samples: MotionSamples, tool: ToolKinematics, limits: MotionLimits) -> PushDiagnostics:
     """A push's diagnostics from samples taken from its start (the restored post-lift state) to its judgement."""
-    rows = samples.array()
-    t_s = rows[:, 0] - rows[0, 0]
-    position, quaternion = object_in_tool(rows, robot)
+    t_s, *poses = samples.arrays()
+    position, quaternion = object_in_tool(*poses, tool)
     held_point, rotation = held_point_motion(position, quaternion, 0)
     pivot, _, angle = rotation_angles_deg(rotation)
     out = np.linalg.norm(held_point, axis=1) > limits.out_of_hand_m
@@ -222,18 +277,12 @@ def push_diagnostics(samples: MotionSamples, robot: RobotModel, limits: MotionLi
 # -- the geometry, vectorised over samples -------------------------------------------------------
 
 
-def object_in_tool(rows: np.ndarray, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
-    """The object's position and orientation quaternion (w, x, y, z) in the tool frame, per sample row."""
-    object_position, object_quaternion = rows[:, 1:4], rows[:, 4:8]
-    link_position, link_quaternion = rows[:, 8:11], rows[:, 11:15]
-    offset = robot.tool_offset
-    link_rotation = quaternion_matrices(link_quaternion)
-    tool_position = link_position + link_rotation @ offset[:3, 3]
-    tool_quaternion = quaternion_products(link_quaternion, np.broadcast_to(matrix_to_quat(offset[:3, :3]),
-                                                                            link_quaternion.shape))
-    tool_rotation = quaternion_matrices(tool_quaternion)
+def object_in_tool(object_position: np.ndarray, object_quaternion: np.ndarray, q_arm: np.ndarray,
+                   tool: ToolKinematics) -> tuple[np.ndarray, np.ndarray]:
+    """The object's position and orientation quaternion (w, x, y, z) in the tool frame, per sample."""
+    tool_position, tool_rotation = tool.frames(q_arm)
     position = np.einsum("nji,nj->ni", tool_rotation, object_position - tool_position)
-    return position, quaternion_products(conjugates(tool_quaternion), object_quaternion)
+    return position, quaternion_products(conjugates(matrix_quaternions(tool_rotation)), object_quaternion)
 
 
 def held_point_motion(position: np.ndarray, quaternion: np.ndarray, reference: int) -> tuple[np.ndarray, np.ndarray]:
@@ -287,6 +336,26 @@ def quaternion_matrices(q: np.ndarray) -> np.ndarray:
         np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=1),
         np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=1),
     ], axis=1)
+
+
+def matrix_quaternions(rotation: np.ndarray) -> np.ndarray:
+    """(n, 4) quaternions (w, x, y, z), w >= 0, of (n, 3, 3) rotation matrices (Shepperd's method, row by row)."""
+    m = rotation
+    d0, d1, d2 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    # Four times the square of each component; the largest gives a well-conditioned division.
+    squares = np.stack([1 + d0 + d1 + d2, 1 + d0 - d1 - d2, 1 - d0 + d1 - d2, 1 - d0 - d1 + d2], axis=1)
+    largest = np.argmax(squares, axis=1)
+    s = np.sqrt(np.maximum(squares[np.arange(len(m)), largest], 1e-300))
+    a, b, c = m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]
+    e, f, g = m[:, 0, 1] + m[:, 1, 0], m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1]
+    candidates = np.stack([
+        np.stack([s * s, a, b, c], axis=1),
+        np.stack([a, s * s, e, f], axis=1),
+        np.stack([b, e, s * s, g], axis=1),
+        np.stack([c, f, g, s * s], axis=1),
+    ], axis=1) / (2.0 * s)[:, None, None]
+    q = candidates[np.arange(len(m)), largest]
+    return np.where(q[:, :1] < 0.0, -q, q)
 
 
 def _first_time(t_s: np.ndarray, crossed: np.ndarray) -> float | None:

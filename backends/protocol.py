@@ -25,6 +25,7 @@ from backends.diagnostics import (
     MotionLimits,
     MotionSamples,
     PushDiagnostics,
+    ToolKinematics,
     grasp_diagnostics,
     push_diagnostics,
 )
@@ -202,14 +203,16 @@ class Protocol:
         self._segment_time_s = 0.0
         self._force = np.zeros(3)
         self._limits = MotionLimits.of(backend.scene.robot, RELEASE_DISTANCE_M)
+        self._tool = ToolKinematics(backend.scene.robot, backend.scene.base)
         self._samples: MotionSamples | None = None
 
     # -- stepping ---------------------------------------------------------------------------
 
     def _advance(self, n_steps: int) -> None:
-        """Step the engine in control intervals: while sampling, a motion sample after each (two pose
-        queries); when tracing, a frame after every TRACE_STRIDE-th (a recording at 25 Hz shows the
-        motion; each frame costs many queries). Stepping in pieces is the same physics."""
+        """Step the engine in control intervals: while sampling, a motion sample after each (the
+        object's pose and the arm's joints); when tracing, a frame after every TRACE_STRIDE-th (a
+        recording at 25 Hz shows the motion; each frame costs many queries). Stepping in pieces is
+        the same physics."""
         remaining = n_steps
         while remaining > 0:
             chunk = min(self._steps_per_control, remaining)
@@ -224,9 +227,7 @@ class Protocol:
                 self._trace.append(self._frame())
 
     def _sample(self) -> None:
-        backend = self.backend
-        self._samples.add(self._segment_time_s, backend.object_pose(),
-                          backend.link_poses()[backend.scene.robot.tool_link])
+        self._samples.add(self._segment_time_s, self.backend.object_pose(), self.backend.arm_positions())
 
     def _start_sampling(self) -> MotionSamples:
         """Sample the object's and the tool's motion from now on, with a first sample now."""
@@ -388,7 +389,7 @@ class Protocol:
         success, reason = self._judge()
         result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image, trace=self._trace,
                                hold_q=np.array(plan.lift[-1], dtype=float),
-                               diagnostics=grasp_diagnostics(samples, robot, self._limits))
+                               diagnostics=grasp_diagnostics(samples, self._tool, self._limits))
         result.lift_time_s = self._segment_time_s
         if success:
             result.lift_state = backend.save_state()
@@ -431,7 +432,7 @@ class Protocol:
         held, reason = self._judge()
         result.sim_steps += self.sim_steps - steps_before
         return PushOutcome(direction.name, float(magnitude), held, reason,
-                           push_diagnostics(samples, backend.scene.robot, self._limits))
+                           push_diagnostics(samples, self._tool, self._limits))
 
     def episode(self, grasp: Grasp, with_image: bool = False, trace: bool = False) -> EpisodeResult:
         """A grasp and, if it lifted the object, all six pushes."""

@@ -15,6 +15,11 @@ Layout of the recording:
   `/<engine>/scores` (a grasp network's scores): once per episode.
 - `/metrics/<metric>/<engine>`: running rates as episodes finish; `/metrics/train/*`: the
   learning loop's per-batch figures on the `batch` timeline.
+- `/disagreements/<mechanism>`: a text entry for each outcome two engines disagree on, with its
+  mechanism (benchmarks/mechanisms.py), logged once every engine's episode of the candidate is in,
+  at the episode's place on every timeline: a grasp disagreement at the start of the close, a push
+  disagreement at the start of that push's slot. Each mechanism's row in the time panel marks
+  where its disagreements are; the disagreements view lists them, and a click on one jumps there.
 
 Timelines. `episode` numbers a run's (object, candidate) pairs in run.json's order, so the same
 candidate has the same `episode` and `candidate` in every engine. `sim_time` gives each episode
@@ -48,6 +53,7 @@ from backends.robot import RobotModel, baxter_urdf_path
 from backends.scene import FINGER_RGBA, ROBOT_RGBA, Scene, make_scene
 from backends.transforms import make_transform, matrix_to_quat, rpy_to_matrix
 from benchmarks.candidates import footprint
+from benchmarks.mechanisms import candidate_disagreements, engine_pairs
 from benchmarks.report import push_label
 from benchmarks.suite import ObjectSource, TaskOutput
 from benchmarks.trace import Track, pack, push_slot_s
@@ -139,9 +145,12 @@ class Recorder:
             for c in candidates:
                 self._episode_of[(name, c["index"])] = len(self._episode_of)
         self._tallies = {b: _EngineTally() for b in self.backends}
+        # Each candidate's records until every engine's is in (a resumed run's earlier ones too).
+        self._unpaired: dict[tuple[str, int], dict[str, dict]] = {}
         for record in finished:
             if record["backend"] in self._tallies:
                 self._tallies[record["backend"]].count(record)
+                self._unpaired.setdefault((record["object"], record["candidate"]), {})[record["backend"]] = record
         sources = [ObjectSource(**s) for s in run["object_sources"]]
         self._objects = self._object_views(sources)
         segment = self.path.with_name(SEGMENT_FILE)
@@ -167,7 +176,8 @@ class Recorder:
     # -- public ------------------------------------------------------------------------------
 
     def add(self, output: TaskOutput) -> None:
-        """Record one finished episode: frames, image, grasp, pushes, outcome, running metrics."""
+        """Record one finished episode: frames, image, grasp, pushes, outcome, running metrics, and, once
+        every engine's episode of its candidate is in, the disagreements between them."""
         record = output.record
         backend, name, index = record["backend"], record["object"], record["candidate"]
         episode = self._episode_of[(name, index)]
@@ -182,6 +192,7 @@ class Recorder:
         self._stream.log(f"/metrics/grasp_success/{backend}", rr.Scalars(tally.grasps / tally.episodes))
         if tally.pushes:
             self._stream.log(f"/metrics/held_after_push/{backend}", rr.Scalars(tally.held / tally.pushes))
+        self._mark_disagreements(record, episode)
 
     def log_scores(self, backend: str, object_name: str, candidate: int, scores: np.ndarray) -> None:
         """Record the grasp network's scores behind an episode's grasp choice.
@@ -319,6 +330,26 @@ class Recorder:
             vectors=vectors, origins=track.object_positions[acting] - vectors, labels=labels,
         ).partition(np.concatenate([[0], np.isin(pushing, acting).astype(int)])))
 
+    def _mark_disagreements(self, record: dict, episode: int) -> None:
+        """Once every engine's episode of this candidate is in, mark each disagreement between two of
+        them, with its mechanism, under /disagreements at its place on the timelines."""
+        key = (record["object"], record["candidate"])
+        have = self._unpaired.setdefault(key, {})
+        have[record["backend"]] = record
+        if len(have) < len(self.backends):
+            return
+        del self._unpaired[key]
+        timing = self.timing
+        for first, second in engine_pairs(self.backends):
+            for disagreement in candidate_disagreements(have[first], have[second]):
+                if disagreement.push is None:
+                    t_s = timing.settle_s + timing.descend_s
+                else:
+                    t_s = timing.grasp_s + DIRECTION_NAMES.index(disagreement.push) * push_slot_s(timing)
+                self._set_time(episode, record["candidate"], t_s)
+                self._stream.log(f"/disagreements/{disagreement.mechanism}",
+                                 rr.TextLog(disagreement.sentence(), level=rr.TextLogLevel.WARN))
+
     def _log_image(self, backend: str, image: np.ndarray, view: _ObjectView, record: dict) -> None:
         log = self._stream.log
         log(f"/{backend}/camera", rr.Image(image).compress(jpeg_quality=JPEG_QUALITY))
@@ -341,7 +372,7 @@ class Recorder:
 def default_blueprint(
     backends: tuple[str, ...], show_collision: bool = False, time_panel: rrb.TimePanel | None = None
 ) -> rrb.Blueprint:
-    """The engines' 3D views side by side; below them their camera images, the metrics and outcomes.
+    """The engines' 3D views side by side; below them their camera images, the metrics, outcomes and disagreements.
 
     Args:
         backends: The engines, left to right.
@@ -358,11 +389,12 @@ def default_blueprint(
     ]
     cameras = [rrb.Spatial2DView(origin=f"/{b}/camera", name=f"{b} camera") for b in backends]
     outcomes = [rrb.TextDocumentView(origin=f"/{b}/outcome", name=f"{b} outcome") for b in backends]
+    disagreements = rrb.TextLogView(origin="/disagreements", name="disagreements")
     return rrb.Blueprint(
         rrb.Vertical(
             rrb.Horizontal(*views_3d),
             rrb.Horizontal(*cameras, rrb.TimeSeriesView(origin="/metrics", name="running metrics"),
-                           rrb.Vertical(*outcomes), column_shares=[1] * len(cameras) + [1.5, 1.2]),
+                           rrb.Vertical(*outcomes, disagreements), column_shares=[1] * len(cameras) + [1.5, 1.2]),
             row_shares=[3, 2],
         ),
         rrb.BlueprintPanel(state="collapsed"),

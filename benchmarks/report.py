@@ -7,15 +7,20 @@ Definitions:
 - robust: over the grasps that lifted the object, the fraction held under all six pushes.
 - failure_reasons: per failed grasp, its reason; push_failure_reasons: per push of a lifted
   grasp that was not held, its reason (episodes.jsonl's words, e.g. not_lifted for a drop).
-- agreement.*.grasp: paired per candidate. agreement.*.push: paired per (candidate, direction),
-  a failed grasp counting as not held, so both engines contribute every pair.
-  agreement.*.robust: paired per candidate, held through all six pushes (a failed grasp is not).
+- agreement.*.grasp: paired per candidate. agreement.*.push: paired per (candidate, direction)
+  over the candidates that both engines lifted (a grasp disagreement is counted once, by the grasp,
+  not again as six pushes). agreement.*.robust: paired per candidate, held through all six pushes
+  (a failed grasp is not).
+- agreement.*.mechanisms: each disagreement (a candidate's grasp, or a push of a candidate lifted
+  in both) counted by its mechanism (benchmarks/mechanisms.py); mechanisms_by_outcome splits the
+  counts into grasp and push disagreements; agreement.<object>.disagreements lists them.
 - agreement.*.verdict: whether the engines agree, by the rule of engine_verdict (agreement_rule).
 """
 
 from __future__ import annotations
 
 from backends.pushes import DIRECTION_NAMES
+from benchmarks.mechanisms import MECHANISM_NOTES, MECHANISMS, count_mechanisms, paired_disagreements
 from benchmarks.stats import SIGNIFICANCE_ALPHA, agreement, below_floor_p, min_discordant_to_reject, rate
 
 # The engines should give the same outcome on at least this share of paired candidates.
@@ -24,6 +29,11 @@ AGREEMENT_FLOOR = 0.85
 # McNemar test to reject at SIGNIFICANCE_ALPHA whatever the engines do, so a run that small
 # gets no verdict. Fixed by this rule before any run is looked at, not tuned to results.
 MIN_PAIRED_CANDIDATES = min_discordant_to_reject(SIGNIFICANCE_ALPHA)
+
+# Which (candidate, push) pairs a push agreement is over: those of candidates lifted in both engines
+# (results.json, results.md), or every candidate's, a failed grasp counting as six pushes not held
+# (the regression baseline's cross-engine figure, benchmarks/baseline.py, until it moves).
+LIFTED_IN_BOTH, EVERY_CANDIDATE = "lifted_in_both", "every_candidate"
 
 AGREE, DISAGREE, TOO_FEW = "agree", "disagree", "too_few_episodes"
 VERDICT_WORDS = {AGREE: "the engines agree", DISAGREE: "the engines disagree",
@@ -89,15 +99,29 @@ def object_summary(records: list[dict]) -> dict:
     }
 
 
-def paired_agreement(a: list[dict], b: list[dict]) -> dict:
-    """Agreement between two engines' records for the same candidates."""
-    by_candidate_b = {r["candidate"]: r for r in b}
-    pairs = [(r, by_candidate_b[r["candidate"]]) for r in a if r["candidate"] in by_candidate_b]
+def paired_agreement(a: list[dict], b: list[dict], push_over: str = LIFTED_IN_BOTH) -> dict:
+    """Agreement between two engines' records for the same candidates, and the disagreements' mechanisms.
+
+    Args:
+        a, b: The two engines' records.
+        push_over: The push agreement's pairs: LIFTED_IN_BOTH (what results.json reports) or
+            EVERY_CANDIDATE (a failed grasp counting as six pushes not held).
+
+    Returns:
+        grasp, push (with "over": push_over), robust: agreement figures (benchmarks.stats.agreement);
+        by_approach: grasp agreement split by whether a finger starts on the object;
+        mechanisms: each mechanism's count of disagreements (benchmarks.mechanisms), and
+        mechanisms_by_outcome: the same split into grasp and push disagreements.
+    """
+    if push_over not in (LIFTED_IN_BOTH, EVERY_CANDIDATE):
+        raise ValueError(f"push_over must be {LIFTED_IN_BOTH!r} or {EVERY_CANDIDATE!r}, got {push_over!r}")
+    pairs = paired_records(a, b)
+    pushed = [(x, y) for x, y in pairs if push_over == EVERY_CANDIDATE or (x["grasp_success"] and y["grasp_success"])]
     grasp = agreement([x["grasp_success"] for x, _ in pairs], [y["grasp_success"] for _, y in pairs])
-    push = agreement(
-        [_held(x, d) for x, _ in pairs for d in DIRECTION_NAMES],
-        [_held(y, d) for _, y in pairs for d in DIRECTION_NAMES],
-    )
+    push = {**agreement(
+        [_held(x, d) for x, _ in pushed for d in DIRECTION_NAMES],
+        [_held(y, d) for _, y in pushed for d in DIRECTION_NAMES],
+    ), "over": push_over}
     robust = agreement([_robust(x) for x, _ in pairs], [_robust(y) for _, y in pairs])
     split = {}
     for label, on in (("finger_on_object", True), ("fingers_clear", False)):
@@ -107,7 +131,17 @@ def paired_agreement(a: list[dict], b: list[dict]) -> dict:
             "grasp_agreement": agreement([x["grasp_success"] for x, _ in subset],
                                          [y["grasp_success"] for _, y in subset])["agreement"],
         }
-    return {"grasp": grasp, "push": push, "robust": robust, "by_approach": split}
+    disagreements = paired_disagreements(pairs)
+    by_outcome = {"grasp": count_mechanisms(d for d in disagreements if d.push is None),
+                  "push": count_mechanisms(d for d in disagreements if d.push is not None)}
+    return {"grasp": grasp, "push": push, "robust": robust, "by_approach": split,
+            "mechanisms": count_mechanisms(disagreements), "mechanisms_by_outcome": by_outcome}
+
+
+def paired_records(a: list[dict], b: list[dict]) -> list[tuple[dict, dict]]:
+    """The records of the candidates both sides ran, paired, in a's order."""
+    by_candidate_b = {r["candidate"]: r for r in b}
+    return [(r, by_candidate_b[r["candidate"]]) for r in a if r["candidate"] in by_candidate_b]
 
 
 def engine_verdict(entry: dict) -> dict:
@@ -186,6 +220,8 @@ def build_results(run: dict, records: list[dict]) -> dict:
         for name, (a, b) in sides.items():
             figures = paired_agreement(a, b)
             section[name] = {"pair": [first, second], **figures, "verdict": engine_verdict(figures)}
+            if name != "overall":  # the overall list would repeat the objects'
+                section[name]["disagreements"] = [d.to_json() for d in paired_disagreements(paired_records(a, b))]
         results["agreement"] = section
         results["agreement_rule"] = agreement_rule()
     return results
@@ -208,12 +244,14 @@ def agreement_sentence(name: str, entry: dict) -> str:
     if grasp["n"] == 0:
         return f"- **{name}**: no paired episodes yet."
     verdict = entry["verdict"]
+    pushes = (f"same push outcome on {push['agreement']:.0%} of {push['n']} (candidate, push) pairs lifted in both"
+              if push["n"] else "no candidate lifted in both, so no push to compare")
     return (
         f"- **{name}**: {VERDICT_WORDS[verdict['verdict']]} ({'; '.join(verdict['reasons'])}): "
         f"same grasp outcome on {grasp['agreement']:.0%} of {grasp['n']} candidates "
         f"(success rates differ by {grasp['rate_delta']:+.2f}, McNemar p = {grasp['mcnemar_p']:.3g}), "
         f"same all-six-pushes outcome on {robust['agreement']:.0%} (McNemar p = {robust['mcnemar_p']:.3g}); "
-        f"same push outcome on {push['agreement']:.0%} of {push['n']} (candidate, push) pairs."
+        f"{pushes}."
     )
 
 
@@ -234,9 +272,33 @@ def _rule_lines(rule: dict) -> list[str]:
         "of candidates, for grasps and for all six pushes;",
         f"- otherwise (a share below {floor:.0%}, but not significantly) **too few episodes to tell**.",
         "",
-        "Push agreement, per (candidate, push) pair, is shown but not tested: a candidate's six pushes share one "
-        "grasp, and a grasp that fails in one engine only would count six times.",
+        "Push agreement, per (candidate, push) pair of the candidates lifted in both engines (a grasp that "
+        "fails in one engine only is a grasp disagreement, counted once), is shown but not tested: a "
+        "candidate's six pushes share one grasp, so they are not independent.",
     ]
+
+
+def _mechanism_lines(results: dict) -> list[str]:
+    entries = [(name, entry) for name, entry in results["agreement"].items() if entry["grasp"]["n"] > 0]
+    if not entries:
+        return []
+    first, second = entries[0][1]["pair"]
+    lines = ["", "## Why the engines disagree", "",
+             f"Each disagreement between {first} and {second}, classified by its mechanism from the engines' own "
+             "motion of the object in the hand (rules fixed in advance: `benchmarks/mechanisms.py`). A cell counts "
+             "grasp disagreements / push disagreements (pushes of candidates lifted in both).", ""]
+    rows = []
+    for name, entry in entries:
+        grasp, push = entry["mechanisms_by_outcome"]["grasp"], entry["mechanisms_by_outcome"]["push"]
+        rows.append([name, f"{sum(grasp.values())} / {sum(push.values())}",
+                     *(f"{grasp[m]} / {push[m]}" for m in MECHANISMS)])
+    lines += _table(["object", "disagreements", *MECHANISMS], rows)
+    lines += ["", *(f"- `{m}`: {MECHANISM_NOTES[m]}" for m in MECHANISMS), "",
+              "Both engines are given one described system (the scene, the robot and the object, described once); "
+              "where they are also given the same models of it, a disagreement that remains is a genuine "
+              "difference between the engines' physics (their contact, friction and solvers), not between what "
+              "they were asked to simulate."]
+    return lines
 
 
 def _table(header: list[str], rows: list[list[str]]) -> list[str]:
@@ -309,13 +371,15 @@ def results_markdown(results: dict) -> str:
             if grasp["n"] > 0:
                 rows.append([name, str(grasp["n"]), f"{grasp['agreement']:.2f}", fmt_num(grasp["kappa"]),
                              f"{grasp['mcnemar_p']:.3g}", f"{grasp['rate_delta']:+.2f}", f"{robust['agreement']:.2f}",
-                             f"{robust['mcnemar_p']:.3g}", f"{push['agreement']:.2f}", fmt_num(push["kappa"]),
+                             f"{robust['mcnemar_p']:.3g}", f"{fmt_num(push['agreement'])} (n={push['n']})",
+                             fmt_num(push["kappa"]),
                              VERDICT_SHORT[entry["verdict"]["verdict"]]])
         lines += _table(["object", "candidates", "grasp agreement", "kappa", "grasp McNemar p", "rate delta",
-                         "all-six-pushes agreement", "all-six McNemar p", "push agreement", "push kappa", "verdict"],
-                        rows)
+                         "all-six-pushes agreement", "all-six McNemar p", "push agreement (lifted in both)",
+                         "push kappa", "verdict"], rows)
         lines += ["", *_rule_lines(results["agreement_rule"]), ""]
         lines += [agreement_sentence(name, entry) for name, entry in results["agreement"].items()]
+        lines += _mechanism_lines(results)
     return "\n".join(lines) + "\n"
 
 

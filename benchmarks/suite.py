@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from backends import make_backend
-from backends.protocol import Protocol, Timing, grasp_height
+from backends.protocol import EpisodeResult, Protocol, Timing, grasp_height
 from backends.scene import make_scene
 from benchmarks.candidates import Candidate, make_candidates
 from benchmarks.records import EpisodeLog, read_episodes
@@ -133,15 +133,26 @@ def run_task(task: Task) -> TaskOutput:
             reason=result.reason,
             pushes={p.direction: {"held": p.held, "reason": p.reason, "force_n": p.force_n} for p in result.pushes},
             sim_steps=result.sim_steps,
+            diagnostics=episode_diagnostics(result),
         )
     except Exception as exc:  # noqa: BLE001 - an engine failure is an outcome, not a crash
         record.update(grasp_success=False, reason="sim_unstable", error=f"{type(exc).__name__}: {exc}",
-                      pushes={}, sim_steps=protocol.sim_steps)
+                      pushes={}, sim_steps=protocol.sim_steps, diagnostics=None)
     record["wall_s"] = time.perf_counter() - started
     if result is None or result.trace is None:
         return TaskOutput(record, image=None if result is None else result.image)
     links = [link.name for link in protocol.backend.scene.robot.links]
     return TaskOutput(record, pack(result.trace, links, protocol.timing), result.image)
+
+
+def episode_diagnostics(result: EpisodeResult) -> dict:
+    """The record's "diagnostics": how the object moved in the hand (backends.diagnostics).
+
+    Returns:
+        grasp: the grasp's diagnostics (None if it never closed); pushes: each push's, by direction.
+    """
+    return {"grasp": None if result.diagnostics is None else result.diagnostics.to_json(),
+            "pushes": {p.direction: p.diagnostics.to_json() for p in result.pushes if p.diagnostics is not None}}
 
 
 # -- the parent side ------------------------------------------------------------------------
@@ -233,5 +244,5 @@ def _record_header(task: Task) -> dict:
 def _worker_died_record(task: Task) -> dict:
     return {
         **_record_header(task), "grasp_success": False, "reason": "worker_died", "pushes": {},
-        "sim_steps": 0, "wall_s": 0.0,
+        "sim_steps": 0, "diagnostics": None, "wall_s": 0.0,
     }

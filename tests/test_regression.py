@@ -36,7 +36,9 @@ def sweep():
 def test_the_engines_agree_within_tolerance(sweep):
     assert cross_engine_violations(sweep) == []
     agreement = cross_engine(sweep)
-    assert agreement["grasp"]["n"] == 40 and agreement["push"]["n"] == 240
+    lifted = [{(r["object"], r["candidate"]) for r in sweep if r["backend"] == b and r["grasp_success"]}
+              for b in ("mujoco", "pybullet")]
+    assert agreement["grasp"]["n"] == 40 and agreement["push"]["n"] == 6 * len(lifted[0] & lifted[1]) > 0
 
 
 def test_nothing_moved_past_its_noise_against_the_baseline(sweep):

@@ -129,13 +129,15 @@ def test_four_episodes_are_too_few_to_tell(tmp_path):
 
 
 def test_one_discordant_candidate_is_not_a_disagreement(tmp_path):
-    # 5 of 6 agree (0.83, under the 0.85 floor): the old rule called this a disagreement at p = 1, and the
-    # one failed grasp, counted as six discordant (candidate, push) pairs, gives a push McNemar p of 0.031.
+    # 5 of 6 agree (0.83, under the 0.85 floor): the old rule called this a disagreement at p = 1. The one
+    # failed grasp is one grasp disagreement; counted again as six discordant (candidate, push) pairs, as the
+    # push agreement once did, it would give a push McNemar p of 0.031. The pushes are over the five lifted in both.
     records = [r for c in range(6) for r in both(c, "" if c else "finger_landed", "")]
     results, markdown = results_of(tmp_path, records)
     entry = results["agreement"]["stick"]
     assert entry["grasp"]["mcnemar_p"] == entry["robust"]["mcnemar_p"] == 1.0
-    assert entry["push"]["mcnemar_p"] == 0.03125
+    assert (entry["push"]["n"], entry["push"]["mcnemar_p"], entry["push"]["agreement"]) == (30, 1.0, 1.0)
+    assert entry["mechanisms"]["finger_landing"] == 1 and sum(entry["mechanisms"].values()) == 1
     assert entry["verdict"]["verdict"] == "too_few_episodes"
     assert entry["verdict"]["grasp_below_floor_p"] == pytest.approx(1 - 0.85**6)
     assert entry["verdict"]["reasons"] == [

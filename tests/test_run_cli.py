@@ -44,8 +44,12 @@ def test_a_smoke_run_writes_the_results_shape(smoke_run):
         for part in ("grasp", "push"):
             assert {"agreement", "kappa", "mcnemar_p", "rate_delta"} <= set(results["agreement"][name][part])
     assert results["agreement"]["overall"]["grasp"]["n"] == 4 * len(OBJECT_NAMES)
-    assert results["agreement"]["overall"]["push"]["n"] == 4 * len(OBJECT_NAMES) * len(DIRECTION_NAMES)
     lines = (out / "episodes.jsonl").read_text().splitlines()
+    # Push agreement is over the candidates that lifted in both engines.
+    records = [json.loads(line) for line in lines]
+    lifted = [{(r["object"], r["candidate"]) for r in records if r["backend"] == b and r["grasp_success"]}
+              for b in ("mujoco", "pybullet")]
+    assert results["agreement"]["overall"]["push"]["n"] == len(lifted[0] & lifted[1]) * len(DIRECTION_NAMES)
     assert len(lines) == 2 * 4 * len(OBJECT_NAMES)
     record = json.loads(lines[0])
     assert {"backend", "object", "candidate", "grasp", "grasp_success", "reason", "pushes", "sim_steps",

@@ -281,8 +281,10 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
     """
     # The session runs in tmp_path: MuJoCo writes MUJOCO_LOG.TXT into the working folder on a warning.
     env = os.environ | {"DISPLAY": display, "PYTHONPATH": str(ROOT)}
-    command = [sys.executable, "-m", "benchmarks.human", "--backend", backend, "--object", "bottle",
-               "--batches", "1", "--episodes-per-batch", "9", "--practice", "0", "--response-s", "20",
+    # The stick: an untrained network's grasps lift it now and then in either engine (2 of the
+    # first 12 in each); on the bottle they can miss for 30 episodes.
+    command = [sys.executable, "-m", "benchmarks.human", "--backend", backend, "--object", "stick",
+               "--batches", "1", "--episodes-per-batch", "12", "--practice", "0", "--response-s", "20",
                "--speed", "0", "--out", str(tmp_path), "--pretrained", str(start), "--no-rrd"]
     session, lines, lifted = _start_session(command, tmp_path, env)
     try:

@@ -257,9 +257,9 @@ def test_the_train_suite_runs_through_benchmarks_run(tmp_path):
 
 def test_a_simulation_that_blows_up_is_a_sim_unstable_episode_and_the_run_goes_on(tmp_path):
     # The longest step the settings allow (20 ms), explicit Euler, and pyramidal cones at an
-    # absurd impratio make MuJoCo diverge for real: no mock, no injected fault.
+    # absurd impratio (1e12) make MuJoCo diverge for real: no mock, no injected fault.
     out = tmp_path / "run"
-    settings = ("mujoco.timestep_s=0.02", "mujoco.integrator=Euler", "mujoco.cone=pyramidal", "mujoco.impratio=1e9")
+    settings = ("mujoco.timestep_s=0.02", "mujoco.integrator=Euler", "mujoco.cone=pyramidal", "mujoco.impratio=1e12")
     done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2", "--no-rrd",
                    "--workers", "1", *(arg for text in settings for arg in ("--set", text)), "--out", str(out))
     assert done.returncode == 0, done.stderr

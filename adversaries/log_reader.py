@@ -343,6 +343,30 @@ def _push_magnitudes(
     return first, magnitudes[down]
 
 
+def _episode_line(
+    path: Path, line_no: int, line: str, columns: tuple[int, ...], shape: str, flag_name: str,
+    issues: list[ReadIssue],
+) -> tuple[int, bool, list[str]] | None:
+    """A log line's episode (column 1), its 0/1 flag (column 2) and all its tokens.
+
+    Both logs open their lines this way. A line with another column count than `columns`, or a
+    bad episode or flag, is recorded in `issues` (saying it should read `shape`) and gives None.
+    """
+    tokens = line.split()
+    if len(tokens) not in columns:
+        issues.append(ReadIssue(path, line_no, line, f"expected '{shape}', got {len(tokens)} columns"))
+        return None
+    episode = _parse_index(tokens[0])
+    if episode is None or episode < 0:
+        issues.append(ReadIssue(path, line_no, line, f"episode {tokens[0]!r} is not a whole number >= 0"))
+        return None
+    flag = _parse_flag(tokens[1])
+    if flag is None:
+        issues.append(ReadIssue(path, line_no, line, f"{flag_name} {tokens[1]!r} is not 0 or 1"))
+        return None
+    return episode, flag, tokens
+
+
 def _read_rewards(path: Path, allow_restarts: bool, issues: list[ReadIssue]) -> tuple[EpisodeRecord, ...]:
     """Reward-log lines `episode grasp_success [reward]`, in order.
 
@@ -351,20 +375,11 @@ def _read_rewards(path: Path, allow_restarts: bool, issues: list[ReadIssue]) -> 
     """
     records: list[EpisodeRecord] = []
     for line_no, line in _read_lines(path):
-        tokens = line.split()
-        if len(tokens) not in (2, 3):
-            why = f"expected 'episode grasp_success [reward]', got {len(tokens)} columns"
-            issues.append(ReadIssue(path, line_no, line, why))
+        parsed = _episode_line(path, line_no, line, (2, 3), "episode grasp_success [reward]", "grasp success", issues)
+        if parsed is None:
             continue
-        episode = _parse_index(tokens[0])
-        success = _parse_flag(tokens[1])
+        episode, success, tokens = parsed
         reward = _parse_number(tokens[2]) if len(tokens) == 3 else None
-        if episode is None or episode < 0:
-            issues.append(ReadIssue(path, line_no, line, f"episode {tokens[0]!r} is not a whole number >= 0"))
-            continue
-        if success is None:
-            issues.append(ReadIssue(path, line_no, line, f"grasp success {tokens[1]!r} is not 0 or 1"))
-            continue
         if len(tokens) == 3 and reward is None:
             issues.append(ReadIssue(path, line_no, line, f"reward {tokens[2]!r} is not a number"))
             continue
@@ -390,20 +405,12 @@ def _read_pushes(
     lifted = {record.episode: record.grasp_success for record in episodes}
     pushes: list[LoggedPush] = []
     for line_no, line in _read_lines(path):
-        tokens = line.split()
-        if len(tokens) != 4:
-            why = f"expected 'episode robot_kept action_index action_name', got {len(tokens)} columns"
-            issues.append(ReadIssue(path, line_no, line, why))
+        parsed = _episode_line(path, line_no, line, (4,), "episode robot_kept action_index action_name", "outcome",
+                               issues)
+        if parsed is None:
             continue
-        episode = _parse_index(tokens[0])
-        kept = _parse_flag(tokens[1])
+        episode, kept, tokens = parsed
         action = _parse_index(tokens[2])
-        if episode is None or episode < 0:
-            issues.append(ReadIssue(path, line_no, line, f"episode {tokens[0]!r} is not a whole number >= 0"))
-            continue
-        if kept is None:
-            issues.append(ReadIssue(path, line_no, line, f"outcome {tokens[1]!r} is not 0 or 1"))
-            continue
         if action not in DIRECTION_BY_INDEX:
             why = f"action {tokens[2]!r} is not a push index 1..6"
             if action == NOTHING_INDEX:

@@ -21,7 +21,7 @@ import functools
 import math
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -121,7 +121,6 @@ class Score:
     lifts: int = 0
     pushes: int = 0
     snatched: int = 0
-    lifted_by_batch: list[int] = field(default_factory=list)
 
     def text(self) -> str:
         held = self.pushes - self.snatched
@@ -256,7 +255,6 @@ class _SessionHooks(LoopHooks):
         self.score = Score()
         self.heading = ""
         self.recorded = 0
-        self.lifted_in_batch: list[bool] = []
         self.adversary = KeyboardAdversary(
             view, config.response_s, prompt=lambda left: self.show(f"PUSH NOW: {math.ceil(left)} s left "
                                                                    "(no key = no push)"))
@@ -317,14 +315,12 @@ class _SessionHooks(LoopHooks):
         self.score.lifts += lifted
         self.score.pushes += played.push is not None
         self.score.snatched += played.snatched
-        self.lifted_in_batch.append(lifted)
 
     def updating(self, batch: int) -> None:
         self.show("the robot is learning from this batch...")
 
     def batch_finished(self, batch: Batch) -> None:
         self.save(batch.number, batch.episodes_seen)
-        self.score.lifted_by_batch.append(sum(batch.lifted))
         if self.recorder is not None:
             self.recorder.log_batch(batch.number, batch.loss, rate(batch.lifted)["rate"])
         self.echo(f"batch {batch.number}/{self.batches}: {sum(batch.lifted)}/{len(batch.lifted)} lifted, "

@@ -77,8 +77,10 @@ def test_reversed_order_gives_the_same_episodes(in_order, tmp_path):
 
 
 def test_the_runs_lift_and_push_something(in_order):
-    """The comparison means something only if some grasps lift and get pushed in each engine."""
+    """The comparison means something only if some grasps lift and get pushed in each engine, and
+    the episodes were traced (an episode without frames skips the frame comparison)."""
     for backend in BACKEND_NAMES:
-        records = [o.record for k, o in in_order.items() if k[0] == backend]
-        assert any(r["grasp_success"] for r in records), backend
-        assert any(r["pushes"] for r in records), backend
+        outputs = [o for k, o in in_order.items() if k[0] == backend]
+        assert any(o.record["grasp_success"] for o in outputs), backend
+        assert any(o.record["pushes"] for o in outputs), backend
+        assert any(o.frames is not None for o in outputs), backend

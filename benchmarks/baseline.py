@@ -52,8 +52,9 @@ REGRESSION_CANDIDATES = 8
 REGRESSION_SEED = 2026
 REGRESSION_ROBOT = "baxter"
 
-ENGINE_PACKAGES = ("mujoco", "pybullet")
-"""The distributions whose versions the baseline records: the engines' own packages."""
+ENGINE_PACKAGES: tuple[str, ...] = BACKEND_NAMES
+"""The distributions whose versions the baseline records: each backend's engine, which is distributed
+under the backend's own name (as run.json's "versions" assumes)."""
 
 CROSS_ENGINE = {"min_grasp_agreement": 0.70, "min_push_agreement": 0.70, "max_rate_delta": 0.20}
 WITHIN_ENGINE = {"max_grasp_changed": 0.15, "max_push_changed": 0.15}

@@ -11,11 +11,10 @@ import argparse
 import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import NoReturn, TypeVar
+from typing import NoReturn
 
+from backends import BACKEND_NAMES
 from objects.errors import HagbenchError
-
-Args = TypeVar("Args")
 
 
 class UsageError(HagbenchError):
@@ -60,7 +59,7 @@ def add_run_options(
             nothing, and then --no-rrd is accepted (one command line serves every suite) and says so.
         workers_help: What the worker processes run.
     """
-    parser.add_argument("--backend", default="all", help="engine: mujoco, pybullet or all (default all)")
+    parser.add_argument("--backend", default="all", help=f"engine: {', '.join(BACKEND_NAMES)} or all (default all)")
     parser.add_argument("--preset", default="standard", help=f"{preset_help} (default standard)")
     parser.add_argument("--out", default=None, help=f"run directory (default {out_default})")
     parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")

@@ -65,7 +65,6 @@ SEGMENT_FILE = "recording.resume.rrd"
 APPLICATION_ID = "hagbench"
 
 
-
 def episode_window_s(timing: Timing) -> float:
     """Seconds of `sim_time` each episode owns: the grasp, the six push slots, and a margin."""
     return float(math.ceil(timing.grasp_s + len(DIRECTION_NAMES) * push_slot_s(timing)) + 1)

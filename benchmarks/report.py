@@ -31,8 +31,9 @@ AGREEMENT_FLOOR = 0.85
 MIN_PAIRED_CANDIDATES = min_discordant_to_reject(SIGNIFICANCE_ALPHA)
 
 # Which (candidate, push) pairs a push agreement is over: those of candidates lifted in both engines
-# (results.json, results.md), or every candidate's, a failed grasp counting as six pushes not held
-# (the regression baseline's cross-engine figure, benchmarks/baseline.py, until it moves).
+# (results.json, results.md and the regression baseline's cross-engine figure), or every candidate's,
+# a failed grasp counting as six pushes not held (the older definition, which repeats a grasp
+# disagreement six times; only tests/test_mechanisms.py still asks for it).
 LIFTED_IN_BOTH, EVERY_CANDIDATE = "lifted_in_both", "every_candidate"
 
 AGREE, DISAGREE, TOO_FEW = "agree", "disagree", "too_few_episodes"
@@ -305,8 +306,13 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
     return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header), *("| " + " | ".join(r) + " |" for r in rows)]
 
 
+def _summaries(results: dict) -> list[tuple[str, str, dict]]:
+    """Each (object, backend, summary) of results["objects"], in its order."""
+    return [(name, backend, s) for name, per in results["objects"].items() for backend, s in per.items()]
+
+
 def _failure_lines(results: dict) -> list[str]:
-    summaries = [(name, backend, s) for name, per in results["objects"].items() for backend, s in per.items()]
+    summaries = _summaries(results)
     grasp_reasons = sorted({reason for *_, s in summaries for reason in s["failure_reasons"]})
     push_reasons = sorted({reason for *_, s in summaries for reason in s["push_failure_reasons"]})
     lines = ["", "## Why episodes failed", ""]
@@ -344,7 +350,7 @@ def results_markdown(results: dict) -> str:
     ]
     if not results["complete"]:
         lines += ["**This run is incomplete**: resume it with `--resume`.", ""]
-    summaries = [(name, backend, s) for name, per in results["objects"].items() for backend, s in per.items()]
+    summaries = _summaries(results)
     lines += _table(
         ["object", "backend", "grasp success", "s/episode"],
         [[name, backend, _fmt_rate(s["grasp_success"]), fmt_num(s["episode_seconds"])]

@@ -40,6 +40,7 @@ DELEGATED_SUITES = {"train": "benchmarks.train_cli", "study": "benchmarks.study_
                     "multi-object": "benchmarks.study_cli"}
 SUITE_FLAG_SUITES = ("study", "multi-object")
 
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog=PROG,
@@ -135,7 +136,7 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
 
 
 def _overrides(texts: list[str], backends: tuple[str, ...]) -> dict[str, dict]:
-    """The --set overrides per backend, each checked for name, type and range, as checked."""
+    """The --set overrides per backend, each checked for name, type and range and kept as its checked value."""
     overrides: dict[str, dict] = {b: {} for b in backends}
     for text in texts:
         engine, key, value = parse_setting(text)

@@ -15,6 +15,7 @@ from adversaries.log_reader import resolve_logs_dir
 from backends import parse_backends
 from benchmarks.cli import OneLineParser, UsageError, add_run_options, run_main
 from benchmarks.multi_object import run_multi_object
+from benchmarks.presets import PRESET_NAMES
 from benchmarks.study import run_study
 
 SUITES = ("study", "multi-object")
@@ -26,7 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog=PROG,
                      description="Reproduce the study in one or both engines.")
     parser.add_argument("--suite", required=True, help=" or ".join(SUITES))
-    add_run_options(parser, out_default="runs/<suite>-<UTC time>/", preset_help="smoke, standard or paper",
+    add_run_options(parser, out_default="runs/<suite>-<UTC time>/", preset_help=", ".join(PRESET_NAMES),
                     workers_help="worker processes over the runs and the pretraining")
     parser.add_argument("--human-logs", default=None, metavar="DIR",
                         help="folder holding the study's logs/ (default $HAGBENCH_HUMAN_LOGS)")

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from backends.robot import RobotModel
+from backends.transforms import quat_multiply
 
 # Two of the grasp network's 10-degree angle bins: an object turned this far in the hand is held at
 # another grasp than the one chosen. A firm grasp turns by a few degrees under the lift or a push.
@@ -313,14 +314,7 @@ def rotation_angles_deg(rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
 
 def quaternion_products(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise Hamilton products a * b of (n, 4) quaternions (w, x, y, z)."""
-    w1, x1, y1, z1 = a.T
-    w2, x2, y2, z2 = b.T
-    return np.stack([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ], axis=1)
+    return quat_multiply(a.T, b.T).T
 
 
 def conjugates(q: np.ndarray) -> np.ndarray:

@@ -74,7 +74,7 @@ class Workspace:
     y_range: tuple[float, float] = (-0.25, 0.25)
     z_range: tuple[float, float] = (0.0, 0.15)
 
-    def fit_problem(self, extents_m) -> str | None:
+    def fit_problem(self, extents_m: np.ndarray) -> str | None:
         """Why an object of these (x, y, z) extents cannot be grasped here, or None if it fits.
 
         It fits if, turned any way about z, its footprint lies within the table region and its

@@ -235,9 +235,8 @@ class Protocol:
         self._sample()
         return self._samples
 
-    def _stop_sampling(self) -> MotionSamples:
-        samples, self._samples = self._samples, None
-        return samples
+    def _stop_sampling(self) -> None:
+        self._samples = None
 
     def _mark(self) -> None:
         """A frame now, when tracing: at a push's start and end and at the end of each segment."""
@@ -263,6 +262,10 @@ class Protocol:
 
     # -- phases ---------------------------------------------------------------------------
 
+    def _updates(self, duration_s: float) -> int:
+        """How many control intervals (at least one) make up duration_s."""
+        return max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
+
     def _run(self, duration_s: float) -> None:
         self._advance(max(1, round(duration_s / self.backend.timestep_s)))
 
@@ -276,7 +279,7 @@ class Protocol:
             then holds where it is), else True.
         """
         path = np.vstack([start, *knots])
-        updates = max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
+        updates = self._updates(duration_s)
         for i in range(1, updates + 1):
             u = i / updates
             # Smoothstep timing: the arm starts and stops at rest instead of jerking into motion,
@@ -300,7 +303,7 @@ class Protocol:
         backend = self.backend
         held_at, _ = backend.object_pose()
         self._set_force(force_n)
-        updates = max(1, round(duration_s / (self._steps_per_control * backend.timestep_s)))
+        updates = self._updates(duration_s)
         for _ in range(updates):
             self._advance(self._steps_per_control)
             if np.linalg.norm(backend.object_pose()[0] - held_at) > RELEASE_DISTANCE_M:
@@ -317,7 +320,7 @@ class Protocol:
         return any(abs(n[2]) > LANDING_NORMAL_Z for n in normals)
 
     def _close(self, opening: float, duration_s: float) -> None:
-        updates = max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
+        updates = self._updates(duration_s)
         for i in range(1, updates + 1):
             fraction = min(1.0, 2.0 * i / updates)  # close in the first half, squeeze in the second
             self.backend.command_fingers(opening + fraction * (FINGER_CLOSE_TARGET - opening))

@@ -178,8 +178,7 @@ class PybulletBackend(Backend):
         self._settings = settings
         self.timestep_s = settings.timestep_s
         self.client = self._connect()
-        self._serial = next(_BACKEND_SERIALS)
-        self._world = _World(self.client, self._serial)
+        self._world = _World(self.client, next(_BACKEND_SERIALS))
         self._call = lambda fn, *a, **k: fn(*a, physicsClientId=self.client, **k)
         self._force = np.zeros(3)
         self._build()
@@ -265,24 +264,20 @@ class PybulletBackend(Backend):
 
     # -- the interface --------------------------------------------------------------------
 
-    def _rebuild_if_blown_up(self) -> bool:
-        """Build the world again if the simulation has blown up (see the module docstring).
-
-        Returns:
-            Whether it did; the saved states are then gone.
-        """
+    def _rebuild_if_blown_up(self) -> None:
+        """Build the world again if the simulation has blown up (see the module docstring); the
+        saved states are then gone."""
         if not self.diverged():
-            return False
+            return
         call = self._call
         self._world.valid = False
-        self._world = _World(self.client, self._serial)
+        self._world = _World(self.client, self._world.backend)
         self._build()
         call(pybullet.resetBasePositionAndOrientation, self.object, [float(v) for v in self.object_rest_position],
              wxyz_to_xyzw(self.object_rest_quaternion))
         call(pybullet.resetBaseVelocity, self.object, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
         self._initial_state = call(pybullet.saveState)
         self._force = np.zeros(3)
-        return True
 
     def place_object(self, position: np.ndarray, quaternion: np.ndarray) -> None:
         call = self._call
@@ -352,7 +347,7 @@ class PybulletBackend(Backend):
         return _Snapshot(self._world, self._call(pybullet.saveState))
 
     def restore_state(self, state: object) -> None:
-        if not isinstance(state, _Snapshot) or state.world.backend != self._serial:
+        if not isinstance(state, _Snapshot) or state.world.backend != self._world.backend:
             raise BackendError(f"not a snapshot saved by this PyBullet backend: {state!r}")
         self._rebuild_if_blown_up()
         if state.world is not self._world:

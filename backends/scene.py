@@ -24,6 +24,7 @@ GRAVITY = (0.0, 0.0, -9.81)
 class SceneError(HagbenchError, ValueError):
     """An object that the scene cannot hold: too big for the grasp workspace."""
 
+
 # Baxter's torso stands behind the table's -x edge on its right-hand side; its right arm mount
 # sits where the URDF puts it on the torso. Objects are placed near the world origin.
 BAXTER_TORSO_XYZ = (-0.65, 0.25, 0.10)

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +20,7 @@ import trimesh
 
 from objects.errors import ObjectError
 from objects.files import cache_dir, write_with
+from objects.processes import worker_pool
 
 log = logging.getLogger(__name__)
 
@@ -104,10 +103,7 @@ def _run_coacd_isolated(
 ) -> tuple[trimesh.Trimesh, ...]:
     """Run CoACD in a child process: on some meshes it aborts the whole process (a C++
     logic_error), which must become a clear error about the mesh, not a dead benchmark."""
-    # Spawn, not fork: forking a process that already runs threads (a renderer, a recorder)
-    # can leave the child deadlocked on a lock one of those threads held.
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+    with worker_pool(1) as pool:
         try:
             hulls = pool.submit(
                 _run_coacd, np.asarray(mesh.vertices), np.asarray(mesh.faces), params, preprocess_mode

@@ -4,7 +4,12 @@ MuJoCo specifics handled here, and only here:
 - friction: MuJoCo takes the larger of two geoms' coefficients; the object's geoms get a
   higher `priority`, so every object contact uses the object's friction, as in PyBullet, and
   its torsional friction (the scene's: condim 4; no rolling friction, as in PyBullet);
-- position actuators sag under gravity, so robot bodies get gravity compensation;
+- the arm's servo law (the scene's: velocity (q_target - q) / T, torque-limited) is PyBullet's
+  rigid velocity motor; MuJoCo has no such constraint, so each arm joint gets a position actuator
+  with damping kv = SERVO_RIGIDITY times the joint's inertia per step, handled implicitly, and
+  kp = kv / T (kp e - kv qdot = kv (e / T - qdot)); the robot's weight is compensated through the
+  arm's actuators (actuatorgravcomp), so that it counts against their effort limit, as the weight
+  does against PyBullet's motors;
 - the finger pair is coupled by a joint equality (right = -left), as the URDF's mimic joint;
 - the headlight is off and one directional light matches the PyBullet renderer's lighting.
 """
@@ -26,7 +31,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402 - MUJOCO_GL must be set before the import
 
-ARM_ARMATURE = 0.01
+# The arm servo's damping kv, in units of each arm joint's inertia per step (kv = R M / dt). The
+# rule is one of stability, not of agreement: R = 1, the largest round value under 2. The
+# implicit integrator then closes half of the joint's velocity error each step, and a step in
+# which the actuator saturates (MuJoCo then integrates it explicitly) stays stable, which needs
+# kv dt / M < 2: with R = 100 the saturated arm chattered between its effort limits.
+SERVO_RIGIDITY = 1.0
 FINGER_KP = 5000.0
 # The finger coupling and the finger limits as rigid as MuJoCo's soft constraints allow: the
 # shortest time constant MuJoCo takes at the default 2 ms step (2 steps) and an impedance near
@@ -105,13 +115,15 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
         parts += [_geom(c, rgba, robot_geom) for c in link.collisions]
         for joint in children.get(name, []):
             kind = "slide" if joint.kind == "prismatic" else "hinge"
-            armature = ARM_ARMATURE if joint.name in robot.arm_joints else 0.0
             # The fingers' limits are as hard as MuJoCo's constraints get (PyBullet's are hard).
             hard = f' solreflimit="{HARD_SOLREF}" solimplimit="{HARD_SOLIMP}"' if joint.name in fingers else ""
+            # The arm's actuators carry the arm's weight within their effort limit, as PyBullet's motors do.
+            if joint.name in robot.arm_joints:
+                hard += f' actuatorgravcomp="true" actuatorfrcrange="{-joint.effort:.9g} {joint.effort:.9g}"'
             joint_el = (
                 f'<joint name="{joint.name}" type="{kind}" axis="{_vec(joint.axis)}" limited="true" '
                 f'range="{joint.lower:.9g} {joint.upper:.9g}" damping="{joint.damping:.9g}" '
-                f'armature="{armature}"{hard}/>'
+                f'{hard}/>'
             )
             parts.append(body(joint.child, joint.origin[:3, 3], joint.origin[:3, :3], joint_el))
         parts.append("</body>")
@@ -133,10 +145,11 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
         )
 
     actuators = []
-    for name, gain in zip(robot.arm_joints, robot.arm_gains, strict=True):
+    for name in robot.arm_joints:
         effort = robot.joint(name).effort
+        # The gains are set once the joint inertias are known (MujocoBackend._set_servo_gains).
         actuators.append(
-            f'<position name="{name}" joint="{name}" kp="{gain:.9g}" dampratio="1" '
+            f'<position name="{name}" joint="{name}" kp="1" kv="1" '
             f'forcelimited="true" forcerange="{-effort:.9g} {effort:.9g}"/>'
         )
     force = scene.gripper_force_n
@@ -220,7 +233,25 @@ class MujocoBackend(Backend):
         # mj_step leaves data.xpos at the positions it started from; link_poses() runs the
         # kinematics of the current qpos here, so that the simulation's own data stays untouched.
         self._kinematics = mujoco.MjData(model)
+        self._set_servo_gains()
         self.reset()
+
+    def _set_servo_gains(self) -> None:
+        """The arm actuators' kv and kp = kv / T, from each joint's inertia (the diagonal of the
+        joint-space inertia, everything outboard of the joint included) in the grasping posture
+        every plan starts from (the planner's seed)."""
+        model, data = self.model, self.data
+        mujoco.mj_resetData(model, data)
+        data.qpos[self._arm_qpos] = self.scene.planner().seed_q
+        mujoco.mj_forward(model, data)
+        inertia = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, inertia)
+        kv = SERVO_RIGIDITY * np.diag(inertia)[self._arm_dof] / model.opt.timestep
+        kp = kv / self.scene.arm_servo_time_constant_s
+        actuators = np.arange(self._n_arm)
+        model.actuator_gainprm[actuators, 0] = kp
+        model.actuator_biasprm[actuators, 1] = -kp
+        model.actuator_biasprm[actuators, 2] = -kv
 
     def place_object(self, position: np.ndarray, quaternion: np.ndarray) -> None:
         self.model.qpos0[self._object_qpos : self._object_qpos + 3] = position

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -202,21 +203,33 @@ class Protocol:
         self._segment = "grasp"
         self._segment_time_s = 0.0
         self._force = np.zeros(3)
+        self._chunks = 0
         self._limits = MotionLimits.of(backend.scene.robot, RELEASE_DISTANCE_M)
         self._tool = ToolKinematics(backend.scene.robot, backend.scene.base)
         self._samples: MotionSamples | None = None
 
     # -- stepping ---------------------------------------------------------------------------
 
-    def _advance(self, n_steps: int) -> None:
+    def _advance(self, n_steps: int, reference: Callable[[float], np.ndarray] | None = None) -> None:
         """Step the engine in control intervals: while sampling, a motion sample after each (the
         object's pose and the arm's joints); when tracing, a frame after every TRACE_STRIDE-th (a
         recording at 25 Hz shows the motion; each frame costs many queries). Stepping in pieces is
-        the same physics."""
+        the same physics.
+
+        Args:
+            n_steps: Physics steps.
+            reference: If given, the arm's target at each physics step k of a control interval,
+                as a function of k / (steps per interval), commanded before that step.
+        """
         remaining = n_steps
         while remaining > 0:
             chunk = min(self._steps_per_control, remaining)
-            self.backend.step(chunk)
+            if reference is None:
+                self.backend.step(chunk)
+            else:
+                for k in range(1, chunk + 1):
+                    self.backend.command_arm(reference(k / self._steps_per_control))
+                    self.backend.step(1)
             self.sim_steps += chunk
             remaining -= chunk
             self._segment_time_s += chunk * self.backend.timestep_s
@@ -280,15 +293,19 @@ class Protocol:
         """
         path = np.vstack([start, *knots])
         updates = self._updates(duration_s)
-        for i in range(1, updates + 1):
-            u = i / updates
+
+        def target(u: float) -> np.ndarray:
             # Smoothstep timing: the arm starts and stops at rest instead of jerking into motion,
             # which made the held object slip in PyBullet.
             s = (3.0 * u**2 - 2.0 * u**3) * (len(path) - 1)
             k = min(int(s), len(path) - 2)
-            target = path[k] + (s - k) * (path[k + 1] - path[k])
-            self.backend.command_arm(target)
-            self._advance(self._steps_per_control)
+            return path[k] + (s - k) * (path[k + 1] - path[k])
+
+        for i in range(updates):
+            # The target moves on every physics step, as a robot's joint controller interpolates its
+            # reference: held for a whole control interval, it jumped 50 times a second, and each
+            # jump jerked the arm (the servo is stiff), which shook a held object down the pads.
+            self._advance(self._steps_per_control, reference=lambda f, i=i: target((i + f) / updates))
             if stop_on_touch and self._finger_landed():
                 self.backend.command_arm(self.backend.arm_positions())
                 return False

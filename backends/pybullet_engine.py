@@ -13,6 +13,9 @@ PyBullet specifics handled here, and only here:
 - the finger pair is coupled by a gear constraint (right = -left), as the URDF's mimic joint;
   the finger motor has no speed cap of its own: the protocol's closing ramp sets the speed in
   every engine;
+- the arm's servo law (the scene's: velocity (q_target - q) / T, torque-limited) is the joint
+  motor itself, with position gain step / T and velocity gain 1, its impulse clamped at the
+  joint's effort; so T stays the same whatever the step;
 - an external force lasts one step, so pushes re-apply it every step;
 - restoreState sets positions and velocities but keeps the contact manifolds (their points,
   friction anchors and warm-start impulses), so the motion after a restore depended on what ran
@@ -94,8 +97,6 @@ class PybulletSettings:
         friction_anchor: Positional friction correction on the object and the robot. Without it,
             a held object creeps down between the pads under loads far below 2 mu N, and creeps
             more the smaller the step (3.5 cm over a lift at 1/480 s).
-        arm_position_gain: Position gain of the arm's joint motors (PyBullet's ERP-like gain).
-        arm_velocity_gain: Velocity gain of those motors.
     """
 
     timestep_s: float = timestep(1.0 / 240.0)
@@ -104,8 +105,6 @@ class PybulletSettings:
     linear_damping: float = setting(0.0, Limits(0.0))
     angular_damping: float = setting(0.0, Limits(0.0))
     friction_anchor: bool = True
-    arm_position_gain: float = setting(0.3, Limits(0.0, 1.0, low_open=True))
-    arm_velocity_gain: float = setting(1.0, Limits(0.0))
 
 
 def describe_settings(settings: PybulletSettings = PybulletSettings()) -> dict:
@@ -330,11 +329,13 @@ class PybulletBackend(Backend):
         self.command_fingers(finger_opening)
 
     def command_arm(self, q_arm: np.ndarray) -> None:
-        settings = self._settings
+        # The motor drives each joint at velocity position_gain * (target - q) / step, with
+        # velocity gain 1 (btMultiBodyJointMotor), up to the joint's effort: the scene's servo law.
         n = len(self._arm)
+        gain = self.timestep_s / self.scene.arm_servo_time_constant_s
         self._call(pybullet.setJointMotorControlArray, self.robot, self._arm, pybullet.POSITION_CONTROL,
                    targetPositions=[float(v) for v in q_arm], forces=self._arm_effort,
-                   positionGains=[settings.arm_position_gain] * n, velocityGains=[settings.arm_velocity_gain] * n)
+                   positionGains=[gain] * n, velocityGains=[1.0] * n)
 
     def command_fingers(self, opening: float) -> None:
         self._call(pybullet.setJointMotorControl2, self.robot, self._left, pybullet.POSITION_CONTROL,

@@ -106,7 +106,6 @@ class RobotModel:
         finger_links: Names of (left, right) finger links, tips included.
         tip_half_length: Half the fingertip's length along the fingers, metres.
         tip_gap_closed: Distance between the tips' inner faces when closed, metres.
-        arm_gains: Position gain per arm joint, N m/rad (or N/m), shared by both engines.
     """
 
     name: str
@@ -121,7 +120,6 @@ class RobotModel:
     finger_links: tuple[str, str]
     tip_half_length: float
     tip_gap_closed: float
-    arm_gains: tuple[float, ...] = field(default=())
 
     @property
     def root(self) -> str:
@@ -466,8 +464,7 @@ def baxter_right_arm() -> RobotModel:
     except (KeyError, StopIteration, IndexError) as exc:
         raise RobotModelError(f"Baxter's URDF lacks the right arm or gripper part {exc}") from None
     return _with_gripper(
-        "baxter", kept, moving, ARM_JOINTS, home, (tool_in_base, tip_half, gap_closed, travel),
-        arm_gains=(800.0, 800.0, 400.0, 400.0, 150.0, 150.0, 150.0),
+        "baxter", kept, moving, ARM_JOINTS, home, (tool_in_base, tip_half, gap_closed, travel)
     )
 
 
@@ -478,7 +475,6 @@ def _with_gripper(
     arm_joints: tuple[str, ...],
     home: dict[str, tuple[str, np.ndarray]],
     facts: tuple[np.ndarray, float, float, float],
-    arm_gains: tuple[float, ...],
 ) -> RobotModel:
     """A robot model carrying Baxter's electric gripper, its tool frame and finger facts."""
     tool_in_base, tip_half, gap_closed, travel = facts
@@ -496,7 +492,6 @@ def _with_gripper(
         finger_links=(LEFT_FINGER_LINK, RIGHT_FINGER_LINK),
         tip_half_length=tip_half,
         tip_gap_closed=gap_closed,
-        arm_gains=arm_gains,
     )
 
 
@@ -534,8 +529,7 @@ def floating_gripper() -> RobotModel:
               -2 * math.pi, 2 * math.pi, 50.0, 4.0),
     ]
     return _with_gripper(
-        "gripper", carriage + kept, slides + moving, ("slide_x", "slide_y", "slide_z", "yaw"), home, facts,
-        arm_gains=(2000.0, 2000.0, 2000.0, 50.0),
+        "gripper", carriage + kept, slides + moving, ("slide_x", "slide_y", "slide_z", "yaw"), home, facts
     )
 
 

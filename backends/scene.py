@@ -79,6 +79,13 @@ class Scene:
         lighting: The light.
         gripper_force_n: Force limit of the finger actuator; each pad then squeezes with half
             of it (the two fingers share one drive through the mimic coupling).
+        arm_servo_time_constant_s: The arm's servo law, the same in every engine: each arm
+            joint is driven at the velocity (q_target - q) / T, by a torque no larger than the
+            joint's effort limit, which carries gravity, the load and the arm's own inertia (no
+            gravity compensation, no armature). T is the time constant PyBullet's joint motor
+            had at its position gain 0.3 and its default 1/240 s step, so PyBullet's arm moves
+            as before; MuJoCo's arm, which was a PD servo (damping ratio 1, gravity compensated),
+            now follows the same law.
     """
 
     robot: RobotModel
@@ -91,6 +98,7 @@ class Scene:
     camera: TopDownCamera = field(default_factory=TopDownCamera)
     lighting: Lighting = field(default_factory=Lighting)
     gripper_force_n: float = 12.0
+    arm_servo_time_constant_s: float = 1.0 / 72.0
 
     def planner(self) -> Planner:
         return _planner(self.robot.name)

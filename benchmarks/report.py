@@ -15,9 +15,13 @@ Definitions:
   in both) counted by its mechanism (benchmarks/mechanisms.py); mechanisms_by_outcome splits the
   counts into grasp and push disagreements; agreement.<object>.disagreements lists them.
 - agreement.*.verdict: whether the engines agree, by the rule of engine_verdict (agreement_rule).
+- agreement is the run's first two engines; a run of more engines also has agreement_pairs.<a/b>,
+  the same section for every pair of its engines, in the run's engine order.
 """
 
 from __future__ import annotations
+
+import itertools
 
 from backends.pushes import DIRECTION_NAMES
 from benchmarks.mechanisms import MECHANISM_NOTES, MECHANISMS, count_mechanisms, paired_disagreements
@@ -211,21 +215,35 @@ def build_results(run: dict, records: list[dict]) -> dict:
     results["objects"] = {
         o: {b: object_summary(grouped.get((o, b), [])) for b in backends} for o in objects
     }
-    if len(backends) == 2:
-        first, second = backends
-        sides = {o: (grouped.get((o, first), []), grouped.get((o, second), [])) for o in objects}
-        sides["overall"] = tuple(
-            pool_candidates([r for o in objects for r in grouped.get((o, b), [])]) for b in (first, second)
-        )
-        section = {}
-        for name, (a, b) in sides.items():
-            figures = paired_agreement(a, b)
-            section[name] = {"pair": [first, second], **figures, "verdict": engine_verdict(figures)}
-            if name != "overall":  # the overall list would repeat the objects'
-                section[name]["disagreements"] = [d.to_json() for d in paired_disagreements(paired_records(a, b))]
-        results["agreement"] = section
+    pairs = list(itertools.combinations(backends, 2))
+    if pairs:
+        sections = {pair_name(pair): _pair_section(pair, objects, grouped) for pair in pairs}
+        results["agreement"] = sections[pair_name(pairs[0])]
+        if len(pairs) > 1:
+            results["agreement_pairs"] = sections
         results["agreement_rule"] = agreement_rule()
     return results
+
+
+def pair_name(pair: tuple[str, str]) -> str:
+    """The key of a pair of engines in agreement_pairs: "first/second", in the run's engine order."""
+    return "/".join(pair)
+
+
+def _pair_section(pair: tuple[str, str], objects: list[str], grouped: dict) -> dict:
+    """agreement.<object|overall> for one pair of engines."""
+    first, second = pair
+    sides = {o: (grouped.get((o, first), []), grouped.get((o, second), [])) for o in objects}
+    sides["overall"] = tuple(
+        pool_candidates([r for o in objects for r in grouped.get((o, b), [])]) for b in pair
+    )
+    section = {}
+    for name, (a, b) in sides.items():
+        figures = paired_agreement(a, b)
+        section[name] = {"pair": [first, second], **figures, "verdict": engine_verdict(figures)}
+        if name != "overall":  # the overall list would repeat the objects'
+            section[name]["disagreements"] = [d.to_json() for d in paired_disagreements(paired_records(a, b))]
+    return section
 
 
 def pool_candidates(records: list[dict]) -> list[dict]:
@@ -279,12 +297,32 @@ def _rule_lines(rule: dict) -> list[str]:
     ]
 
 
-def _mechanism_lines(results: dict) -> list[str]:
-    entries = [(name, entry) for name, entry in results["agreement"].items() if entry["grasp"]["n"] > 0]
+def _agreement_lines(section: dict) -> list[str]:
+    """The agreement table and sentences of one pair of engines."""
+    first, second = next(iter(section.values()))["pair"]
+    rows = []
+    for name, entry in section.items():
+        grasp, robust, push = entry["grasp"], entry["robust"], entry["push"]
+        if grasp["n"] > 0:
+            rows.append([name, str(grasp["n"]), f"{grasp['agreement']:.2f}", fmt_num(grasp["kappa"]),
+                         f"{grasp['mcnemar_p']:.3g}", f"{grasp['rate_delta']:+.2f}", f"{robust['agreement']:.2f}",
+                         f"{robust['mcnemar_p']:.3g}", f"{fmt_num(push['agreement'])} (n={push['n']})",
+                         fmt_num(push["kappa"]),
+                         VERDICT_SHORT[entry["verdict"]["verdict"]]])
+    lines = ["", f"### {first} and {second}", ""]
+    lines += _table(["object", "candidates", "grasp agreement", "kappa", "grasp McNemar p", "rate delta",
+                     "all-six-pushes agreement", "all-six McNemar p", "push agreement (lifted in both)",
+                     "push kappa", "verdict"], rows)
+    lines += ["", *(agreement_sentence(name, entry) for name, entry in section.items())]
+    return lines
+
+
+def _mechanism_lines(section: dict) -> list[str]:
+    entries = [(name, entry) for name, entry in section.items() if entry["grasp"]["n"] > 0]
     if not entries:
         return []
     first, second = entries[0][1]["pair"]
-    lines = ["", "## Why the engines disagree", "",
+    lines = ["", f"## Why {first} and {second} disagree", "",
              f"Each disagreement between {first} and {second}, classified by its mechanism from the engines' own "
              "motion of the object in the hand (rules fixed in advance: `benchmarks/mechanisms.py`). A cell counts "
              "grasp disagreements / push disagreements (pushes of candidates lifted in both).", ""]
@@ -370,22 +408,11 @@ def results_markdown(results: dict) -> str:
     ]
     lines += _failure_lines(results)
     if "agreement" in results:
-        lines += ["", "## Do the engines agree?", ""]
-        rows = []
-        for name, entry in results["agreement"].items():
-            grasp, robust, push = entry["grasp"], entry["robust"], entry["push"]
-            if grasp["n"] > 0:
-                rows.append([name, str(grasp["n"]), f"{grasp['agreement']:.2f}", fmt_num(grasp["kappa"]),
-                             f"{grasp['mcnemar_p']:.3g}", f"{grasp['rate_delta']:+.2f}", f"{robust['agreement']:.2f}",
-                             f"{robust['mcnemar_p']:.3g}", f"{fmt_num(push['agreement'])} (n={push['n']})",
-                             fmt_num(push["kappa"]),
-                             VERDICT_SHORT[entry["verdict"]["verdict"]]])
-        lines += _table(["object", "candidates", "grasp agreement", "kappa", "grasp McNemar p", "rate delta",
-                         "all-six-pushes agreement", "all-six McNemar p", "push agreement (lifted in both)",
-                         "push kappa", "verdict"], rows)
-        lines += ["", *_rule_lines(results["agreement_rule"]), ""]
-        lines += [agreement_sentence(name, entry) for name, entry in results["agreement"].items()]
-        lines += _mechanism_lines(results)
+        lines += ["", "## Do the engines agree?", "", *_rule_lines(results["agreement_rule"])]
+        for section in results.get("agreement_pairs", {"": results["agreement"]}).values():
+            lines += _agreement_lines(section)
+        for section in results.get("agreement_pairs", {"": results["agreement"]}).values():
+            lines += _mechanism_lines(section)
     return "\n".join(lines) + "\n"
 
 

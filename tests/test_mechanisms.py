@@ -196,13 +196,33 @@ def test_results_count_each_disagreement_by_its_mechanism():
         {"candidate": 0, "push": None, "failed_in": "pybullet", "held_in": "mujoco", "mechanism": "pivot"},
         {"candidate": 1, "push": "left", "failed_in": "pybullet", "held_in": "mujoco", "mechanism": "twist_out"}]
     markdown = results_markdown(results)
-    assert "## Why the engines disagree" in markdown
+    assert "## Why mujoco and pybullet disagree" in markdown
     assert ("| object | disagreements | pivot | squeeze_out | creep | finger_landing | twist_out | slide_out | "
             "unclassified |") in markdown
     assert "| stick | 1 / 1 | 1 / 0 | 0 / 0 | 0 / 0 | 0 / 0 | 0 / 1 | 0 / 0 | 0 / 0 |" in markdown
     assert "- `twist_out`: under the push the object turned out of the pads" in markdown
     assert "a disagreement that remains is a genuine difference between the engines' physics" in markdown
     assert "same push outcome on 96% of 24 (candidate, push) pairs lifted in both" in markdown
+
+
+def test_a_run_of_three_engines_reports_every_pair():
+    # A third engine that fails candidate 1's grasp by twisting it out and agrees with MuJoCo elsewhere.
+    third = [{**r, "backend": "physx"} for r in six_candidates() if r["backend"] == "mujoco"]
+    third[1] = record("physx", 1, "not_lifted", grasp=grasp_json(pivot=0.8, creep=1.0))
+    run = {**RUN, "backends": ["mujoco", "pybullet", "physx"], "settings": {"mujoco": {}, "pybullet": {}, "physx": {}}}
+    results = json.loads(json.dumps(build_results(run, six_candidates() + third)))
+    pairs = results["agreement_pairs"]
+    assert list(pairs) == ["mujoco/pybullet", "mujoco/physx", "pybullet/physx"]
+    assert results["agreement"] == pairs["mujoco/pybullet"]
+    assert pairs["mujoco/physx"]["stick"]["pair"] == ["mujoco", "physx"]
+    assert pairs["mujoco/physx"]["stick"]["mechanisms"] == {**dict.fromkeys(MECHANISMS, 0), "pivot": 1}
+    assert pairs["mujoco/physx"]["stick"]["disagreements"] == [
+        {"candidate": 1, "push": None, "failed_in": "physx", "held_in": "mujoco", "mechanism": "pivot"}]
+    # Candidate 0 failed in PyBullet only, candidate 1 in PhysX only: two grasp disagreements between them.
+    assert pairs["pybullet/physx"]["overall"]["grasp"]["agreement"] == pytest.approx(4 / 6)
+    markdown = results_markdown(results)
+    for first, second in (("mujoco", "pybullet"), ("mujoco", "physx"), ("pybullet", "physx")):
+        assert f"### {first} and {second}" in markdown and f"## Why {first} and {second} disagree" in markdown
 
 
 # -- the diagnostics' geometry, on made-up motion ------------------------------------------------------

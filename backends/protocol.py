@@ -210,7 +210,7 @@ class Protocol:
 
     # -- stepping ---------------------------------------------------------------------------
 
-    def _advance(self, n_steps: int, reference: Callable[[float], np.ndarray] | None = None) -> None:
+    def _advance(self, n_steps: int, drive: Callable[[float], None] | None = None) -> None:
         """Step the engine in control intervals: while sampling, a motion sample after each (the
         object's pose and the arm's joints); when tracing, a frame after every TRACE_STRIDE-th (a
         recording at 25 Hz shows the motion; each frame costs many queries). Stepping in pieces is
@@ -218,17 +218,17 @@ class Protocol:
 
         Args:
             n_steps: Physics steps.
-            reference: If given, the arm's target at each physics step k of a control interval,
-                as a function of k / (steps per interval), commanded before that step.
+            drive: If given, called before each physics step k of a control interval with
+                k / (steps per interval), to command the motors' reference for that step.
         """
         remaining = n_steps
         while remaining > 0:
             chunk = min(self._steps_per_control, remaining)
-            if reference is None:
+            if drive is None:
                 self.backend.step(chunk)
             else:
                 for k in range(1, chunk + 1):
-                    self.backend.command_arm(reference(k / self._steps_per_control))
+                    drive(k / self._steps_per_control)
                     self.backend.step(1)
             self.sim_steps += chunk
             remaining -= chunk
@@ -304,8 +304,9 @@ class Protocol:
         for i in range(updates):
             # The target moves on every physics step, as a robot's joint controller interpolates its
             # reference: held for a whole control interval, it jumped 50 times a second, and each
-            # jump jerked the arm (the servo is stiff), which shook a held object down the pads.
-            self._advance(self._steps_per_control, reference=lambda f, i=i: target((i + f) / updates))
+            # jump jerked the arm (the servo is stiff), which shook a held object out of the pads.
+            self._advance(self._steps_per_control,
+                          drive=lambda f, i=i: self.backend.command_arm(target((i + f) / updates)))
             if stop_on_touch and self._finger_landed():
                 self.backend.command_arm(self.backend.arm_positions())
                 return False
@@ -338,10 +339,15 @@ class Protocol:
 
     def _close(self, opening: float, duration_s: float) -> None:
         updates = self._updates(duration_s)
-        for i in range(1, updates + 1):
-            fraction = min(1.0, 2.0 * i / updates)  # close in the first half, squeeze in the second
-            self.backend.command_fingers(opening + fraction * (FINGER_CLOSE_TARGET - opening))
-            self._advance(self._steps_per_control)
+
+        def target(u: float) -> float:
+            fraction = min(1.0, 2.0 * u)  # close in the first half, squeeze in the second
+            return opening + fraction * (FINGER_CLOSE_TARGET - opening)
+
+        for i in range(updates):
+            # Like the arm's, the fingers' reference moves on every physics step.
+            self._advance(self._steps_per_control,
+                          drive=lambda f, i=i: self.backend.command_fingers(target((i + f) / updates)))
 
     # -- judging --------------------------------------------------------------------------
 

@@ -152,7 +152,8 @@ class Algorithm1:
                 world = draw_world_state(streams.world, self.random_pose)
                 played = play_round(game.protocols[name], policies[name], self.opponent, world, streams.policy,
                                     streams.adversary, game.alphas[name], training=True, episode=episode,
-                                    lift_index=lifts, hooks=hooks, trace=self.trace)
+                                    lift_index=lifts, hooks=hooks, trace=self.trace,
+                                    magnitudes=game.magnitudes_of(name))
                 if played is None:
                     return None
                 self.records.append(grasp_record(played.attempt.candidates, played.attempt.choice, played.target))

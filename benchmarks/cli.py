@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 from backends import BACKEND_NAMES
+from objects.catalog import OBJECT_NAMES, get_spec
 from objects.errors import HagbenchError
 
 
@@ -26,6 +27,20 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(message)
+
+
+def parse_object_names(text: str | None) -> tuple[str, ...]:
+    """An --objects value: comma-separated study objects, each once, in the order given; None is all.
+
+    Raises:
+        UsageError: If it names no object; ObjectError: if it names an unknown one.
+    """
+    names = list(OBJECT_NAMES) if text is None else [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise UsageError(f"--objects names no object; choose from {', '.join(OBJECT_NAMES)}")
+    for name in names:
+        get_spec(name)
+    return tuple(dict.fromkeys(names))
 
 
 def run_main(prog: str, body: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] | None) -> int:

@@ -18,7 +18,7 @@ import numpy as np
 from adversaries.base import Adversary, PostLiftObservation
 from backends.planner import Grasp
 from backends.protocol import EpisodeResult, Protocol, grasp_height
-from backends.pushes import PUSH_DIRECTIONS, PushDirection
+from backends.pushes import PUSH_DIRECTIONS, PushDirection, PushMagnitudes
 from backends.scene import resting_pose
 from benchmarks.records import EpisodeLog
 from grasp_net.model import GraspNet
@@ -80,12 +80,23 @@ class Game:
     protocols: Mapping[str, Protocol]
     scope: str
     alphas: Mapping[str, float]
+    magnitudes: Mapping[str, PushMagnitudes] = field(default_factory=dict)
 
     @classmethod
-    def single(cls, protocol: Protocol, alpha: float | None = None) -> Game:
-        """A one-object game; alpha defaults to the object's study value."""
+    def single(cls, protocol: Protocol, alpha: float | None = None,
+               magnitudes: PushMagnitudes | None = None) -> Game:
+        """A one-object game; alpha defaults to the object's study value, the push magnitudes to
+        the object's study magnitudes."""
         obj = protocol.backend.scene.obj
-        return cls({obj.name: protocol}, obj.name, {obj.name: obj.alpha if alpha is None else float(alpha)})
+        return cls({obj.name: protocol}, obj.name, {obj.name: obj.alpha if alpha is None else float(alpha)},
+                   {} if magnitudes is None else {obj.name: magnitudes})
+
+    def magnitudes_of(self, name: str) -> PushMagnitudes:
+        """The push magnitudes of object `name`: the game's, else the object's study magnitudes."""
+        if name in self.magnitudes:
+            return self.magnitudes[name]
+        obj = self.protocols[name].backend.scene.obj
+        return PushMagnitudes.study(obj.push_force_n, obj.push_down_force_n)
 
     @property
     def backend_name(self) -> str:
@@ -175,10 +186,12 @@ def attempt_grasp(
     return Attempt(world, image, candidates, choice, result, error)
 
 
-def push_lifted(protocol: Protocol, attempt: Attempt, direction: PushDirection) -> tuple[bool, str]:
-    """Push a lifted object once; returns (held, reason). An engine failure counts as a drop."""
+def push_lifted(protocol: Protocol, attempt: Attempt, direction: PushDirection,
+                magnitudes: PushMagnitudes | None = None) -> tuple[bool, str]:
+    """Push a lifted object once, from its saved post-lift state; returns (held, reason). An
+    engine failure counts as a drop. magnitudes: None pushes with the object's study magnitude."""
     try:
-        outcome = protocol.push(attempt.result, direction)
+        outcome = protocol.push(attempt.result, direction, None if magnitudes is None else magnitudes.of(direction))
     except Exception as exc:  # noqa: BLE001 - an engine failure is an outcome, not a crash
         return False, f"sim_unstable ({type(exc).__name__}: {exc})"
     return outcome.held, outcome.reason
@@ -278,6 +291,7 @@ def play_round(
     lift_index: int,
     hooks: RoundHooks = NO_HOOKS,
     trace: bool = False,
+    magnitudes: PushMagnitudes | None = None,
 ) -> Round | None:
     """The robot grasps; if it lifted the object, the adversary may push once and learns from it.
 
@@ -294,6 +308,7 @@ def play_round(
         lift_index: Successful lifts before this one (what the adversary's observation says).
         hooks: What a live round shows; `hooks.stopped()` ends it early.
         trace: Keep the grasp's and push's frames for a recording.
+        magnitudes: The push magnitudes; None takes the object's study magnitudes.
 
     Returns:
         The round, or None if the hooks stopped it before it finished.
@@ -313,7 +328,7 @@ def play_round(
             return None
         if played.push is not None:
             hooks.pushing(played.push)
-            played.held, played.push_reason = push_lifted(protocol, attempt, played.push)
+            played.held, played.push_reason = push_lifted(protocol, attempt, played.push, magnitudes)
             opponent.learn(observation, played.push, not played.held)
             if hooks.stopped():
                 return None
@@ -328,11 +343,25 @@ def play_round(
 
 @dataclass(frozen=True)
 class TestOutcome:
-    """Per test episode: the object, success before the push and after it."""
+    """Per test episode: the object, success before the push and after it.
+
+    Attributes:
+        objects: The episode's object.
+        before: The grasp lifted the object.
+        after: It was still held after the episode's one uniformly random push (the study's
+            measure); a failed grasp fails both.
+        after_expected: With every_direction, the share of the six pushes it held, each from the
+            saved post-lift state: the exact expectation of `after` over the random direction
+            (0 for a failed grasp); else None.
+        held_by_direction: With every_direction, each direction's outcome for a lifted grasp
+            (None for a failed one).
+    """
 
     objects: list[str]
     before: list[bool]
     after: list[bool]
+    after_expected: list[float] | None = None
+    held_by_direction: list[dict[str, bool] | None] | None = None
 
 
 def evaluate(
@@ -344,31 +373,50 @@ def evaluate(
     random_pose: bool,
     log: EpisodeLog | None = None,
     extra: dict | None = None,
+    every_direction: bool = False,
 ) -> TestOutcome:
     """Greedy episodes, each followed by one uniform random push: the validation and test protocol.
 
     Episode i draws its object (in a game of several), its world state, its candidate patches
     and its push from stream(seed, game.scope, purpose, i), so every model evaluated with the
-    same seed and purpose faces the same episodes. A failed grasp fails both counts.
+    same seed and purpose faces the same episodes. A failed grasp fails both counts. With
+    every_direction, each lifted grasp is pushed in all six directions from its saved post-lift
+    state (a push's outcome does not depend on what ran before it), and the random push's
+    outcome is the one of its direction among them.
     """
     policies = {name: GraspPolicy(model, p.backend.scene.camera) for name, p in game.protocols.items()}
     several = len(game.protocols) > 1
-    objects, before, after = [], [], []
+    objects, before, after, expected, by_direction = [], [], [], [], []
     for index in range(episodes):
         started = time.perf_counter()
         rng = stream(seed, game.scope, purpose, index)
         name = game.pick(rng)
         protocol = game.protocols[name]
+        magnitudes = game.magnitudes_of(name)
         attempt = attempt_grasp(protocol, policies[name], draw_world_state(rng, random_pose), rng, training=False)
         direction = PUSH_DIRECTIONS[int(rng.integers(len(PUSH_DIRECTIONS)))]
-        held, reason = push_lifted(protocol, attempt, direction) if attempt.lifted else (False, "")
+        outcomes: dict[str, tuple[bool, str]] = {}
+        if attempt.lifted:
+            for pushed in (PUSH_DIRECTIONS if every_direction else (direction,)):
+                outcomes[pushed.name] = push_lifted(protocol, attempt, pushed, magnitudes)
+        held, reason = outcomes.get(direction.name, (False, ""))
         objects.append(name)
         before.append(attempt.lifted)
         after.append(attempt.lifted and held)
+        if every_direction:
+            six = {d: kept for d, (kept, _) in outcomes.items()} if attempt.lifted else None
+            by_direction.append(six)
+            expected.append(sum(six.values()) / len(six) if six else 0.0)
         if log is not None:
             record = {"phase": purpose, "episode": index, **({"object": name} if several else {}),
                       **(extra or {}), **attempt.record()}
             record.update(push=direction.name if attempt.lifted else None, held=held if attempt.lifted else None,
-                          push_reason=reason, wall_s=round(time.perf_counter() - started, 4))
+                          push_reason=reason, force_n=magnitudes.of(direction) if attempt.lifted else None)
+            if every_direction:
+                record["pushes"] = by_direction[-1]
+                record["held_expected"] = round(expected[-1], 6)
+            record["wall_s"] = round(time.perf_counter() - started, 4)
             log.append(record)
-    return TestOutcome(objects, before, after)
+    if not every_direction:
+        return TestOutcome(objects, before, after)
+    return TestOutcome(objects, before, after, expected, by_direction)

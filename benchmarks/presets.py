@@ -180,6 +180,8 @@ class StudyPreset:
         multi_test_episodes: Test episodes of the multi-object experiment.
         multi_update_every: Episodes between network updates in the multi-object experiment.
         purpose: What the preset is for, with its measured size.
+        calibration_lifts: Lifted grasps in each push calibration's reference set
+            (benchmarks.calibrate; the rule asks for at least 30, smoke only checks that it runs).
     """
 
     train_preset: str
@@ -192,23 +194,23 @@ class StudyPreset:
     multi_test_episodes: int
     multi_update_every: int
     purpose: str
+    calibration_lifts: int = 30
 
 
 STUDY_PRESETS: dict[str, StudyPreset] = {
-    # 45 runs of B=1, M=2, 1 validation and 2 test episodes: the table's full shape, numbers
-    # meaningless. Measured (MuJoCo, 2 busy cores, cached 12-episode pretraining): 61 s.
-    "smoke": StudyPreset("smoke", 1, 2, 1, 2, 1, 6, 6, 3,
-                         "the full table shape with tiny episode counts: about a minute per engine (MuJoCo)"),
-    # 45 runs of B=3, M=5, 3 validation and 20 test episodes, from the 600-episode pretraining.
-    # Measured with 2 workers on 2 cores, pretraining included: MuJoCo 160 s (pretraining 35 s),
-    # PyBullet 520 s (pretraining 135 s).
-    "standard": StudyPreset("standard", 3, 5, 3, 20, 1, 40, 40, 10,
-                            "a reduced protocol (B=3, M=5, 20 test episodes): about 10 minutes per engine (MuJoCo)"),
-    # The protocol: B=5, M=9, 50 test episodes, 3 seeds for the non-replay rows (85 runs). 10
-    # validation episodes per checkpoint (60 a run) rather than 50 keep PyBullet within an hour.
-    # Measured as above: MuJoCo 976 s (pretraining 143 s), PyBullet 3151 s (pretraining 249 s).
-    "paper": StudyPreset("paper", 5, 9, 10, 50, 3, 200, 200, 20,
-                         "the study's protocol (B=5, M=9, 50 test episodes, 3 seeds)"),
+    # Every row and field with tiny episode counts (B=1, M=2, 2 validation and 2 test episodes, a
+    # calibration on 3 reference grasps): the table's full shape, numbers meaningless.
+    "smoke": StudyPreset("smoke", 1, 2, 2, 2, 1, 6, 6, 3,
+                         "the full table shape with tiny episode counts: about a minute per engine (MuJoCo)",
+                         calibration_lifts=3),
+    # B=3, M=5, 20 validation and 20 test episodes, one seed, from the 600-episode pretraining.
+    "standard": StudyPreset("standard", 3, 5, 20, 20, 1, 40, 40, 10,
+                            "a reduced protocol (B=3, M=5, 20 validation and 20 test episodes, one seed)"),
+    # The protocol: B=5, M=9, 50 test episodes, 20 validation episodes per checkpoint, 5 seeds for
+    # the non-replay rows (the pretrained row too), every lifted validation and test grasp pushed in
+    # all six directions.
+    "paper": StudyPreset("paper", 5, 9, 20, 50, 5, 200, 200, 20,
+                         "the study's protocol (B=5, M=9, 20 validation and 50 test episodes, 5 seeds)"),
 }
 
 

@@ -23,13 +23,13 @@ from backends.planner import Grasp
 from backends.protocol import Timing
 from backends.robot import ROBOTS
 from benchmarks.candidates import Candidate
-from benchmarks.cli import OneLineParser, UsageError, add_run_options, run_main
+from benchmarks.cli import OneLineParser, UsageError, add_run_options, parse_object_names, run_main
 from benchmarks.presets import PROTOCOL_PRESETS, protocol_preset
 from benchmarks.recording import RECORDING_FILE, Recorder
 from benchmarks.records import RUN_FILE, read_episodes
 from benchmarks.report import build_results, results_markdown
 from benchmarks.suite import ObjectSource, Task, build_candidates, execute, pending_tasks
-from objects.catalog import OBJECT_NAMES, get_spec
+from objects.catalog import OBJECT_NAMES
 from objects.files import write_atomic, write_json
 
 PROG = "python -m benchmarks.run"
@@ -163,12 +163,7 @@ def _object_sources(args: argparse.Namespace) -> list[ObjectSource]:
                               1.0 if args.object_scale is None else args.object_scale, args.object_mass)
         source.load()  # validates the file and fills the decomposition cache before any worker starts
         return [source]
-    names = list(OBJECT_NAMES) if args.objects is None else [n.strip() for n in args.objects.split(",") if n.strip()]
-    if not names:
-        raise UsageError(f"--objects names no object; choose from {', '.join(OBJECT_NAMES)}")
-    for name in names:
-        get_spec(name)
-    return [ObjectSource(name) for name in dict.fromkeys(names)]
+    return [ObjectSource(name) for name in parse_object_names(args.objects)]
 
 
 def _candidate_json(candidate: Candidate) -> dict:

@@ -11,6 +11,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from scipy import stats as scipy_stats
 from statsmodels.stats.contingency_tables import mcnemar
 from statsmodels.stats.inter_rater import cohens_kappa
 from statsmodels.stats.proportion import binom_test, proportion_confint
@@ -27,6 +28,21 @@ def rate(outcomes: Sequence[bool]) -> dict:
     successes = int(sum(bool(o) for o in outcomes))
     lo, hi = proportion_confint(successes, n, alpha=SIGNIFICANCE_ALPHA, method="wilson")
     return {"rate": successes / n, "ci95": [float(lo), float(hi)], "n": n}
+
+
+def mean_rate(values: Sequence[float]) -> dict:
+    """{rate, ci95: [lo, hi], n} for per-episode shares in [0, 1] (each episode's share of its six
+    pushes held): their mean, with a Student t 95% interval on it, clipped to [0, 1] (an
+    interval of zero width when every share is the same)."""
+    n = len(values)
+    if n == 0:
+        return {"rate": None, "ci95": [None, None], "n": 0}
+    data = np.asarray(values, dtype=float)
+    mean = float(data.mean())
+    if n == 1 or np.all(data == data[0]):
+        return {"rate": mean, "ci95": [mean, mean], "n": n}
+    half = float(scipy_stats.t.ppf(1.0 - SIGNIFICANCE_ALPHA / 2.0, n - 1) * data.std(ddof=1) / np.sqrt(n))
+    return {"rate": mean, "ci95": [max(0.0, mean - half), min(1.0, mean + half)], "n": n}
 
 
 def agreement(a: Sequence[bool], b: Sequence[bool]) -> dict:

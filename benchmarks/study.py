@@ -30,14 +30,23 @@ from tqdm import tqdm
 
 from adversaries.log_reader import read_human_logs, resolve_logs_dir
 from backends import BACKEND_NAMES, BackendError
+from backends.pushes import DIRECTION_NAMES, PushMagnitudes
+from benchmarks.calibrate import CalibrationSettings, calibrate, calibration_markdown, magnitudes_of
 from benchmarks.presets import StudyPreset, study_preset, train_settings
 from benchmarks.pretrain import Pretrained, ensure_pretrained
 from benchmarks.records import read_episodes
-from benchmarks.stats import rate
+from benchmarks.stats import mean_rate, rate
 from benchmarks.study_figures import write_study_figures
 from benchmarks.study_stats import analyse_study, statistics_markdown
-from benchmarks.train_suite import TrainSuiteError, condition_key, run_train_suite
-from objects.catalog import OBJECT_NAMES
+from benchmarks.train_suite import (
+    PRETRAINED,
+    TrainSuiteError,
+    condition_key,
+    distinct_grasps,
+    run_pretrained_test,
+    run_train_suite,
+)
+from objects.catalog import OBJECT_NAMES, get_spec
 from objects.errors import HagbenchError
 from objects.files import write_atomic, write_json
 from objects.processes import worker_pool
@@ -46,10 +55,19 @@ USERS = 5
 """Public sessions per object: the "User 1..5" rows."""
 
 BASE_CONDITIONS: tuple[str, ...] = ("self-trained", "learned", "random", "human-model")
-"""The rows that are not replays, in table order; each runs with every seed of the preset."""
+"""The trained rows that are not replays, in table order; each runs with every seed of the preset."""
 
-CONDITIONS: tuple[str, ...] = BASE_CONDITIONS + tuple(f"user-{k}" for k in range(1, USERS + 1))
+SEEDED_CONDITIONS: tuple[str, ...] = (PRETRAINED, *BASE_CONDITIONS)
+"""The rows run with every seed: the pretrained network untrained, and the trained non-replay rows."""
+
+CONDITIONS: tuple[str, ...] = SEEDED_CONDITIONS + tuple(f"user-{k}" for k in range(1, USERS + 1))
 """Every row of the table; "user-k" replays the object's k-th public session (by session id)."""
+
+PUSH_MAGNITUDE_CHOICES: tuple[str, ...] = ("calibrated", "study")
+"""--push-magnitudes: calibrated (benchmarks.calibrate, the default) or the study's logged ones."""
+
+HUMAN_DERIVED = ("human-model", *(f"user-{k}" for k in range(1, USERS + 1)))
+"""The rows whose adversary comes from the public sessions, compared with them for their snatch rates."""
 
 REFERENCE = "self-trained"
 """The condition every adversarial condition is compared against."""
@@ -69,6 +87,7 @@ class Task:
     adversary: str
     seed: int
     session: int | None
+    magnitudes: PushMagnitudes | None = None
 
     @property
     def key(self) -> str:
@@ -87,20 +106,26 @@ def object_sessions(human_logs: Path | None) -> dict[str, list[int]]:
     return sessions
 
 
-def study_tasks(backends: tuple[str, ...], preset: StudyPreset, seed: int,
-                sessions: dict[str, list[int]]) -> list[Task]:
-    """Every run of the study, engine by engine, object by object, row by row."""
-    adversary_of = {"self-trained": "none", "learned": "learned", "random": "random"}
+def study_tasks(backends: tuple[str, ...], preset: StudyPreset, seed: int, sessions: dict[str, list[int]],
+                magnitudes: dict[tuple[str, str], PushMagnitudes] | None = None) -> list[Task]:
+    """Every run of the study, engine by engine, object by object, row by row.
+
+    magnitudes: (object, backend) -> the pushes' forces; None (or a missing pair) pushes with the
+    object's study magnitudes.
+    """
+    adversary_of = {"self-trained": "none", "learned": "learned", "random": "random", PRETRAINED: PRETRAINED}
     tasks = []
     for backend in backends:
         for name in OBJECT_NAMES:
+            forces = (magnitudes or {}).get((name, backend))
             for condition in CONDITIONS:
                 if condition.startswith("user-"):
                     session = sessions[name][int(condition.split("-")[1]) - 1]
-                    tasks.append(Task(backend, name, condition, f"replay:{session}", seed, session))
+                    tasks.append(Task(backend, name, condition, f"replay:{session}", seed, session, forces))
                     continue
                 adversary = adversary_of.get(condition, f"human-model:{name}")
-                tasks.extend(Task(backend, name, condition, adversary, seed + k, None) for k in range(preset.seeds))
+                tasks.extend(Task(backend, name, condition, adversary, seed + k, None, forces)
+                             for k in range(preset.seeds))
     return tasks
 
 
@@ -109,21 +134,35 @@ def _settings_args(preset: StudyPreset) -> dict:
             "validation_episodes": preset.validation_episodes, "test_episodes": preset.test_episodes}
 
 
+def _test_outcomes(episodes: list[dict], checkpoint: int) -> dict[str, list]:
+    """One checkpoint's test episodes: before, after (one random push), after_expected (six pushes)."""
+    test = sorted((r for r in episodes if r.get("phase") == "test" and r.get("checkpoint", checkpoint) == checkpoint),
+                  key=lambda r: r["episode"])
+    return {"before": [bool(r["lifted"]) for r in test],
+            "after": [bool(r["lifted"] and r.get("held")) for r in test],
+            "after_expected": [float(r.get("held_expected", 0.0)) if r["lifted"] else 0.0 for r in test]}
+
+
 def _summarise_run(entry: dict, runs_dir: Path) -> dict:
-    """What the study keeps of one run: per-episode test outcomes, curve, pushes, times."""
+    """What the study keeps of one run: per-episode test outcomes (chosen and final checkpoint),
+    curve, training pushes and snatches, times."""
     episodes = read_episodes(runs_dir / entry["run_dir"])
-    test = sorted((r for r in episodes if r.get("phase") == "test"), key=lambda r: r["episode"])
-    pushes = [{"episode": r["episode"], "push": r["push"], "held": r["held"]}
-              for r in episodes if r.get("phase") == "train" and r.get("push")]
+    train = [r for r in episodes if r.get("phase") == "train"]
+    pushes = [{"episode": r["episode"], "push": r["push"], "held": r["held"]} for r in train if r.get("push")]
+    chosen, final = entry["chosen_batch"], entry.get("final_batch", entry["chosen_batch"])
     return {
-        "before": [bool(r["lifted"]) for r in test],
-        "after": [bool(r["lifted"] and r.get("held")) for r in test],
-        "chosen_batch": entry["chosen_batch"],
+        **_test_outcomes(episodes, chosen),
+        "final": _test_outcomes(episodes, final),
+        "chosen_batch": chosen,
+        "final_batch": final,
         "training_curve": [{"batch": row["batch"], "grasp_success": row["grasp_success"]["rate"],
                             "mean_target": row["mean_target"], "pushes": row["pushes"], "snatches": row["snatches"],
                             "validation_after": row.get("validation", {}).get("after", {}).get("rate")}
                            for row in entry["training_curve"]],
+        "training": {"pushes": len(pushes), "snatches": sum(not p["held"] for p in pushes),
+                     "distinct_grasps": distinct_grasps(train), "episodes": len(train)},
         "pushes": pushes,
+        "push_magnitudes": entry.get("push_magnitudes"),
         "wall_s": entry["wall_s"]["total"],
         "run_dir": entry["run_dir"],
     }
@@ -136,8 +175,14 @@ PINNED_FILE = "pretrained.json"
 def _run_task(task: Task, preset: StudyPreset, runs_dir: Path, human_logs: Path | None,
               pretrained: Pretrained) -> tuple[str, dict]:
     """Run one task (in this process or a worker) from the pinned pretrained network."""
-    entry = run_train_suite(task.backend, task.object_name, task.adversary, seed=task.seed, out=runs_dir,
-                            logs_dir=human_logs, pretrained=pretrained, **_settings_args(preset))
+    if task.adversary == PRETRAINED:
+        entry = run_pretrained_test(task.backend, task.object_name, seed=task.seed, preset=preset.train_preset,
+                                    out=runs_dir, test_episodes=preset.test_episodes, pretrained=pretrained,
+                                    push_magnitudes=task.magnitudes)
+    else:
+        entry = run_train_suite(task.backend, task.object_name, task.adversary, seed=task.seed, out=runs_dir,
+                                logs_dir=human_logs, pretrained=pretrained, push_magnitudes=task.magnitudes,
+                                **_settings_args(preset))
     return task.key, _summarise_run(entry, runs_dir)
 
 
@@ -164,8 +209,11 @@ def _pin_pretrained(out: Path, backends: tuple[str, ...], pretrain, pretrain_dir
     return pinned
 
 
-def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretrained]) -> dict[str, dict]:
-    """Runs already in conditions/results.json with this preset's settings and pretrained start."""
+def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretrained],
+                   tasks: list[Task]) -> dict[str, dict]:
+    """Runs already in conditions/results.json with this preset's settings, pretrained start and
+    push magnitudes."""
+    forces = {task.key: task.magnitudes for task in tasks}
     path = runs_dir / "results.json"
     if not path.exists():
         return {}
@@ -177,11 +225,23 @@ def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretra
     done = {}
     for key, entry in entries.items():
         start = pinned.get(entry.get("backend"))
-        if (entry.get("settings") == wanted and start is not None
+        expected = forces.get(key)
+        magnitudes = (expected.to_json() if expected is not None else
+                      PushMagnitudes.study(*_study_forces(entry.get("object"))).to_json())
+        if (entry.get("settings") == wanted and start is not None and key in forces
                 and entry.get("pretrained", {}).get("checkpoint") == str(start.path)
+                and entry.get("push_magnitudes") == magnitudes
                 and (runs_dir / entry.get("run_dir", "?")).is_dir()):
             done[key] = _summarise_run(entry, runs_dir)
     return done
+
+
+def _study_forces(object_name: str | None) -> tuple[float, float]:
+    """The study's (sideways and up, down) magnitudes of an object; zeros for an unknown one."""
+    if object_name not in OBJECT_NAMES:
+        return 0.0, 0.0
+    spec = get_spec(object_name)
+    return spec.push_force_n, spec.push_down_force_n
 
 
 def run_study(
@@ -196,6 +256,8 @@ def run_study(
     pretrain_dir: Path | None = None,
     echo: Callable[[str], None] | None = None,
     report_only: bool = False,
+    push_magnitudes: str = "calibrated",
+    calibration_cache: Path | None = None,
 ) -> dict:
     """Run the study: every condition on every object in each engine; write results and figures.
 
@@ -212,6 +274,9 @@ def run_study(
         echo: Receives progress lines.
         report_only: Run nothing: write the report from the runs already recorded (as resume
             would keep them); cells of missing runs read n/a and results.json lists the runs.
+        push_magnitudes: "calibrated": calibrate every object's pushes in each engine first
+            (benchmarks.calibrate, cached) and push with those; "study": the study's magnitudes.
+        calibration_cache: Cache folder of calibrations; default the project cache.
 
     Returns:
         The results written to out/results.json.
@@ -228,6 +293,9 @@ def run_study(
         raise StudyError(f"--workers must be at least 1, got {workers}")
     if seed < 0:
         raise TrainSuiteError(f"--seed must be a whole number >= 0, got {seed}")
+    if push_magnitudes not in PUSH_MAGNITUDE_CHOICES:
+        raise StudyError(f"--push-magnitudes must be one of {', '.join(PUSH_MAGNITUDE_CHOICES)}, "
+                         f"got {push_magnitudes!r}")
     say = echo or (lambda line: None)
     sessions = object_sessions(human_logs)
     out = Path(out)
@@ -236,13 +304,19 @@ def run_study(
     resume = resume or report_only
     if not resume:
         (runs_dir / "results.json").unlink(missing_ok=True)
-    tasks = study_tasks(backends, settings, seed, sessions)
+    calibration, forces = None, None
+    if push_magnitudes == "calibrated":
+        say(f"calibrating the pushes (or reading the cached calibration) for {', '.join(backends)}")
+        calibration = calibrate(backends, OBJECT_NAMES, CalibrationSettings(settings.calibration_lifts, seed),
+                                workers, calibration_cache, echo)
+        forces = {(o, b): magnitudes_of(calibration, o, b) for o in OBJECT_NAMES for b in backends}
+    tasks = study_tasks(backends, settings, seed, sessions, forces)
     say(f"pretraining (or reading the cached or recorded network) for {', '.join(backends)}")
     tick = time.perf_counter()
     pretrained = _pin_pretrained(out, backends, train_settings(**_settings_args(settings)).pretrain,
                                  pretrain_dir, resume, echo, workers)
     pretrain_s = round(time.perf_counter() - tick, 2)
-    done = _recorded_runs(runs_dir, settings, pretrained) if resume else {}
+    done = _recorded_runs(runs_dir, settings, pretrained, tasks) if resume else {}
     pending = [] if report_only else [task for task in tasks if task.key not in done]
     say(f"study ({preset}): {len(tasks)} runs, {len(done)} already recorded")
 
@@ -268,6 +342,10 @@ def run_study(
         bar.close()
 
     results = build_study_results(tasks, done, settings, preset, backends, seed, sessions)
+    results["push_magnitudes"] = push_magnitudes
+    results["calibration"] = calibration
+    results["snatch_rates"] = snatch_rates(results, read_human_logs(resolve_logs_dir(
+        None if human_logs is None else str(human_logs))))
     results["pretrained"] = {b: {"checkpoint": str(p.path), "from_cache": p.from_cache,
                                  "pretrain_wall_s": p.summary.get("wall_s")}
                              for b, p in pretrained.items()}
@@ -299,19 +377,7 @@ def build_study_results(tasks: list[Task], done: dict[str, dict], preset: StudyP
     for by_object in conditions.values():
         for by_backend in by_object.values():
             for cell in by_backend.values():
-                runs = list(cell["runs"].values())
-                before = [o for run in runs for o in run["before"]]
-                after = [o for run in runs for o in run["after"]]
-                cell["before"], cell["after"] = rate(before), rate(after)
-                per_seed = {s: {"before": rate(r["before"])["rate"], "after": rate(r["after"])["rate"]}
-                            for s, r in cell["runs"].items()}
-                cell["per_seed"] = per_seed
-                if len(runs) > 1:
-                    cell["spread"] = {phase: {"mean": statistics.mean(v[phase] for v in per_seed.values()),
-                                              "sd": statistics.stdev(v[phase] for v in per_seed.values()),
-                                              "min": min(v[phase] for v in per_seed.values()),
-                                              "max": max(v[phase] for v in per_seed.values())}
-                                      for phase in ("before", "after")}
+                _pool_cell(cell)
     return {
         "suite": "study",
         "preset": preset_name,
@@ -320,13 +386,73 @@ def build_study_results(tasks: list[Task], done: dict[str, dict], preset: StudyP
         "objects": list(OBJECT_NAMES),
         "seed": seed,
         "seeds": {c: (1 if c.startswith("user-") else preset.seeds) for c in CONDITIONS},
-        "rows": {**{c: c for c in BASE_CONDITIONS},
+        "rows": {**{c: c for c in SEEDED_CONDITIONS},
                  **{f"user-{k}": {o: f"replay:{sessions[o][k - 1]}" for o in OBJECT_NAMES}
                     for k in range(1, USERS + 1)}},
         "conditions": conditions,
         "complete": not missing,
         "missing_runs": missing,
     }
+
+
+PHASES = ("before", "after", "after_expected")
+"""A cell's test figures: success before the push, after one random push, and the mean over all six."""
+
+
+def _pooled(outcomes: dict[str, list]) -> dict:
+    return {"before": rate(outcomes["before"]), "after": rate(outcomes["after"]),
+            "after_expected": mean_rate(outcomes["after_expected"])}
+
+
+def _pool_cell(cell: dict) -> None:
+    """A cell's figures pooled over its seeds (in place): the chosen and the final checkpoint's test,
+    the per-seed rates and their spread, and the training's pushes and snatches."""
+    runs = list(cell["runs"].values())
+    chosen = {phase: [o for run in runs for o in run[phase]] for phase in PHASES}
+    final = {phase: [o for run in runs for o in run["final"][phase]] for phase in PHASES}
+    cell.update(_pooled(chosen))
+    cell["final"] = _pooled(final)
+    per_seed = {s: {phase: _pooled(r)[phase]["rate"] for phase in PHASES} for s, r in cell["runs"].items()}
+    cell["per_seed"] = per_seed
+    if len(runs) > 1:
+        cell["spread"] = {phase: {"mean": statistics.mean(v[phase] for v in per_seed.values()),
+                                  "sd": statistics.stdev(v[phase] for v in per_seed.values()),
+                                  "min": min(v[phase] for v in per_seed.values()),
+                                  "max": max(v[phase] for v in per_seed.values())}
+                          for phase in PHASES if all(v[phase] is not None for v in per_seed.values())}
+    training = [run["training"] for run in runs]
+    pushes, snatches = sum(t["pushes"] for t in training), sum(t["snatches"] for t in training)
+    cell["training"] = {"pushes": pushes, "snatches": snatches, "snatch_rate": snatches / pushes if pushes else None,
+                        "distinct_grasps": {s: r["training"]["distinct_grasps"] for s, r in cell["runs"].items()},
+                        "zero_snatch_seeds": [s for s, r in cell["runs"].items()
+                                              if r["training"]["episodes"] and r["training"]["snatches"] == 0]}
+
+
+def snatch_rates(results: dict, logs) -> dict:
+    """Training snatch rates of the human-derived rows next to the public sessions', per object.
+
+    Each entry: {pushes, snatches, rate, by_direction: {direction: {pushes, snatches, rate}}}; "logs"
+    counts the object's public sessions (a logged push snatched when the robot did not keep it);
+    "replay" pools the object's User rows in an engine, "human-model" its human-model row.
+    """
+    def tally(pairs: list[tuple[str, bool]]) -> dict:
+        def one(items: list[bool]) -> dict:
+            return {"pushes": len(items), "snatches": sum(items), "rate": sum(items) / len(items) if items else None}
+        return {**one([snatched for _, snatched in pairs]),
+                "by_direction": {d: one([snatched for name, snatched in pairs if name == d]) for d in DIRECTION_NAMES}}
+
+    rates = {}
+    for name in results["objects"]:
+        logged = [(p.direction.name, not p.robot_kept) for session in logs.sessions_of(name) for p in session.pushes]
+        rates[name] = {"logs": tally(logged)}
+        for backend in results["backends"]:
+            def pushes_of(conditions: tuple[str, ...], name=name, backend=backend) -> list[tuple[str, bool]]:
+                cells = [results["conditions"][c][name].get(backend) for c in conditions]
+                return [(p["push"], not p["held"]) for cell in cells if cell
+                        for run in cell["runs"].values() for p in run["pushes"]]
+            rates[name][backend] = {"replay": tally(pushes_of(HUMAN_DERIVED[1:])),
+                                    "human-model": tally(pushes_of(HUMAN_DERIVED[:1]))}
+    return rates
 
 
 # -- the report -----------------------------------------------------------------------------
@@ -339,19 +465,75 @@ def _row_label(condition: str, results: dict) -> str:
     return condition
 
 
-def _cell(cell: dict | None) -> str:
+SAME_AS_SELF_TRAINED = "‡"
+"""The mark of a cell with a training run whose adversary never snatched: with the conditions'
+shared random streams, such a run is the self-trained run, bit for bit."""
+
+
+def _cell(cell: dict | None, condition: str = "", final: bool = False) -> str:
     if not cell or cell["before"]["rate"] is None:
         return "n/a"
-    return f"{cell['before']['rate']:.0%} / {cell['after']['rate']:.0%}"
+    figures = cell["final"] if final else cell
+    text = " / ".join(f"{figures[phase]['rate']:.0%}" for phase in PHASES)
+    zero = cell.get("training", {}).get("zero_snatch_seeds", [])
+    if zero and condition not in (PRETRAINED, "self-trained"):
+        text += f" {SAME_AS_SELF_TRAINED}{len(zero)}"
+    return text
 
 
-def _table(results: dict, backend: str) -> list[str]:
+def _table(results: dict, backend: str, final: bool = False) -> list[str]:
     objects = results["objects"]
     lines = ["| condition | " + " | ".join(objects) + " |", "| --- |" + " --- |" * len(objects)]
     for condition in CONDITIONS:
-        cells = [_cell(results["conditions"][condition][o].get(backend)) for o in objects]
+        cells = [_cell(results["conditions"][condition][o].get(backend), condition, final) for o in objects]
         lines.append(f"| {_row_label(condition, results)} | " + " | ".join(cells) + " |")
     return lines
+
+
+def _training_table(results: dict, backend: str) -> list[str]:
+    """Per cell: the training's snatches / pushes, and the distinct grasps of each seed's run."""
+    objects = results["objects"]
+    lines = ["| condition | " + " | ".join(objects) + " |", "| --- |" + " --- |" * len(objects)]
+    for condition in CONDITIONS:
+        if condition == PRETRAINED:
+            continue
+        cells = []
+        for name in objects:
+            cell = results["conditions"][condition][name].get(backend)
+            if not cell:
+                cells.append("n/a")
+                continue
+            t = cell["training"]
+            grasps = ", ".join(str(g) for g in t["distinct_grasps"].values())
+            cells.append(f"{t['snatches']}/{t['pushes']} (grasps {grasps})")
+        lines.append(f"| {_row_label(condition, results)} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _snatch_lines(results: dict) -> list[str]:
+    """The human-derived rows' training snatch rates next to the public sessions'."""
+    rates = results.get("snatch_rates")
+    if not rates:
+        return []
+
+    def fmt(entry: dict) -> str:
+        return "n/a" if entry["rate"] is None else f"{entry['rate']:.0%} ({entry['snatches']}/{entry['pushes']})"
+
+    lines = ["## Snatch rates: the human-derived adversaries against the public sessions", "",
+             "The share of pushes that snatched a lifted grasp: in the study's logs (the person's pushes), and "
+             "during training in each engine (the User rows' replays pooled, and the human-model row), overall "
+             "and by direction.", "",
+             "| object | source | overall | " + " | ".join(DIRECTION_NAMES) + " |",
+             "|" + " --- |" * (3 + len(DIRECTION_NAMES))]
+    for name, entry in rates.items():
+        rows = [("public logs", entry["logs"])]
+        for backend in results["backends"]:
+            rows += [(f"{backend} replays", entry[backend]["replay"]),
+                     (f"{backend} human-model", entry[backend]["human-model"])]
+        for label, tally in rows:
+            lines.append(f"| {name} | {label} | {fmt(tally)} | "
+                         + " | ".join(fmt(tally["by_direction"][d]) for d in DIRECTION_NAMES) + " |")
+    return lines + [""]
 
 
 def _difference_table(results: dict, first: str, second: str) -> list[str]:
@@ -375,34 +557,49 @@ def study_markdown(results: dict) -> str:
     """results.md: one table per engine, the engines' difference, seed spread, statistics, figures."""
     s = results["settings"]
     n_test = s["test_episodes"]
+    forces = ("calibrated push magnitudes (below)" if results.get("push_magnitudes", "study") == "calibrated"
+              else "the study's push magnitudes")
     lines = [f"# Study ({results['preset']})", "",
-             f"Algorithm 1 with B = {s['batches']}, M = {s['episodes_per_batch']} at each object's study alpha, "
-             f"early stopping on {s['validation_episodes']} validation episodes per checkpoint, then "
-             f"{n_test} test episodes with one uniformly random push each. Each cell: success before the push / "
-             f"after it. Non-replay rows pool {s['seeds']} seed(s) ({s['seeds'] * n_test} test episodes); "
-             f"the User rows replay the session named in the row (one per object, in object order) with one "
-             "seed. Pretrained start: " + ", ".join(f"{b} `{p['checkpoint']}`"
-                                                   for b, p in results.get("pretrained", {}).items()) + ".", ""]
+             f"Algorithm 1 with B = {s['batches']}, M = {s['episodes_per_batch']} at each object's study alpha and "
+             f"{forces}, early stopping on {s['validation_episodes']} validation episodes per checkpoint (each "
+             f"lifted grasp pushed in all six directions), then {n_test} test episodes. Each cell: success before "
+             "the push / after the episode's one uniformly random push (the study's measure) / after_expected, "
+             "the mean over all six pushes of each lifted grasp, each from its saved post-lift state. The "
+             f"pretrained row tests the starting network with no fine-tuning. Non-replay rows pool {s['seeds']} "
+             f"seed(s) ({s['seeds'] * n_test} test episodes); the User rows replay the session named in the row "
+             f"(one per object, in object order) with one seed. {SAME_AS_SELF_TRAINED}k: k seeds' training never "
+             "snatched, so with the shared random streams those runs are the self-trained ones by construction. "
+             "Pretrained start: " + ", ".join(f"{b} `{p['checkpoint']}`"
+                                             for b, p in results.get("pretrained", {}).items()) + ".", ""]
+    if results.get("calibration"):
+        lines += ["## Push calibration", "", *calibration_markdown(results["calibration"]), ""]
     if not results.get("complete", True):
         lines += [f"**Partial:** {len(results['missing_runs'])} runs are not recorded yet; their cells read n/a "
                   "(or pool fewer seeds), and the statistics use the recorded runs only.", ""]
     for backend in results["backends"]:
-        lines += [f"## {backend}", "", *_table(results, backend), ""]
+        lines += [f"## {backend}", "", *_table(results, backend), "",
+                  f"The final checkpoint (batch {s['batches']}) instead of the selected one:", "",
+                  *_table(results, backend, final=True), "",
+                  "Training: snatches / pushes (distinct grasps executed, per seed):", "",
+                  *_training_table(results, backend), ""]
+    lines += _snatch_lines(results)
     if len(results["backends"]) == 2:
         first, second = results["backends"]
         lines += [f"## Difference, {first} minus {second} (percentage points, before / after)", "",
                   *_difference_table(results, first, second), ""]
     if s["seeds"] > 1:
-        lines += ["## Spread over seeds (after the push: mean, sd, min-max of the per-seed rates)", ""]
+        lines += ["## Spread over seeds (after the random push; after_expected: mean ± sd, min-max of the "
+                  "per-seed rates)", ""]
         for backend in results["backends"]:
             lines += [f"### {backend}", "", "| condition | " + " | ".join(results["objects"]) + " |",
                       "| --- |" + " --- |" * len(results["objects"])]
-            for condition in BASE_CONDITIONS:
+            for condition in SEEDED_CONDITIONS:
                 cells = []
                 for name in results["objects"]:
-                    spread = results["conditions"][condition][name].get(backend, {}).get("spread", {}).get("after")
-                    cells.append("n/a" if not spread else
-                                 f"{spread['mean']:.0%} ± {spread['sd']:.0%} ({spread['min']:.0%}-{spread['max']:.0%})")
+                    spread = results["conditions"][condition][name].get(backend, {}).get("spread", {})
+                    cells.append("; ".join(f"{e['mean']:.0%} ± {e['sd']:.0%} ({e['min']:.0%}-{e['max']:.0%})"
+                                           for e in (spread.get("after"), spread.get("after_expected")) if e)
+                                 or "n/a")
                 lines.append(f"| {condition} | " + " | ".join(cells) + " |")
             lines.append("")
     if "statistics" in results:

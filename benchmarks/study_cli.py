@@ -16,7 +16,7 @@ from backends import parse_backends
 from benchmarks.cli import OneLineParser, UsageError, add_run_options, run_main
 from benchmarks.multi_object import run_multi_object
 from benchmarks.presets import PRESET_NAMES
-from benchmarks.study import run_study
+from benchmarks.study import PUSH_MAGNITUDE_CHOICES, run_study
 
 SUITES = ("study", "multi-object")
 
@@ -31,6 +31,9 @@ def build_parser() -> argparse.ArgumentParser:
                     workers_help="worker processes over the runs and the pretraining")
     parser.add_argument("--human-logs", default=None, metavar="DIR",
                         help="folder holding the study's logs/ (default $HAGBENCH_HUMAN_LOGS)")
+    parser.add_argument("--push-magnitudes", default="calibrated", choices=PUSH_MAGNITUDE_CHOICES,
+                        help="study only: calibrated (benchmarks.calibrate, cached; the default) or study (the "
+                             "logged magnitudes)")
     return parser
 
 
@@ -51,7 +54,7 @@ def _main(argv: list[str] | None = None) -> int:
     echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
     if args.suite == "study":
         run_study(backends, args.preset, out, seed=args.seed, human_logs=logs, resume=args.resume is not None,
-                  workers=args.workers, echo=echo)
+                  workers=args.workers, echo=echo, push_magnitudes=args.push_magnitudes)
     else:
         run_multi_object(backends, args.preset, out, seed=args.seed, human_logs=logs,
                          resume=args.resume is not None, workers=args.workers, echo=echo)

@@ -29,10 +29,14 @@ import patsy
 import statsmodels.api as sm
 from scipy import stats as scipy_stats
 from statsmodels.stats.multitest import multipletests
+from statsmodels.stats.power import NormalIndPower
 from statsmodels.stats.proportion import confint_proportions_2indep
 
 SIGNIFICANCE = 0.05
 """Family-wise error rate of the Holm-corrected comparisons."""
+
+POWER = 0.8
+"""The power at which the design's smallest detectable difference is stated."""
 
 SEPARATION_LOG_ODDS = 15.0
 """A fitted log odds ratio beyond this (an odds ratio over 3 million) means the fit ran off to
@@ -157,9 +161,37 @@ def analyse_counts(counts: Counts, reference: str = "self-trained") -> dict:
                                            "odds_ratio": float(odds) if math.isfinite(odds) else None,
                                            "p": float(p)}
     _holm([entry for by_condition in per_object.values() for entry in by_condition.values()])
+    power = {}
+    for name, by_condition in per_object.items():
+        held_ref, n_ref = counts[(name, reference)]
+        sizes = sorted({counts[(name, c)][1] for c in by_condition})
+        power[name] = {"reference_rate": held_ref / n_ref, "n_reference": n_ref,
+                       "by_n": {str(n): detectable_difference(held_ref / n_ref, n_ref, n) for n in sizes}}
+    result["power"] = {"alpha": SIGNIFICANCE, "power": POWER, "per_object": power}
     result["overall"] = overall
     result["per_object"] = per_object
     return result
+
+
+def detectable_difference(reference_rate: float, n_reference: int, n_condition: int,
+                          alpha: float = SIGNIFICANCE, power: float = POWER) -> dict:
+    """The smallest difference from the reference rate that a two-sided test of two proportions
+    at `alpha` detects with probability `power`, given the two arms' sizes.
+
+    The effect is solved on Cohen's arcsine scale h = 2 asin(sqrt(p1)) - 2 asin(sqrt(p0)) (the
+    normal approximation, statsmodels' NormalIndPower), then turned back into rates above and
+    below the reference; a direction that would leave [0, 1] is None.
+    """
+    if n_reference < 1 or n_condition < 1:
+        return {"up": None, "down": None, "h": None}
+    h = float(NormalIndPower().solve_power(effect_size=None, nobs1=n_condition, alpha=alpha, power=power,
+                                            ratio=n_reference / n_condition, alternative="two-sided"))
+    phi = 2.0 * math.asin(math.sqrt(min(max(reference_rate, 0.0), 1.0)))
+    up = phi + h
+    down = phi - h
+    return {"h": h,
+            "up": None if up > math.pi else math.sin(up / 2.0) ** 2 - reference_rate,
+            "down": None if down < 0.0 else reference_rate - math.sin(down / 2.0) ** 2}
 
 
 def _holm(entries: list[dict]) -> None:
@@ -259,6 +291,21 @@ def summary_sentences(analysis: dict, backend: str) -> list[str]:
     return lines
 
 
+def _power_lines(power: dict) -> list[str]:
+    """The smallest detectable difference per object, as a table."""
+    lines = ["", f"Power: the smallest difference from self-trained that a two-sided test at alpha = "
+             f"{power['alpha']:g} detects with {power['power']:.0%} power, given each arm's test episodes "
+             "(normal approximation on the arcsine scale), in points up / down:", "",
+             "| object | self-trained (n) | condition n | detectable difference up / down |",
+             "| --- | --- | --- | --- |"]
+    for name, entry in power["per_object"].items():
+        for n, d in entry["by_n"].items():
+            up = "beyond 100%" if d["up"] is None else f"+{d['up'] * 100:.0f}"
+            down = "below 0%" if d["down"] is None else f"-{d['down'] * 100:.0f}"
+            lines.append(f"| {name} | {entry['reference_rate']:.0%} ({entry['n_reference']}) | {n} | {up} / {down} |")
+    return lines
+
+
 def statistics_markdown(analysis: dict) -> list[str]:
     """The statistics section of results.md."""
     lines = ["## Statistics: adversarial training against self-training (held after the push)", ""]
@@ -286,8 +333,12 @@ def statistics_markdown(analysis: dict) -> list[str]:
             cells = []
             for by_condition in result["per_object"].values():
                 e = by_condition.get(condition)
-                cells.append("n/a" if e is None else f"{e['diff'] * 100:+.0f} (p {e['p_holm']:.2g})")
+                passes = e is not None and e["p_holm"] is not None and e["p_holm"] < SIGNIFICANCE
+                cells.append("n/a" if e is None else
+                             f"{e['diff'] * 100:+.0f} (p {e['p_holm']:.2g}{', passes Holm' if passes else ''})")
             lines.append(f"| {condition} | " + " | ".join(cells) + " |")
+        if result.get("power"):
+            lines += _power_lines(result["power"])
         lines += ["", *analysis["summary"][backend], ""]
     if "disagreements" in analysis:
         if analysis["disagreements"]:

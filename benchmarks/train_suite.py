@@ -3,15 +3,19 @@
 1. Resolve: the preset's sizes with the user's overrides, the object, the adversary.
 2. Pretrain (benchmarks.pretrain): the cached self-supervised network every condition starts from.
 3. Train: Algorithm 1 (benchmarks.algorithm), B batches of M episodes, a checkpoint per batch.
-4. Select (early stopping) on V validation episodes, the same for every checkpoint: greedy grasp,
-   then one uniformly random push. The chosen checkpoint is the earliest of batches 1..B whose
-   validation count of grasps still held after the push is the highest, ties broken by the count
-   of successful grasps before the push. The pretrained start (batch 0) is validated too, for
-   reference, but is not a candidate: each condition reports a model trained under its own
-   adversary.
-5. Test (benchmarks.episodes.evaluate): N test episodes with the chosen checkpoint, greedy, each
-   followed by one uniformly random push; success before and after, with Wilson intervals.
-6. Write: the condition's entry, merged into results.json.
+4. Select (early stopping) on V validation episodes, the same for every checkpoint: a greedy
+   grasp, then, if it lifted the object, all six pushes, each from its saved post-lift state, so
+   that each episode counts the exact expectation of one random push (the share of the six it
+   held). The chosen checkpoint is the earliest of batches 1..B with the highest expected count
+   of validation grasps held after a push, ties broken by the count of successful grasps. The
+   pretrained start (batch 0) is validated too, for reference, but is not a candidate: each
+   condition reports a model trained under its own adversary.
+5. Test (benchmarks.episodes.evaluate): N test episodes with the chosen checkpoint and with the
+   final one, greedy, each lifted grasp pushed in all six directions from its saved post-lift
+   state: success before the push, after the episode's one uniformly random push (the study's
+   measure), and after_expected, the mean over the six directions, each as {rate, ci95, n}.
+6. Write: the condition's entry, merged into results.json, with the training's pushes,
+   snatches and the number of distinct grasps it executed.
 
 Randomness: every stream is derived from the seed, the object's name and the stream's purpose
 (objects.seeds), so a condition repeats exactly from its seed, and conditions run with the same
@@ -35,14 +39,15 @@ from adversaries.base import Adversary
 from adversaries.factory import make_adversary
 from backends import BACKEND_NAMES, BackendError, make_backend
 from backends.protocol import Protocol, grasp_height
+from backends.pushes import PushMagnitudes
 from backends.robot import ROBOTS
 from backends.scene import make_scene
 from benchmarks.algorithm import Algorithm1, Batch, LoopHooks, Streams, batch_update_seed
-from benchmarks.episodes import Game, Round, evaluate
+from benchmarks.episodes import Game, Round, TestOutcome, evaluate
 from benchmarks.presets import TrainSettings, train_settings
 from benchmarks.pretrain import Pretrained, ensure_pretrained
-from benchmarks.records import EpisodeLog, locked
-from benchmarks.stats import rate
+from benchmarks.records import EpisodeLog, locked, read_episodes
+from benchmarks.stats import mean_rate, rate
 from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
 from grasp_net.model import GRASP_CONFIG
 from grasp_net.train import make_optimizer
@@ -52,9 +57,14 @@ from objects.files import write_json
 from objects.model import load_study_object
 
 SELECTION_CRITERION = (
-    "earliest checkpoint of batches 1..B with the most validation grasps still held after one "
-    "random push; ties broken by the most successful grasps before the push"
+    "earliest checkpoint of batches 1..B with the highest expected count of validation grasps still held "
+    "after a push (each lifted grasp pushed in all six directions from its post-lift state); ties broken by "
+    "the most successful grasps before the push"
 )
+
+DISTINCT_GRASP_GRID_M = 0.01
+"""Two executed grasps are the same grasp when their angle bins match and their positions fall in
+the same square of this side (the study's patches are about this far apart)."""
 
 
 class TrainSuiteError(HagbenchError, ValueError):
@@ -98,6 +108,7 @@ def run_train_suite(
     echo: Callable[[str], None] | None = None,
     pretrained: Pretrained | None = None,
     pretrain_workers: int = 1,
+    push_magnitudes: PushMagnitudes | None = None,
 ) -> dict:
     """Run one condition: pretraining (cached), Algorithm 1, early stopping, and the test protocol.
 
@@ -130,6 +141,8 @@ def run_train_suite(
             pins one start for all its runs, even if the code, and so the cache key, changes
             while it runs).
         pretrain_workers: Processes for the pretraining, if it has to run.
+        push_magnitudes: The pushes' forces in training, validation and test; None takes the
+            object's study magnitudes.
 
     Returns:
         The condition's results entry (as written to results.json).
@@ -167,7 +180,7 @@ def run_train_suite(
     if run_dir.exists():
         shutil.rmtree(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True)
-    game = Game.single(Protocol(make_backend(backend, scene)), alpha)
+    game = Game.single(Protocol(make_backend(backend, scene)), alpha, push_magnitudes)
     wall: dict[str, float] = {"pretrain": pretrain_s}
     try:
         with EpisodeLog(run_dir) as log:
@@ -180,9 +193,10 @@ def run_train_suite(
             chosen = validation["chosen_batch"]
             for row, entry in zip(curve, validation["per_checkpoint"][1:], strict=True):
                 row["validation"] = {"before": entry["before"], "after": entry["after"]}
-            model = load_checkpoint(checkpoints[chosen], GRASP_CONFIG).model
-            test = evaluate(game, model, seed, "test", settings.test_episodes, random_pose, log,
-                            {"checkpoint": chosen})
+            test = run_test(game, checkpoints[chosen], seed, settings, random_pose, log, chosen)
+            final = len(checkpoints) - 1
+            final_test = test if final == chosen else run_test(game, checkpoints[final], seed, settings,
+                                                               random_pose, log, final)
             wall["test"] = time.perf_counter() - tick
     finally:
         game.close()
@@ -206,11 +220,15 @@ def run_train_suite(
             "greedy_success_before": pretrained.summary["greedy_success_before"],
             "greedy_success_after": pretrained.summary["greedy_success_after"],
         },
+        "push_magnitudes": game.magnitudes_of(object_name).to_json(),
         "training_curve": curve,
+        "training": training_summary(curve, run_dir),
         "validation": validation,
         "chosen_batch": chosen,
         "chosen_checkpoint": str(checkpoints[chosen].relative_to(out)),
-        "test": {"before": rate(test.before), "after": rate(test.after)},
+        "test": test_summary(test),
+        "final_batch": final,
+        "final_test": test_summary(final_test),
         "run_dir": str(run_dir.relative_to(out)),
         "wall_s": {name: round(seconds, 2) for name, seconds in wall.items()},
     }
@@ -219,6 +237,91 @@ def run_train_suite(
     say(f"{key}: test before {_percent(entry['test']['before'])}, after {_percent(entry['test']['after'])} "
         f"(checkpoint batch-{chosen})")
     return entry
+
+
+PRETRAINED = "pretrained"
+"""The adversary name of a pretrained row: no training, the pretrained network tested as it is."""
+
+
+def run_pretrained_test(
+    backend: str,
+    object_name: str,
+    seed: int = 0,
+    preset: str = "standard",
+    out: Path = Path("runs/train"),
+    robot: str = "baxter",
+    test_episodes: int | None = None,
+    pretrained: Pretrained | None = None,
+    push_magnitudes: PushMagnitudes | None = None,
+    pretrain_dir: Path | None = None,
+) -> dict:
+    """The test protocol on the pretrained network itself, with no fine-tuning: the study's
+    "pretrained" row, on the same test episodes as every condition run with this seed.
+
+    Returns:
+        An entry shaped like run_train_suite's (chosen batch 0, no training), merged into
+        out/results.json under condition_key(backend, object_name, "pretrained", seed, False).
+    """
+    started = time.perf_counter()
+    torch.set_num_threads(1)
+    settings = train_settings(preset, test_episodes=test_episodes)
+    _check_inputs(backend, object_name, robot, None, seed)
+    obj = load_study_object(object_name)
+    scene = make_scene(robot, obj)
+    if pretrained is None:
+        pretrained = ensure_pretrained(backend, robot, settings.pretrain, pretrain_dir)
+    key = condition_key(backend, object_name, PRETRAINED, seed, False)
+    run_dir = Path(out) / key.replace("/", "-").replace(":", "-")
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True)
+    game = Game.single(Protocol(make_backend(backend, scene)), obj.alpha, push_magnitudes)
+    try:
+        with EpisodeLog(run_dir) as log:
+            test = run_test(game, pretrained.path, seed, settings, False, log, 0)
+    finally:
+        game.close()
+    entry = {
+        "condition": key, "backend": backend, "object": object_name, "adversary": PRETRAINED, "seed": seed,
+        "robot": robot, "preset": preset, "settings": asdict(settings),
+        "pretrained": {"checkpoint": str(pretrained.path), "from_cache": pretrained.from_cache},
+        "push_magnitudes": game.magnitudes_of(object_name).to_json(),
+        "training_curve": [], "training": {"episodes": 0, "pushes": 0, "snatches": 0, "snatch_rate": None,
+                                           "distinct_grasps": 0, "explored": 0},
+        "chosen_batch": 0, "final_batch": 0, "test": test_summary(test), "final_test": test_summary(test),
+        "run_dir": str(run_dir.relative_to(out)),
+        "wall_s": {"test": round(time.perf_counter() - started, 2), "total": round(time.perf_counter() - started, 2)},
+    }
+    _merge_results(Path(out), key, entry)
+    return entry
+
+
+def run_test(game: Game, checkpoint: Path, seed: int, settings: TrainSettings, random_pose: bool,
+             log: EpisodeLog | None, batch: int | str) -> TestOutcome:
+    """5. The test protocol with one checkpoint: every lifted grasp pushed in all six directions."""
+    model = load_checkpoint(checkpoint, GRASP_CONFIG).model
+    return evaluate(game, model, seed, "test", settings.test_episodes, random_pose, log, {"checkpoint": batch},
+                    every_direction=True)
+
+
+def test_summary(test: TestOutcome) -> dict:
+    """The test's before, after (one random push) and after_expected (six pushes), each {rate, ci95, n}."""
+    return {"before": rate(test.before), "after": rate(test.after), "after_expected": mean_rate(test.after_expected)}
+
+
+def distinct_grasps(records: list[dict]) -> int:
+    """How many different grasps the records executed (DISTINCT_GRASP_GRID_M)."""
+    return len({(r["angle_bin"], math.floor(r["grasp"]["x"] / DISTINCT_GRASP_GRID_M),
+                 math.floor(r["grasp"]["y"] / DISTINCT_GRASP_GRID_M)) for r in records})
+
+
+def training_summary(curve: list[dict], run_dir: Path) -> dict:
+    """The training's pushes and snatches, and the distinct grasps it executed."""
+    train = [r for r in read_episodes(run_dir) if r.get("phase") == "train"]
+    pushes, snatches = sum(row["pushes"] for row in curve), sum(row["snatches"] for row in curve)
+    return {"episodes": len(train), "pushes": pushes, "snatches": snatches,
+            "snatch_rate": snatches / pushes if pushes else None, "distinct_grasps": distinct_grasps(train),
+            "explored": sum(bool(r.get("explored")) for r in train)}
 
 
 def _percent(summary: dict) -> str:
@@ -303,14 +406,15 @@ def select(
     for batch, path in enumerate(checkpoints):
         model = load_checkpoint(path, GRASP_CONFIG).model
         outcome = evaluate(game, model, seed, "validation", settings.validation_episodes, random_pose, log,
-                           {"checkpoint": batch})
+                           {"checkpoint": batch}, every_direction=True)
         per_checkpoint.append({"batch": batch, "before": rate(outcome.before), "after": rate(outcome.after),
-                               "held_after": sum(outcome.after), "lifted": sum(outcome.before)})
+                               "after_expected": mean_rate(outcome.after_expected),
+                               "held_expected": round(sum(outcome.after_expected), 6), "lifted": sum(outcome.before)})
     candidates = per_checkpoint[1:]
-    best = max((entry["held_after"], entry["lifted"]) for entry in candidates)
-    chosen = next(entry["batch"] for entry in candidates if (entry["held_after"], entry["lifted"]) == best)
-    say("validation (held after push / lifted): "
-        + ", ".join(f"batch-{e['batch']} {e['held_after']}/{e['lifted']}" for e in per_checkpoint)
+    best = max((entry["held_expected"], entry["lifted"]) for entry in candidates)
+    chosen = next(entry["batch"] for entry in candidates if (entry["held_expected"], entry["lifted"]) == best)
+    say("validation (expected held after a push / lifted): "
+        + ", ".join(f"batch-{e['batch']} {e['held_expected']:.2f}/{e['lifted']}" for e in per_checkpoint)
         + f"; chose batch-{chosen}")
     return {"criterion": SELECTION_CRITERION, "episodes": settings.validation_episodes,
             "per_checkpoint": per_checkpoint, "chosen_batch": chosen}

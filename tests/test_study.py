@@ -7,11 +7,12 @@ import math
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from scipy import stats
 
 from benchmarks.study import CONDITIONS, run_study
-from benchmarks.study_stats import analyse_counts
+from benchmarks.study_stats import analyse_counts, detectable_difference
 from objects.catalog import OBJECT_NAMES
 
 LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
@@ -40,11 +41,38 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
         for name in OBJECT_NAMES:
             for backend in BACKENDS:
                 cell = results["conditions"][condition][name][backend]
-                for phase in ("before", "after"):
-                    assert set(cell[phase]) == {"rate", "ci95", "n"}
-                    assert cell[phase]["n"] == 2
-                    assert 0.0 <= cell[phase]["rate"] <= 1.0
-                assert cell["after"]["rate"] <= cell["before"]["rate"]
+                for figures in (cell, cell["final"]):
+                    for phase in ("before", "after", "after_expected"):
+                        assert set(figures[phase]) == {"rate", "ci95", "n"}
+                        assert figures[phase]["n"] == 2
+                        assert 0.0 <= figures[phase]["rate"] <= 1.0
+                    assert figures["after"]["rate"] <= figures["before"]["rate"]
+                    assert figures["after_expected"]["rate"] <= figures["before"]["rate"]
+                training = cell["training"]
+                assert {"pushes", "snatches", "snatch_rate", "distinct_grasps", "zero_snatch_seeds"} <= set(training)
+                assert training["snatches"] <= training["pushes"]
+                if condition == "pretrained":
+                    assert training["pushes"] == 0 and training["distinct_grasps"] == {"0": 0}
+                run = cell["runs"]["0"]
+                if condition == "self-trained":
+                    assert training["pushes"] == 0, "self-training never pushes"
+                assert run["push_magnitudes"] == results["calibration"]["calibration"][name][backend]["magnitudes"]
+    # The calibration of every object and engine is copied in, with the rule's fields.
+    for name in OBJECT_NAMES:
+        for backend in BACKENDS:
+            entry = results["calibration"]["calibration"][name][backend]
+            assert {"sideways_n", "vertical_n", "robust_fraction", "n_reference", "study_sideways_n",
+                    "calibrated"} <= set(entry)
+            assert entry["n_reference"] == 3
+    assert results["push_magnitudes"] == "calibrated"
+    # The human-derived rows' training snatch rates sit next to the public sessions'.
+    rates = results["snatch_rates"]["bottle"]
+    assert rates["logs"]["pushes"] == 149 and rates["logs"]["snatches"] == 64
+    assert set(rates["mujoco"]) == {"replay", "human-model"}
+    assert set(rates["logs"]["by_direction"]) == {"left", "outward", "right", "inside", "up", "down"}
+    # Power and Holm per object.
+    power = results["statistics"]["per_backend"]["mujoco"]["power"]
+    assert set(power["per_object"]) == set(OBJECT_NAMES) and power["power"] == 0.8
     # Each User row replays that object's k-th public session, and says so.
     assert results["conditions"]["user-1"]["bottle"]["mujoco"]["session"] == 101
     assert results["conditions"]["user-5"]["t-shape"]["pybullet"]["session"] == 125
@@ -52,6 +80,9 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     assert "## mujoco" in markdown and "## pybullet" in markdown
     assert "## Difference, mujoco minus pybullet" in markdown
     assert "| User 1 (replay 101/106/120/110/115) |" in markdown
+    for section in ("## Push calibration", "The final checkpoint", "## Snatch rates", "| pretrained |",
+                    "Power: the smallest difference from self-trained"):
+        assert section in markdown
     for name in results["figures"].values():
         assert (out / name).stat().st_size > 10_000
         assert f"]({name})" in markdown
@@ -109,3 +140,32 @@ def test_statistics_match_a_hand_computed_table():
     assert analysis["per_object"]["A"]["adv"]["diff"] == pytest.approx(0.3)
     assert analysis["per_object"]["B"]["adv"]["odds_ratio"] == pytest.approx((5 * 8) / (5 * 2))
     assert not math.isnan(analysis["overall"]["adv"]["p"])
+
+
+def test_the_statistics_find_a_known_effect_and_none_in_a_null_table():
+    objects = ("A", "B", "C")
+    # "adv" holds 80% against self-training's 40% on every object, 100 episodes a cell; "null" the same 40%.
+    counts = {(o, c): (k, 100) for o in objects for c, k in (("self", 40), ("adv", 80), ("null", 40))}
+    analysis = analyse_counts(counts, reference="self")
+    assert analysis["overall"]["adv"]["conclusion"] == "better"
+    assert analysis["overall"]["null"]["conclusion"] == "no difference detected"
+    for name in objects:
+        assert analysis["per_object"][name]["adv"]["p_holm"] < 0.05
+        assert analysis["per_object"][name]["null"]["p_holm"] == 1.0
+    assert analysis["anova"]["condition"]["p"] < 1e-6
+
+
+def test_the_detectable_difference_is_the_one_with_80_percent_power():
+    # At the solved effect, a two-sided z-test of two proportions at alpha 0.05 has power 0.8:
+    # checked by simulating the test at that difference.
+    d = detectable_difference(0.4, 250, 250)
+    assert 0.10 < d["up"] < 0.14 and 0.10 < d["down"] < 0.14
+    rng = np.random.default_rng(0)
+    p0, p1, n = 0.4, 0.4 + d["up"], 250
+    a, b = rng.binomial(n, p0, 20_000), rng.binomial(n, p1, 20_000)
+    h = 2 * np.arcsin(np.sqrt(b / n)) - 2 * np.arcsin(np.sqrt(a / n))
+    power = np.mean(np.abs(h) / np.sqrt(2 / n) > stats.norm.ppf(0.975))
+    assert power == pytest.approx(0.8, abs=0.02)
+    # More episodes detect smaller differences; a rate near 1 cannot rise by much.
+    assert detectable_difference(0.4, 1000, 1000)["up"] < d["up"]
+    assert detectable_difference(0.97, 50, 50)["up"] is None

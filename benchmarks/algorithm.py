@@ -19,7 +19,7 @@ from torch import optim
 from adversaries.base import Adversary
 from benchmarks.episodes import Game, Round, RoundHooks, draw_world_state, play_round
 from grasp_net.model import GRASP_CONFIG, GraspNet
-from grasp_net.policy import EpsilonSchedule, GraspPolicy
+from grasp_net.policy import SESSION_TOP_K, EpsilonSchedule, GraspPolicy
 from grasp_net.train import TrainingRecord, grasp_record, update
 from objects.seeds import derived_seed, stream
 
@@ -125,7 +125,7 @@ class Algorithm1:
     @property
     def schedule(self) -> EpsilonSchedule:
         """Exploration over the loop's episodes, shared by every object's policy."""
-        return EpsilonSchedule(decay_episodes=sum(self.batch_sizes))
+        return EpsilonSchedule(decay_episodes=sum(self.batch_sizes), top_k=SESSION_TOP_K)
 
     def policies(self) -> dict[str, GraspPolicy]:
         """One policy per object, sharing the network and the exploration schedule."""

@@ -1,12 +1,16 @@
 """The grasp policy: score the N_g x N_a matrix of (patch, angle) candidates and pick one.
 
 At test time the policy is greedy (the arg-max). During training it is epsilon-greedy: with
-probability epsilon it executes a (patch, angle) pair drawn uniformly from the matrix, otherwise
-the arg-max. Epsilon-greedy rather than sampling in proportion to the scores because the sigmoid
+probability epsilon it executes another pair than the arg-max. What it draws depends on what the
+network knows. Pretraining starts from an untrained network, whose scores say nothing, so it
+draws uniformly from the whole matrix (top_k None). A study session starts from the pretrained
+network, where a uniform draw would mostly execute grasps the network already rates hopeless
+(off the object, across its long axis), so it draws uniformly among the SESSION_TOP_K best-scored
+pairs after the arg-max: plausible alternatives, which the study's rule allows ("sampling among
+the top k"). Epsilon-greedy rather than sampling in proportion to the scores because the sigmoid
 outputs are independent per-pair success estimates, not a distribution: sampling by them would
-explore almost uniformly while every output is near 0.5 and then keep executing many
-mediocre grasps, whereas epsilon sets the share of exploratory episodes explicitly and the
-arg-max is what the test protocol will execute.
+explore almost uniformly while every output is near 0.5, whereas epsilon sets the share of
+exploratory episodes explicitly and the arg-max is what the test protocol will execute.
 """
 
 from __future__ import annotations
@@ -43,17 +47,22 @@ class EpsilonSchedule:
         start: Epsilon at episode 0.
         end: Epsilon from `decay_episodes` on.
         decay_episodes: Episodes over which epsilon falls from `start` to `end`.
+        top_k: An exploratory draw picks uniformly among the top_k best-scored pairs after the
+            arg-max; None: uniformly from the whole matrix.
     """
 
     start: float = 0.3
     end: float = 0.05
     decay_episodes: int = 45
+    top_k: int | None = None
 
     def __post_init__(self) -> None:
         if not (0.0 <= self.end <= 1.0 and 0.0 <= self.start <= 1.0):
             raise ValueError(f"epsilon must lie in [0, 1], got start={self.start} end={self.end}")
         if self.decay_episodes < 1:
             raise ValueError(f"decay_episodes must be >= 1, got {self.decay_episodes}")
+        if self.top_k is not None and self.top_k < 1:
+            raise ValueError(f"top_k must be >= 1 or None, got {self.top_k}")
 
     def epsilon(self, episode: int) -> float:
         """Exploration probability for a 0-based training episode index."""
@@ -63,7 +72,11 @@ class EpsilonSchedule:
         return self.start + (self.end - self.start) * progress
 
 
-SESSION_SCHEDULE = EpsilonSchedule()
+SESSION_TOP_K = 10
+"""How many of the best-scored alternatives a session's exploratory draw picks among: the best
+0.4% of the 128 x 18 matrix. Fixed before any study ran with it, not tuned on any outcome."""
+
+SESSION_SCHEDULE = EpsilonSchedule(top_k=SESSION_TOP_K)
 """Exploration for one 45-episode session started from the pretrained network."""
 
 
@@ -94,14 +107,17 @@ class GraspChoice:
     explored: bool
 
 
-def choose_from_scores(scores: np.ndarray, epsilon: float, rng: np.random.Generator) -> tuple[int, int, bool]:
+def choose_from_scores(scores: np.ndarray, epsilon: float, rng: np.random.Generator,
+                       top_k: int | None = None) -> tuple[int, int, bool]:
     """Pick a (patch, angle bin) from a score matrix, epsilon-greedily.
 
     Args:
         scores: (N, 18) success probabilities.
-        epsilon: Probability of a uniform draw instead of the arg-max; 0 is greedy.
+        epsilon: Probability of an exploratory draw instead of the arg-max; 0 is greedy.
         rng: Source of randomness; not consumed when epsilon is 0, so a greedy decision leaves
             the generator where it was.
+        top_k: An exploratory draw is uniform among the top_k best pairs after the arg-max
+            (ranked by score, ties in row-major order); None: uniform over the whole matrix.
 
     Returns:
         (patch index, angle bin, explored). Ties in the arg-max go to the first in row-major order.
@@ -109,7 +125,12 @@ def choose_from_scores(scores: np.ndarray, epsilon: float, rng: np.random.Genera
     if not 0.0 <= epsilon <= 1.0:
         raise ValueError(f"epsilon must lie in [0, 1], got {epsilon}")
     if epsilon > 0.0 and rng.random() < epsilon:
-        flat = int(rng.integers(scores.size))
+        if top_k is None:
+            flat = int(rng.integers(scores.size))
+        else:
+            ranked = np.argsort(-scores.ravel(), kind="stable")
+            alternatives = ranked[1 : 1 + top_k] if scores.size > 1 else ranked
+            flat = int(alternatives[int(rng.integers(len(alternatives)))])
         explored = True
     else:
         flat = int(np.argmax(scores))
@@ -190,7 +211,7 @@ class GraspPolicy:
         """
         scores = score_patches(self.model, candidates.patches)
         epsilon = self.schedule.epsilon(episode) if training else 0.0
-        patch_index, angle_bin, explored = choose_from_scores(scores, epsilon, rng)
+        patch_index, angle_bin, explored = choose_from_scores(scores, epsilon, rng, self.schedule.top_k)
         row, col = (int(v) for v in candidates.centres_rc[patch_index])
         x, y = patch_centre_to_table(self.camera, row, col, z_m)
         return GraspChoice(

@@ -62,7 +62,8 @@ def test_a_calibration_on_a_small_reference_set_meets_its_target(tmp_path):
     result = calibrate(("mujoco",), ("stick",), settings, cache=tmp_path)
     entry = result["calibration"]["stick"]["mujoco"]
     assert entry["n_reference"] == 6 and entry["candidates_tried"] >= 6
-    assert set(entry) >= {"sideways_n", "vertical_n", "robust_fraction", "n_reference", "study_sideways_n", "calibrated"}
+    fields = {"sideways_n", "vertical_n", "robust_fraction", "n_reference", "study_sideways_n", "calibrated"}
+    assert set(entry) >= fields
     if entry["calibrated"]:
         assert abs(entry["robust_fraction"] - TARGET_ROBUST) <= TARGET_TOLERANCE
         # The magnitude it chose gives that fraction when measured again, from a fresh reference set.

@@ -49,7 +49,7 @@ from grasp_net.patches import (
     sample_patch_centres,
     table_to_patch_centre,
 )
-from grasp_net.policy import EpsilonSchedule, GraspPolicy, choose_from_scores
+from grasp_net.policy import SESSION_SCHEDULE, SESSION_TOP_K, EpsilonSchedule, GraspPolicy, choose_from_scores
 from grasp_net.train import (
     TrainingError,
     TrainingRecord,
@@ -429,6 +429,21 @@ def test_policy_explores_during_training() -> None:
     assert 0.4 <= len(explored) / len(choices) <= 0.6
     assert all((c.patch_index, c.angle_bin) == best for c in choices if not c.explored)
     assert len({(c.patch_index, c.angle_bin) for c in explored}) > 100
+
+
+def test_a_session_explores_among_the_best_scored_alternatives() -> None:
+    scores = np.random.default_rng(0).random((N_PATCHES, N_ANGLE_BINS))
+    ranked = [tuple(int(v) for v in np.unravel_index(i, scores.shape)) for i in np.argsort(-scores.ravel())]
+    rng = np.random.default_rng(3)
+    drawn = [choose_from_scores(scores, 1.0, rng, top_k=5) for _ in range(500)]
+    assert all(explored for *_, explored in drawn)
+    # Every draw is one of the five best pairs after the arg-max, each drawn about equally often.
+    picks = [(patch, angle) for patch, angle, _ in drawn]
+    assert set(picks) == set(ranked[1:6])
+    assert min(picks.count(p) for p in ranked[1:6]) > 60
+    assert SESSION_SCHEDULE.top_k == SESSION_TOP_K
+    with pytest.raises(ValueError, match="top_k must be >= 1"):
+        EpsilonSchedule(top_k=0)
 
 
 def test_epsilon_schedule_decays_then_holds() -> None:

@@ -60,10 +60,14 @@ def protocol_preset(preset: str) -> ProtocolPreset:
 # -- one training condition (Algorithm 1, benchmarks.train_suite) ------------------------------------
 
 FINE_TUNE_LEARNING_RATE = 1e-4
-"""RMSProp step size of a session's updates, a tenth of pretraining's. With 1e-3 and 10 epochs the
-first update on 9 bottle records (8 lifts) wrecked the pretrained ranking: that checkpoint lifted
-0 of 20 validation bottles against 18 of 20 before (MuJoCo, seed 0); with 1e-4 and 5 epochs
-every checkpoint lifted 20 of 20."""
+"""RMSProp step size of a session's updates (with 5 epochs per update), chosen on held-out
+pretraining objects only by the rule of benchmarks.learning_rate: the highest mean greedy grasp
+success after one session of self-training. Measured (MuJoCo, standard pretraining, six held-out
+objects, 20 test episodes each): untrained start 0.667; 1e-5: 0.658 / 0.667 (2 / 5 epochs);
+3e-5: 0.675 / 0.675; 1e-4: 0.750 / 0.833; 3e-4: 0.767 / 0.767; 1e-3: 0.767 / 0.758."""
+
+FINE_TUNE_EPOCHS = 5
+"""Epochs per update of a session, chosen with FINE_TUNE_LEARNING_RATE."""
 
 
 @dataclass(frozen=True)
@@ -120,10 +124,10 @@ TRAIN_PRESETS: dict[str, TrainSettings] = {
     "smoke": TrainSettings(2, 3, 2, 4, 3, FINE_TUNE_LEARNING_RATE,
                            PretrainSettings(PretrainObjectSet(1, 1, 1), 12, 6, 2, evaluation_episodes=3)),
     # The study's session (B = 5, M = 9, 50 test episodes) from a moderate pretraining.
-    "standard": TrainSettings(5, 9, 20, 50, 5, FINE_TUNE_LEARNING_RATE,
+    "standard": TrainSettings(5, 9, 20, 50, FINE_TUNE_EPOCHS, FINE_TUNE_LEARNING_RATE,
                               PretrainSettings(PretrainObjectSet(4, 4, 4), 600, 50, 5)),
     # The study's session with a larger pretraining and validation set.
-    "paper": TrainSettings(5, 9, 50, 50, 5, FINE_TUNE_LEARNING_RATE,
+    "paper": TrainSettings(5, 9, 50, 50, FINE_TUNE_EPOCHS, FINE_TUNE_LEARNING_RATE,
                            PretrainSettings(PretrainObjectSet(8, 8, 8), 2000, 100, 5, evaluation_episodes=72)),
 }
 

@@ -8,8 +8,8 @@
    that each episode counts the exact expectation of one random push (the share of the six it
    held). The chosen checkpoint is the earliest of batches 1..B with the highest expected count
    of validation grasps held after a push, ties broken by the count of successful grasps. The
-   pretrained start (batch 0) is validated too, for reference, but is not a candidate: each
-   condition reports a model trained under its own adversary.
+   pretrained start (batch 0) is not a candidate (each condition reports a model trained under
+   its own adversary) and is not validated: the study's pretrained row tests it.
 5. Test (benchmarks.episodes.evaluate): N test episodes with the chosen checkpoint and with the
    final one, greedy, each lifted grasp pushed in all six directions from its saved post-lift
    state: success before the push, after the episode's one uniformly random push (the study's
@@ -191,7 +191,7 @@ def run_train_suite(
             validation = select(game, checkpoints, settings, seed, random_pose, log, say)
             wall["validation"], tick = time.perf_counter() - tick, time.perf_counter()
             chosen = validation["chosen_batch"]
-            for row, entry in zip(curve, validation["per_checkpoint"][1:], strict=True):
+            for row, entry in zip(curve, validation["per_checkpoint"], strict=True):
                 row["validation"] = {"before": entry["before"], "after": entry["after"]}
             test = run_test(game, checkpoints[chosen], seed, settings, random_pose, log, chosen)
             final = len(checkpoints) - 1
@@ -403,16 +403,15 @@ def select(
 ) -> dict:
     """4. Validate every checkpoint on the same episodes and choose one by SELECTION_CRITERION."""
     per_checkpoint = []
-    for batch, path in enumerate(checkpoints):
+    for batch, path in enumerate(checkpoints[1:], start=1):  # the pretrained start is the study's pretrained row
         model = load_checkpoint(path, GRASP_CONFIG).model
         outcome = evaluate(game, model, seed, "validation", settings.validation_episodes, random_pose, log,
                            {"checkpoint": batch}, every_direction=True)
         per_checkpoint.append({"batch": batch, "before": rate(outcome.before), "after": rate(outcome.after),
                                "after_expected": mean_rate(outcome.after_expected),
                                "held_expected": round(sum(outcome.after_expected), 6), "lifted": sum(outcome.before)})
-    candidates = per_checkpoint[1:]
-    best = max((entry["held_expected"], entry["lifted"]) for entry in candidates)
-    chosen = next(entry["batch"] for entry in candidates if (entry["held_expected"], entry["lifted"]) == best)
+    best = max((entry["held_expected"], entry["lifted"]) for entry in per_checkpoint)
+    chosen = next(entry["batch"] for entry in per_checkpoint if (entry["held_expected"], entry["lifted"]) == best)
     say("validation (expected held after a push / lifted): "
         + ", ".join(f"batch-{e['batch']} {e['held_expected']:.2f}/{e['lifted']}" for e in per_checkpoint)
         + f"; chose batch-{chosen}")

@@ -16,7 +16,7 @@ from adversaries.learned import AdversarySchedule, LearnedAdversary
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
 from adversaries.simple import NoAdversary, RandomAdversary
 from backends.camera import TopDownCamera
-from backends.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS
+from backends.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES, PUSH_DIRECTIONS
 from benchmarks.presets import TRAIN_PRESETS
 from benchmarks.pretrain import ensure_pretrained
 from benchmarks.records import read_episodes
@@ -61,11 +61,16 @@ def mujoco_cli_run(tmp_path_factory, pretrain_dir) -> Path:
 def _check_condition(out: Path, key: str, backend: str, condition: str) -> dict:
     """The shape every condition's outputs must have; returns its results entry."""
     entry = json.loads((out / "results.json").read_text())["conditions"][key]
-    for when in ("before", "after"):
-        summary = entry["test"][when]
-        assert set(summary) == {"rate", "ci95", "n"} and summary["n"] == SMOKE.test_episodes
-        assert summary["ci95"][0] <= summary["rate"] <= summary["ci95"][1]
-    assert entry["test"]["after"]["rate"] <= entry["test"]["before"]["rate"]
+    for test in (entry["test"], entry["final_test"]):
+        for when in ("before", "after", "after_expected"):
+            summary = test[when]
+            assert set(summary) == {"rate", "ci95", "n"} and summary["n"] == SMOKE.test_episodes
+            assert summary["ci95"][0] <= summary["rate"] <= summary["ci95"][1]
+        assert test["after"]["rate"] <= test["before"]["rate"]
+        assert test["after_expected"]["rate"] <= test["before"]["rate"]
+    assert entry["final_batch"] == SMOKE.batches
+    assert {"pushes", "snatches", "distinct_grasps"} <= set(entry["training"])
+    assert 1 <= entry["training"]["distinct_grasps"] <= SMOKE.batches * SMOKE.episodes_per_batch
     assert [row["batch"] for row in entry["training_curve"]] == list(range(1, SMOKE.batches + 1))
     assert entry["validation"]["criterion"] == SELECTION_CRITERION
     assert 1 <= entry["chosen_batch"] <= SMOKE.batches
@@ -77,8 +82,15 @@ def _check_condition(out: Path, key: str, backend: str, condition: str) -> dict:
     assert (out / entry["chosen_checkpoint"]).is_file()
     phases = [record["phase"] for record in read_episodes(run_dir)]
     assert phases.count("train") == SMOKE.batches * SMOKE.episodes_per_batch
-    assert phases.count("validation") == (SMOKE.batches + 1) * SMOKE.validation_episodes
-    assert phases.count("test") == SMOKE.test_episodes
+    assert phases.count("validation") == SMOKE.batches * SMOKE.validation_episodes
+    tested = 1 if entry["chosen_batch"] == entry["final_batch"] else 2
+    assert phases.count("test") == tested * SMOKE.test_episodes
+    # Every lifted validation and test grasp is pushed in all six directions; "held" is its random push's.
+    for record in read_episodes(run_dir):
+        if record["phase"] in ("validation", "test") and record["lifted"]:
+            assert set(record["pushes"]) == set(DIRECTION_NAMES)
+            assert record["held"] == record["pushes"][record["push"]]
+            assert record["held_expected"] == pytest.approx(sum(record["pushes"].values()) / 6, abs=1e-6)
     return entry
 
 

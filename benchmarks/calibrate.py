@@ -12,9 +12,9 @@ fails otherwise". Here that rule is a measurement, per object and engine:
    times the object's study magnitude finds a magnitude whose robust fraction lies within
    TARGET_TOLERANCE of TARGET_ROBUST: half of the grasps are the stable ones.
 3. The vertical magnitude, on its own, the same way: one magnitude for up and down, against both.
-4. If no magnitude up to the bound reaches the target, the object is not calibratable in that
-   direction: the calibration says so, with the robust fraction at the bound, and the object
-   keeps its study magnitudes there.
+4. If no magnitude up to the bound reaches the target (or the bisection ends without landing
+   within tolerance), the object is not calibratable in that direction: the calibration says
+   so, with every magnitude tried, and the object keeps its study magnitudes there.
 
 The grip is not changed. Nothing here looks at a study condition: the reference grasps are the
 protocol suite's, the same for every condition and seed. Results are cached under a hash of the
@@ -50,8 +50,9 @@ from objects.model import load_study_object
 from objects.processes import worker_pool
 from objects.seeds import derived_seed
 
-CALIBRATION_VERSION = 1
-"""Part of the cache key: bump it when the procedure changes meaning."""
+CALIBRATION_VERSION = 2
+"""Part of the cache key: bump it when the procedure changes meaning. (2: a bisection that ends
+without reaching the target keeps the study magnitude.)"""
 
 TARGET_ROBUST = 0.5
 """The robust fraction a calibrated magnitude gives the reference grasps."""
@@ -96,7 +97,7 @@ class Search:
     """One direction group's bisection.
 
     Attributes:
-        magnitude_n: The magnitude chosen (the study's if not calibratable).
+        magnitude_n: The magnitude chosen (the study's if none tried reached the target).
         robust_fraction: The reference set's robust fraction at magnitude_n.
         calibrated: Whether magnitude_n's robust fraction is within tolerance of the target.
         tried: Every (magnitude, robust fraction) evaluated, in order.
@@ -176,8 +177,9 @@ def bisect(fraction: Callable[[float], float], study_n: float) -> Search:
         if within(value):
             return Search(middle, value, True, tuple(tried), bound)
         low, high = (middle, high) if value > TARGET_ROBUST else (low, middle)
-    magnitude, value = min(tried, key=lambda entry: abs(entry[1] - TARGET_ROBUST))
-    return Search(magnitude, value, within(value), tuple(tried), bound)
+    # No magnitude tried lies within tolerance (the fraction jumps across the band, or the
+    # reference set is too small to land in it): not calibrated, and the study magnitude is kept.
+    return Search(study_n, tried[0][1], False, tuple(tried), bound)
 
 
 def calibrate_object(backend: str, object_name: str, settings: CalibrationSettings) -> dict:
@@ -230,6 +232,7 @@ def calibration_key(backend: str, object_name: str, settings: CalibrationSetting
         "rule": calibration_rule(),
         "engine_settings": engine_settings(backend),
         "code": source_digest(),
+        "procedure": hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:16],
     }
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:16]
 

@@ -34,6 +34,12 @@ def test_the_bisection_lands_within_tolerance_of_the_target():
     assert weaker.calibrated and weaker.magnitude_n < 9.0
 
 
+def test_a_fraction_that_jumps_across_the_band_keeps_the_study_magnitude():
+    search = bisect(lambda m: 1.0 if m < 5.0 else 0.0, study_n=3.0)
+    assert not search.calibrated and search.magnitude_n == 3.0 and search.robust_fraction == 1.0
+    assert len(search.tried) > 3
+
+
 def test_an_object_that_no_push_up_to_the_bound_snatches_is_not_calibratable():
     search = bisect(lambda m: 1.0 if m < 100.0 else 0.0, study_n=3.0)
     assert not search.calibrated

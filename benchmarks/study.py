@@ -176,9 +176,8 @@ def _run_task(task: Task, preset: StudyPreset, runs_dir: Path, human_logs: Path 
               pretrained: Pretrained) -> tuple[str, dict]:
     """Run one task (in this process or a worker) from the pinned pretrained network."""
     if task.adversary == PRETRAINED:
-        entry = run_pretrained_test(task.backend, task.object_name, seed=task.seed, preset=preset.train_preset,
-                                    out=runs_dir, test_episodes=preset.test_episodes, pretrained=pretrained,
-                                    push_magnitudes=task.magnitudes)
+        entry = run_pretrained_test(task.backend, task.object_name, seed=task.seed, out=runs_dir,
+                                    pretrained=pretrained, push_magnitudes=task.magnitudes, **_settings_args(preset))
     else:
         entry = run_train_suite(task.backend, task.object_name, task.adversary, seed=task.seed, out=runs_dir,
                                 logs_dir=human_logs, pretrained=pretrained, push_magnitudes=task.magnitudes,

@@ -254,9 +254,15 @@ def run_pretrained_test(
     pretrained: Pretrained | None = None,
     push_magnitudes: PushMagnitudes | None = None,
     pretrain_dir: Path | None = None,
+    batches: int | None = None,
+    episodes_per_batch: int | None = None,
+    validation_episodes: int | None = None,
 ) -> dict:
     """The test protocol on the pretrained network itself, with no fine-tuning: the study's
     "pretrained" row, on the same test episodes as every condition run with this seed.
+
+    batches, episodes_per_batch and validation_episodes do not change what runs; they are recorded
+    in the entry's settings, as run_train_suite records them, so that a study recognises the run.
 
     Returns:
         An entry shaped like run_train_suite's (chosen batch 0, no training), merged into
@@ -264,7 +270,7 @@ def run_pretrained_test(
     """
     started = time.perf_counter()
     torch.set_num_threads(1)
-    settings = train_settings(preset, test_episodes=test_episodes)
+    settings = train_settings(preset, batches, episodes_per_batch, validation_episodes, test_episodes)
     _check_inputs(backend, object_name, robot, None, seed)
     obj = load_study_object(object_name)
     scene = make_scene(robot, obj)

@@ -110,3 +110,9 @@ def test_the_cli_writes_the_calibration_and_refuses_bad_input(tmp_path, fresh_ca
                       str(tmp_path / "bad.json"), *args)
         assert bad.returncode == 2 and message in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "bad.json").exists()
+
+
+def test_the_learning_rate_choice_names_one_engine(tmp_path):
+    bad = run_cli("benchmarks.learning_rate", "--backend", "all", "--out", str(tmp_path / "lr.json"))
+    assert bad.returncode == 2 and "--backend names one engine" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "lr.json").exists()

@@ -91,8 +91,12 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
 @needs_logs
 def test_resume_skips_recorded_runs(smoke_study):
     out, first, _ = smoke_study
+    logs = sorted((out / "conditions").glob("*/episodes.jsonl"))
+    assert len(logs) == len(CONDITIONS) * len(OBJECT_NAMES) * len(BACKENDS)  # the pretrained rows too
+    written = {path: path.stat().st_mtime_ns for path in logs}
     started = time.perf_counter()
     again = run_study(BACKENDS, "smoke", out, seed=0, human_logs=LOGS, resume=True, progress=False)
+    assert {path: path.stat().st_mtime_ns for path in logs} == written, "a recorded run ran again"
     assert time.perf_counter() - started < 30  # no run repeated: 90 runs would take minutes
     assert again["conditions"]["learned"]["stick"]["pybullet"]["after"] == \
         first["conditions"]["learned"]["stick"]["pybullet"]["after"]

@@ -107,6 +107,8 @@ class Algorithm1:
         update_seed: The seed of the update after a batch, from (batch number, episodes seen).
         random_pose: Draw random poses instead of the fixed pose plus noise.
         trace: Keep each round's frames, for a recording.
+        exploration_top_k: An exploratory draw picks among this many best-scored alternatives to
+            the arg-max (grasp_net.policy); None: uniformly from the whole matrix.
         records: The training records so far (the loop appends to it).
     """
 
@@ -120,12 +122,13 @@ class Algorithm1:
     update_seed: Callable[[int, int], int]
     random_pose: bool = False
     trace: bool = False
+    exploration_top_k: int | None = SESSION_TOP_K
     records: list[TrainingRecord] = field(default_factory=list)
 
     @property
     def schedule(self) -> EpsilonSchedule:
         """Exploration over the loop's episodes, shared by every object's policy."""
-        return EpsilonSchedule(decay_episodes=sum(self.batch_sizes), top_k=SESSION_TOP_K)
+        return EpsilonSchedule(decay_episodes=sum(self.batch_sizes), top_k=self.exploration_top_k)
 
     def policies(self) -> dict[str, GraspPolicy]:
         """One policy per object, sharing the network and the exploration schedule."""

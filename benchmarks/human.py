@@ -358,7 +358,10 @@ def _play(config: SessionConfig, settings: TrainSettings, backend: Backend, view
     loop = Algorithm1(game, model, make_optimizer(model, settings.learning_rate), hooks.adversary,
                       Streams.named(config.seed, obj_name, "human"),
                       (settings.episodes_per_batch,) * settings.batches, settings.update_epochs,
-                      batch_update_seed(config.seed), trace=True)
+                      batch_update_seed(config.seed), trace=True,
+                      # A person may start from any network, an untrained one too, whose best
+                      # scores are no better than the rest: the keyboard session explores uniformly.
+                      exploration_top_k=None)
     if loop.run(hooks) is None:
         return "window_closed"
     hooks.heading = "session over: answer the questions in the terminal"

@@ -192,7 +192,6 @@ def calibrate_object(backend: str, object_name: str, settings: CalibrationSettin
         sideways = bisect(lambda m: robust_fraction(protocol, lifted, SIDEWAYS, m), obj.push_force_n)
         vertical = bisect(lambda m: robust_fraction(protocol, lifted, VERTICAL, m), obj.push_force_n)
         study = PushMagnitudes.study(obj.push_force_n, obj.push_down_force_n)
-        vertical_robust_at_study = next(f for m, f in vertical.tried if m == round(obj.push_force_n, 6))
         down_only = robust_fraction(protocol, lifted, VERTICAL[1:], obj.push_down_force_n)
     finally:
         protocol.backend.close()
@@ -212,7 +211,7 @@ def calibrate_object(backend: str, object_name: str, settings: CalibrationSettin
         "vertical_robust_fraction": vertical.robust_fraction,
         "study_up_n": obj.push_force_n,
         "study_down_n": obj.push_down_force_n,
-        "study_vertical_robust_fraction": vertical_robust_at_study,
+        "study_vertical_robust_fraction": vertical.tried[0][1],  # bisect starts at the study magnitude
         "study_down_robust_fraction": down_only,
         "bound_n": {"sideways": sideways.bound_n, "vertical": vertical.bound_n},
         "magnitudes": magnitudes.to_json(),
@@ -284,20 +283,16 @@ def calibrate(
     tasks = [(b, o, settings, cache) for o in objects for b in backends]
     done = {}
     if workers == 1 or len(tasks) == 1:
-        outputs = map(_cached, tasks)
+        outputs = [_cached(task) for task in tasks]
     else:
-        pool = worker_pool(min(workers, len(tasks)))
-        outputs = pool.map(_cached, tasks)
-    try:
-        for backend, object_name, entry, from_cache in outputs:
-            done[(object_name, backend)] = entry
-            sideways = "calibrated" if entry["calibrated"] else "not calibratable"
-            vertical = f"{entry['vertical_n']:.3g} N" if entry["vertical_calibrated"] else "not calibratable"
-            say(f"{object_name} in {backend}: sideways {entry['sideways_n']:.3g} N (robust "
-                f"{entry['robust_fraction']:.2f}, {sideways}), vertical {vertical}{' (cached)' if from_cache else ''}")
-    finally:
-        if workers > 1 and len(tasks) > 1:
-            pool.shutdown()
+        with worker_pool(min(workers, len(tasks))) as pool:
+            outputs = list(pool.map(_cached, tasks))
+    for backend, object_name, entry, from_cache in outputs:
+        done[(object_name, backend)] = entry
+        sideways = "calibrated" if entry["calibrated"] else "not calibratable"
+        vertical = f"{entry['vertical_n']:.3g} N" if entry["vertical_calibrated"] else "not calibratable"
+        say(f"{object_name} in {backend}: sideways {entry['sideways_n']:.3g} N (robust "
+            f"{entry['robust_fraction']:.2f}, {sideways}), vertical {vertical}{' (cached)' if from_cache else ''}")
     return {"calibration": {o: {b: done[(o, b)] for b in backends} for o in objects},
             "rule": calibration_rule(), "settings": asdict(settings)}
 

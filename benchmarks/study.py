@@ -42,7 +42,6 @@ from benchmarks.train_suite import (
     PRETRAINED,
     TrainSuiteError,
     condition_key,
-    distinct_grasps,
     run_pretrained_test,
     run_train_suite,
 )
@@ -147,8 +146,8 @@ def _summarise_run(entry: dict, runs_dir: Path) -> dict:
     """What the study keeps of one run: per-episode test outcomes (chosen and final checkpoint),
     curve, training pushes and snatches, times."""
     episodes = read_episodes(runs_dir / entry["run_dir"])
-    train = [r for r in episodes if r.get("phase") == "train"]
-    pushes = [{"episode": r["episode"], "push": r["push"], "held": r["held"]} for r in train if r.get("push")]
+    pushes = [{"episode": r["episode"], "push": r["push"], "held": r["held"]}
+              for r in episodes if r.get("phase") == "train" and r.get("push")]
     chosen, final = entry["chosen_batch"], entry.get("final_batch", entry["chosen_batch"])
     return {
         **_test_outcomes(episodes, chosen),
@@ -159,8 +158,7 @@ def _summarise_run(entry: dict, runs_dir: Path) -> dict:
                             "mean_target": row["mean_target"], "pushes": row["pushes"], "snatches": row["snatches"],
                             "validation_after": row.get("validation", {}).get("after", {}).get("rate")}
                            for row in entry["training_curve"]],
-        "training": {"pushes": len(pushes), "snatches": sum(not p["held"] for p in pushes),
-                     "distinct_grasps": distinct_grasps(train), "episodes": len(train)},
+        "training": entry["training"],
         "pushes": pushes,
         "push_magnitudes": entry.get("push_magnitudes"),
         "wall_s": entry["wall_s"]["total"],
@@ -224,23 +222,12 @@ def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretra
     done = {}
     for key, entry in entries.items():
         start = pinned.get(entry.get("backend"))
-        expected = forces.get(key)
-        magnitudes = (expected.to_json() if expected is not None else
-                      PushMagnitudes.study(*_study_forces(entry.get("object"))).to_json())
         if (entry.get("settings") == wanted and start is not None and key in forces
                 and entry.get("pretrained", {}).get("checkpoint") == str(start.path)
-                and entry.get("push_magnitudes") == magnitudes
+                and forces[key] is not None and entry.get("push_magnitudes") == forces[key].to_json()
                 and (runs_dir / entry.get("run_dir", "?")).is_dir()):
             done[key] = _summarise_run(entry, runs_dir)
     return done
-
-
-def _study_forces(object_name: str | None) -> tuple[float, float]:
-    """The study's (sideways and up, down) magnitudes of an object; zeros for an unknown one."""
-    if object_name not in OBJECT_NAMES:
-        return 0.0, 0.0
-    spec = get_spec(object_name)
-    return spec.push_force_n, spec.push_down_force_n
 
 
 def run_study(
@@ -303,12 +290,15 @@ def run_study(
     resume = resume or report_only
     if not resume:
         (runs_dir / "results.json").unlink(missing_ok=True)
-    calibration, forces = None, None
+    calibration = None
     if push_magnitudes == "calibrated":
         say(f"calibrating the pushes (or reading the cached calibration) for {', '.join(backends)}")
         calibration = calibrate(backends, OBJECT_NAMES, CalibrationSettings(settings.calibration_lifts, seed),
                                 workers, calibration_cache, echo)
         forces = {(o, b): magnitudes_of(calibration, o, b) for o in OBJECT_NAMES for b in backends}
+    else:
+        forces = {(o, b): PushMagnitudes.study(get_spec(o).push_force_n, get_spec(o).push_down_force_n)
+                  for o in OBJECT_NAMES for b in backends}
     tasks = study_tasks(backends, settings, seed, sessions, forces)
     say(f"pretraining (or reading the cached or recorded network) for {', '.join(backends)}")
     tick = time.perf_counter()

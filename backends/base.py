@@ -45,10 +45,12 @@ class Backend(ABC):
     Attributes:
         name: The backend's command-line name.
         timestep_s: Length of one physics step.
+        settings: The engine's settings (a frozen dataclass of backends.settings values).
     """
 
     name: str
     timestep_s: float
+    settings: object
 
     def __init__(self, scene: Scene):
         self.scene = scene

@@ -210,7 +210,7 @@ class MujocoBackend(Backend):
 
     def __init__(self, scene: Scene, settings: MujocoSettings = MujocoSettings()):
         super().__init__(scene)
-        self._settings = settings
+        self.settings = settings
         self.timestep_s = settings.timestep_s
         self.model = mujoco.MjModel.from_xml_string(scene_to_mjcf(scene, settings))
         self.data = mujoco.MjData(self.model)

@@ -174,7 +174,7 @@ class PybulletBackend(Backend):
 
     def __init__(self, scene: Scene, settings: PybulletSettings = PybulletSettings()):
         super().__init__(scene)
-        self._settings = settings
+        self.settings = settings
         self.timestep_s = settings.timestep_s
         self.client = self._connect()
         self._world = _World(self.client, next(_BACKEND_SERIALS))
@@ -190,7 +190,7 @@ class PybulletBackend(Backend):
     # -- building -------------------------------------------------------------------------
 
     def _build(self) -> None:
-        call, scene, settings = self._call, self.scene, self._settings
+        call, scene, settings = self._call, self.scene, self.settings
         call(pybullet.resetSimulation)
         call(pybullet.setGravity, *GRAVITY)
         call(pybullet.setPhysicsEngineParameter, fixedTimeStep=settings.timestep_s,

@@ -20,6 +20,7 @@ from backends.planner import Grasp
 from backends.protocol import EpisodeResult, Protocol, grasp_height
 from backends.pushes import PUSH_DIRECTIONS, PushDirection, PushMagnitudes
 from backends.scene import resting_pose
+from benchmarks.outcome_store import OutcomeStore, StoredOutcome
 from benchmarks.records import EpisodeLog
 from grasp_net.model import GraspNet
 from grasp_net.patches import PatchSet
@@ -75,21 +76,25 @@ class Game:
         scope: Part of every stream's name: the object's name for a one-object run,
             "multi-object" for the multi-object experiment.
         alphas: Weight of the adversary's reward per object.
+        magnitudes: Push magnitudes per object; an object not named has its study magnitudes.
+        outcomes: Where evaluate() keeps and looks up the outcomes of episodes pushed in every
+            direction (benchmarks.outcome_store); None simulates every episode.
     """
 
     protocols: Mapping[str, Protocol]
     scope: str
     alphas: Mapping[str, float]
     magnitudes: Mapping[str, PushMagnitudes] = field(default_factory=dict)
+    outcomes: OutcomeStore | None = None
 
     @classmethod
     def single(cls, protocol: Protocol, alpha: float | None = None,
-               magnitudes: PushMagnitudes | None = None) -> Game:
+               magnitudes: PushMagnitudes | None = None, outcomes: OutcomeStore | None = None) -> Game:
         """A one-object game; alpha defaults to the object's study value, the push magnitudes to
         the object's study magnitudes."""
         obj = protocol.backend.scene.obj
         return cls({obj.name: protocol}, obj.name, {obj.name: obj.alpha if alpha is None else float(alpha)},
-                   {} if magnitudes is None else {obj.name: magnitudes})
+                   {} if magnitudes is None else {obj.name: magnitudes}, outcomes)
 
     def magnitudes_of(self, name: str) -> PushMagnitudes:
         """The push magnitudes of object `name`: the game's, else the object's study magnitudes."""
@@ -169,6 +174,29 @@ def attempt_grasp(
         episode: The episode's index, for the exploration schedule.
         trace: Keep the grasp's frames (result.trace) for a recording.
     """
+    return execute(protocol, choose_grasp(protocol, policy, world, rng, training, episode), trace)
+
+
+@dataclass
+class ChosenGrasp:
+    """The first half of an attempt: where the object rests, what the policy saw and chose."""
+
+    world: WorldState
+    position: np.ndarray
+    quaternion: np.ndarray
+    image: np.ndarray
+    candidates: PatchSet
+    choice: GraspChoice
+    grasp: Grasp
+
+    def attempt(self, result: EpisodeResult, error: str = "") -> Attempt:
+        return Attempt(self.world, self.image, self.candidates, self.choice, result, error)
+
+
+def choose_grasp(protocol: Protocol, policy: GraspPolicy, world: WorldState, rng: np.random.Generator,
+                 training: bool, episode: int = 0) -> ChosenGrasp:
+    """Place the object, take the picture with the arm parked and choose a grasp (attempt_grasp's
+    arguments); nothing is executed yet."""
     backend = protocol.backend
     scene = backend.scene
     position, quaternion = resting_pose(scene.obj, (world.x, world.y), world.yaw)
@@ -177,13 +205,18 @@ def attempt_grasp(
     z = grasp_height(scene.robot)
     candidates = policy.candidates(image, rng)
     choice = policy.decide(candidates, rng, training=training, episode=episode, z_m=z)
-    grasp = Grasp(choice.x, choice.y, choice.theta, z)
+    return ChosenGrasp(world, np.asarray(position, dtype=float), np.asarray(quaternion, dtype=float), image,
+                  candidates, choice, Grasp(choice.x, choice.y, choice.theta, z))
+
+
+def execute(protocol: Protocol, chosen: ChosenGrasp, trace: bool = False) -> Attempt:
+    """Execute a chosen grasp (an engine failure is a failed, sim_unstable grasp)."""
     try:
-        result = protocol.grasp(grasp, trace=trace)
+        result = protocol.grasp(chosen.grasp, trace=trace)
         error = ""
     except Exception as exc:  # noqa: BLE001 - an engine failure is an outcome, not a crash
-        result, error = EpisodeResult(grasp, False, "sim_unstable"), f"{type(exc).__name__}: {exc}"
-    return Attempt(world, image, candidates, choice, result, error)
+        result, error = EpisodeResult(chosen.grasp, False, "sim_unstable"), f"{type(exc).__name__}: {exc}"
+    return chosen.attempt(result, error)
 
 
 def push_lifted(protocol: Protocol, attempt: Attempt, direction: PushDirection,
@@ -382,7 +415,8 @@ def evaluate(
     same seed and purpose faces the same episodes. A failed grasp fails both counts. With
     every_direction, each lifted grasp is pushed in all six directions from its saved post-lift
     state (a push's outcome does not depend on what ran before it), and the random push's
-    outcome is the one of its direction among them.
+    outcome is the one of its direction among them; such an episode already in game.outcomes is
+    not simulated again (its record says "stored": true).
     """
     policies = {name: GraspPolicy(model, p.backend.scene.camera) for name, p in game.protocols.items()}
     several = len(game.protocols) > 1
@@ -393,12 +427,23 @@ def evaluate(
         name = game.pick(rng)
         protocol = game.protocols[name]
         magnitudes = game.magnitudes_of(name)
-        attempt = attempt_grasp(protocol, policies[name], draw_world_state(rng, random_pose), rng, training=False)
+        chosen = choose_grasp(protocol, policies[name], draw_world_state(rng, random_pose), rng, training=False)
         direction = PUSH_DIRECTIONS[int(rng.integers(len(PUSH_DIRECTIONS)))]
-        outcomes: dict[str, tuple[bool, str]] = {}
-        if attempt.lifted:
-            for pushed in (PUSH_DIRECTIONS if every_direction else (direction,)):
-                outcomes[pushed.name] = push_lifted(protocol, attempt, pushed, magnitudes)
+        store = game.outcomes if every_direction else None
+        key = None if store is None else store.key(protocol, chosen.position, chosen.quaternion, chosen.grasp,
+                                                   magnitudes)
+        stored = None if key is None else store.get(key)
+        if stored is not None:
+            attempt = chosen.attempt(EpisodeResult(chosen.grasp, stored.lifted, stored.reason), stored.error)
+            outcomes = dict(stored.pushes)
+        else:
+            attempt = execute(protocol, chosen)
+            outcomes: dict[str, tuple[bool, str]] = {}
+            if attempt.lifted:
+                for pushed in (PUSH_DIRECTIONS if every_direction else (direction,)):
+                    outcomes[pushed.name] = push_lifted(protocol, attempt, pushed, magnitudes)
+            if key is not None:
+                store.put(key, StoredOutcome(attempt.lifted, attempt.result.reason, attempt.error, outcomes))
         held, reason = outcomes.get(direction.name, (False, ""))
         objects.append(name)
         before.append(attempt.lifted)
@@ -415,6 +460,8 @@ def evaluate(
             if every_direction:
                 record["pushes"] = by_direction[-1]
                 record["held_expected"] = round(expected[-1], 6)
+            if stored is not None:
+                record["stored"] = True
             record["wall_s"] = round(time.perf_counter() - started, 4)
             log.append(record)
     if not every_direction:

@@ -44,6 +44,7 @@ from backends.robot import ROBOTS
 from backends.scene import make_scene
 from benchmarks.algorithm import Algorithm1, Batch, LoopHooks, Streams, batch_update_seed
 from benchmarks.episodes import Game, Round, TestOutcome, evaluate
+from benchmarks.outcome_store import OUTCOMES_FOLDER, OutcomeStore
 from benchmarks.presets import TrainSettings, train_settings
 from benchmarks.pretrain import Pretrained, ensure_pretrained
 from benchmarks.records import EpisodeLog, locked, read_episodes
@@ -109,6 +110,7 @@ def run_train_suite(
     pretrained: Pretrained | None = None,
     pretrain_workers: int = 1,
     push_magnitudes: PushMagnitudes | None = None,
+    store_outcomes: bool = True,
 ) -> dict:
     """Run one condition: pretraining (cached), Algorithm 1, early stopping, and the test protocol.
 
@@ -143,6 +145,8 @@ def run_train_suite(
         pretrain_workers: Processes for the pretraining, if it has to run.
         push_magnitudes: The pushes' forces in training, validation and test; None takes the
             object's study magnitudes.
+        store_outcomes: Keep the validation and test episodes' outcomes in out/outcomes/ and
+            reuse those already there (benchmarks.outcome_store: the results are the same).
 
     Returns:
         The condition's results entry (as written to results.json).
@@ -180,7 +184,8 @@ def run_train_suite(
     if run_dir.exists():
         shutil.rmtree(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True)
-    game = Game.single(Protocol(make_backend(backend, scene)), alpha, push_magnitudes)
+    game = Game.single(Protocol(make_backend(backend, scene)), alpha, push_magnitudes,
+                       OutcomeStore(Path(out) / OUTCOMES_FOLDER) if store_outcomes else None)
     wall: dict[str, float] = {"pretrain": pretrain_s}
     try:
         with EpisodeLog(run_dir) as log:
@@ -257,12 +262,14 @@ def run_pretrained_test(
     batches: int | None = None,
     episodes_per_batch: int | None = None,
     validation_episodes: int | None = None,
+    store_outcomes: bool = True,
 ) -> dict:
     """The test protocol on the pretrained network itself, with no fine-tuning: the study's
     "pretrained" row, on the same test episodes as every condition run with this seed.
 
     batches, episodes_per_batch and validation_episodes do not change what runs; they are recorded
     in the entry's settings, as run_train_suite records them, so that a study recognises the run.
+    store_outcomes as in run_train_suite.
 
     Returns:
         An entry shaped like run_train_suite's (chosen batch 0, no training), merged into
@@ -281,7 +288,8 @@ def run_pretrained_test(
     if run_dir.exists():
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True)
-    game = Game.single(Protocol(make_backend(backend, scene)), obj.alpha, push_magnitudes)
+    game = Game.single(Protocol(make_backend(backend, scene)), obj.alpha, push_magnitudes,
+                       OutcomeStore(Path(out) / OUTCOMES_FOLDER) if store_outcomes else None)
     try:
         with EpisodeLog(run_dir) as log:
             test = run_test(game, pretrained.path, seed, settings, False, log, 0)

@@ -15,8 +15,13 @@ from adversaries.factory import AdversaryError, make_adversary
 from adversaries.learned import AdversarySchedule, LearnedAdversary
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
 from adversaries.simple import NoAdversary, RandomAdversary
+from backends import make_backend
 from backends.camera import TopDownCamera
-from backends.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES, PUSH_DIRECTIONS
+from backends.planner import Grasp
+from backends.protocol import Protocol
+from backends.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES, PUSH_DIRECTIONS, PushMagnitudes
+from backends.scene import make_scene
+from benchmarks.outcome_store import OUTCOMES_FOLDER, OutcomeStore
 from benchmarks.presets import TRAIN_PRESETS
 from benchmarks.pretrain import ensure_pretrained
 from benchmarks.records import read_episodes
@@ -24,6 +29,7 @@ from benchmarks.train_cli import main as train_main
 from benchmarks.train_suite import SELECTION_CRITERION, run_train_suite
 from grasp_net.checkpoint import load_checkpoint
 from grasp_net.model import GRASP_CONFIG, decision_timing
+from objects.model import load_study_object
 from tests.conftest import run_cli
 
 SMOKE = TRAIN_PRESETS["smoke"]
@@ -136,6 +142,53 @@ def test_seeds_repeat_and_differ(tmp_path, pretrain_dir, mujoco_cli_run):
     worlds = {name: [(r["phase"], r["world"]) for r in runs[name][0]] for name in ("a", "d")}
     assert worlds["a"] == worlds["d"]
     assert all(r["push"] is None for r in runs["d"][0] if r["phase"] == "train")
+
+
+def _outcomes(records: list[dict]) -> list[dict]:
+    return [{k: v for k, v in r.items() if k not in ("wall_s", "stored")} for r in records]
+
+
+def test_stored_outcomes_give_the_episodes_a_fresh_simulation_gives(tmp_path, pretrain_dir, mujoco_cli_run):
+    """The outcome store changes how often an episode is simulated, never what it gives."""
+    fresh = run_train_suite("mujoco", "stick", "random", preset="smoke", out=tmp_path / "fresh",
+                            pretrain_dir=pretrain_dir, store_outcomes=False)
+    assert not (tmp_path / "fresh" / OUTCOMES_FOLDER).exists()
+    shared = tmp_path / "shared"
+    first = run_train_suite("mujoco", "stick", "random", preset="smoke", out=shared, pretrain_dir=pretrain_dir)
+    first_records = read_episodes(shared / first["run_dir"])
+    again = run_train_suite("mujoco", "stick", "random", preset="smoke", out=shared, pretrain_dir=pretrain_dir)
+    again_records = read_episodes(shared / again["run_dir"])
+    baseline = _outcomes(read_episodes(tmp_path / "fresh" / fresh["run_dir"]))
+    assert _outcomes(first_records) == baseline and _outcomes(again_records) == baseline
+    assert (first["test"], again["test"]) == (fresh["test"], fresh["test"])
+    pushed = [r for r in again_records if r["phase"] in ("validation", "test")]
+    assert pushed and all(r.get("stored") for r in pushed), "the rerun simulated nothing it had"
+    assert not any(r.get("stored") for r in again_records if r["phase"] == "train"), "training is always played"
+    # A damaged entry is simulated again, and gives the same outcome.
+    entries = sorted((shared / OUTCOMES_FOLDER).glob("*/*.json"))
+    assert entries
+    for entry in entries:
+        entry.write_text("{")
+    third = run_train_suite("mujoco", "stick", "random", preset="smoke", out=shared, pretrain_dir=pretrain_dir)
+    third_records = read_episodes(shared / third["run_dir"])
+    assert _outcomes(third_records) == baseline
+    assert not any(r.get("stored") for r in third_records if r["phase"] == "test" and r["checkpoint"] == 1)
+
+
+def test_an_outcome_key_holds_every_input_exactly():
+    protocol = Protocol(make_backend("mujoco", make_scene("gripper", load_study_object("stick"))))
+    other_robot = Protocol(make_backend("mujoco", make_scene("baxter", load_study_object("stick"))))
+    store = OutcomeStore(Path("unused"))
+    position, quaternion = np.array([0.0, 0.0, 0.01]), np.array([1.0, 0.0, 0.0, 0.0])
+    grasp, pushes = Grasp(0.0, 0.0, 1.5, 0.02), PushMagnitudes(2.0, 1.0, 0.5)
+    key = store.key(protocol, position, quaternion, grasp, pushes)
+    assert key == store.key(protocol, position.copy(), quaternion.copy(), Grasp(0.0, 0.0, 1.5, 0.02), pushes)
+    assert key != store.key(protocol, position, quaternion, Grasp(0.0, 0.0, np.nextafter(1.5, 2.0), 0.02), pushes)
+    assert key != store.key(protocol, position, quaternion, grasp, PushMagnitudes(2.0, 1.0, 0.6))
+    assert key != store.key(protocol, position + [0.0, 1e-9, 0.0], quaternion, grasp, pushes)
+    assert key != store.key(other_robot, position, quaternion, grasp, pushes)
+    for engine_protocol in (protocol, other_robot):
+        engine_protocol.backend.close()
 
 
 def _observation(theta: float = 0.3, lift_index: int = 0) -> PostLiftObservation:

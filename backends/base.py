@@ -145,5 +145,11 @@ class Backend(ABC):
     def render(self) -> np.ndarray:
         """The top-down camera image, (H, W, 3) uint8."""
 
+    @abstractmethod
+    def render_view(self, eye: np.ndarray, target: np.ndarray, width_px: int = 480, height_px: int = 360,
+                    fovy_deg: float = 45.0) -> np.ndarray:
+        """A picture of the whole scene for people (not the robot's camera): from `eye` towards
+        `target` (world metres), z up, (height_px, width_px, 3) uint8."""
+
     def close(self) -> None:
         """Release the engine's resources."""

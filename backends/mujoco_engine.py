@@ -16,6 +16,7 @@ MuJoCo specifics handled here, and only here:
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import asdict, dataclass
 
@@ -229,6 +230,7 @@ class MujocoBackend(Backend):
         self._n_arm = len(robot.arm_joints)
         self._link_bodies = {link.name: model.body(link.name).id for link in robot.links}
         self._renderer: mujoco.Renderer | None = None
+        self._view_renderer: tuple[tuple[int, int], mujoco.Renderer] | None = None
         self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
         # mj_step leaves data.xpos at the positions it started from; link_poses() runs the
         # kinematics of the current qpos here, so that the simulation's own data stays untouched.
@@ -366,10 +368,37 @@ class MujocoBackend(Backend):
         self._renderer.update_scene(self.data, camera="top")
         return self._renderer.render().copy()
 
+    def render_view(self, eye: np.ndarray, target: np.ndarray, width_px: int = 480, height_px: int = 360,
+                    fovy_deg: float = 45.0) -> np.ndarray:
+        key = (width_px, height_px)
+        if self._view_renderer is None or self._view_renderer[0] != key:
+            if self._view_renderer is not None:
+                self._view_renderer[1].close()
+            self.model.vis.global_.offwidth = max(self.model.vis.global_.offwidth, width_px)
+            self.model.vis.global_.offheight = max(self.model.vis.global_.offheight, height_px)
+            self._view_renderer = (key, mujoco.Renderer(self.model, height_px, width_px))
+        renderer = self._view_renderer[1]
+        eye, target = np.asarray(eye, dtype=float), np.asarray(target, dtype=float)
+        forward = target - eye
+        distance = float(np.linalg.norm(forward))
+        forward /= distance
+        camera = mujoco.MjvCamera()
+        camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        camera.lookat[:] = target
+        camera.distance = distance
+        camera.azimuth = math.degrees(math.atan2(forward[1], forward[0]))
+        camera.elevation = math.degrees(math.asin(forward[2]))
+        self.model.vis.global_.fovy = fovy_deg
+        renderer.update_scene(self.data, camera=camera)
+        return renderer.render().copy()
+
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._view_renderer is not None:
+            self._view_renderer[1].close()
+            self._view_renderer = None
 
 
 ENGINE = MujocoBackend

@@ -423,6 +423,19 @@ class PybulletBackend(Backend):
         )
         return np.asarray(rgba, dtype=np.uint8).reshape(camera.size_px, camera.size_px, 4)[:, :, :3].copy()
 
+    def render_view(self, eye: np.ndarray, target: np.ndarray, width_px: int = 480, height_px: int = 360,
+                    fovy_deg: float = 45.0) -> np.ndarray:
+        light = self.scene.lighting
+        towards_light = -np.asarray(light.direction) / np.linalg.norm(light.direction)
+        view = pybullet.computeViewMatrix([float(v) for v in eye], [float(v) for v in target], [0.0, 0.0, 1.0])
+        projection = pybullet.computeProjectionMatrixFOV(fovy_deg, width_px / height_px, 0.02, 5.0)
+        _, _, rgba, _, _ = self._call(
+            pybullet.getCameraImage, width_px, height_px, view, projection, renderer=pybullet.ER_TINY_RENDERER,
+            lightDirection=towards_light.tolist(), lightColor=[1, 1, 1], lightAmbientCoeff=light.ambient,
+            lightDiffuseCoeff=light.diffuse, lightSpecularCoeff=0.0, shadow=0,
+        )
+        return np.asarray(rgba, dtype=np.uint8).reshape(height_px, width_px, 4)[:, :, :3].copy()
+
     def close(self) -> None:
         self._world.valid = False  # its snapshots' ids mean nothing once the client id is reused
         if self.client is not None and pybullet.isConnected(self.client):

@@ -45,9 +45,9 @@ from benchmarks.cli import OneLineParser, parse_object_names, run_main
 from benchmarks.pretrain import source_digest
 from objects.catalog import OBJECT_NAMES
 from objects.errors import HagbenchError
+from objects.executors import LOCAL, ExecutorChoice, open_executor
 from objects.files import cache_dir, write_json
 from objects.model import load_study_object
-from objects.processes import worker_pool
 from objects.seeds import derived_seed
 
 CALIBRATION_VERSION = 2
@@ -243,18 +243,22 @@ def calibration_rule() -> dict:
             "sideways": [d.name for d in SIDEWAYS], "vertical": [d.name for d in VERTICAL]}
 
 
-def _cached(task: tuple[str, str, CalibrationSettings, Path | None]) -> tuple[str, str, dict, bool]:
-    """One (backend, object) calibration from the cache, or computed and cached."""
-    backend, object_name, settings, root = task
-    path = (root or cache_dir() / "calibration") / f"{calibration_key(backend, object_name, settings)}.json"
-    if path.exists():
-        try:
-            return backend, object_name, json.loads(path.read_text()), True
-        except ValueError:
-            pass  # an unreadable cache entry is computed again
-    entry = calibrate_object(backend, object_name, settings)
-    write_json(path, entry)
-    return backend, object_name, entry, False
+def _cache_path(backend: str, object_name: str, settings: CalibrationSettings, root: Path | None) -> Path:
+    return (root or cache_dir() / "calibration") / f"{calibration_key(backend, object_name, settings)}.json"
+
+
+def _read_cached(path: Path) -> dict | None:
+    """A cached calibration entry, or None (absent or unreadable: it is computed again)."""
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _compute(task: tuple[str, str, CalibrationSettings]) -> tuple[str, str, dict]:
+    """One (backend, object) calibration, computed (in a worker, which writes nothing)."""
+    backend, object_name, settings = task
+    return backend, object_name, calibrate_object(backend, object_name, settings)
 
 
 def calibrate(
@@ -264,8 +268,10 @@ def calibrate(
     workers: int = 1,
     cache: Path | None = None,
     echo: Callable[[str], None] | None = None,
+    executor: ExecutorChoice = LOCAL,
 ) -> dict:
-    """Calibrate every (object, engine), from the cache where it has them.
+    """Calibrate every (object, engine), from the cache where it has them; the others on
+    `workers` processes (or the dask cluster of `executor`), cached here as they come back.
 
     Returns:
         {"calibration": {object: {backend: entry}}, "rule": ..., "settings": ...}.
@@ -280,13 +286,25 @@ def calibrate(
     if workers < 1:
         raise CalibrationError(f"--workers must be at least 1, got {workers}")
     say = echo or (lambda line: None)
-    tasks = [(b, o, settings, cache) for o in objects for b in backends]
-    done = {}
-    if workers == 1 or len(tasks) == 1:
-        outputs = [_cached(task) for task in tasks]
+    outputs, missing = [], []
+    for o in objects:
+        for b in backends:
+            entry = _read_cached(_cache_path(b, o, settings, cache))
+            if entry is None:
+                missing.append((b, o, settings))
+            else:
+                outputs.append((b, o, entry, True))
+    if missing and workers == 1 and not executor.is_dask:
+        computed = [_compute(task) for task in missing]
+    elif missing:
+        with open_executor(executor, min(workers, len(missing))) as pool:
+            computed = list(pool.map(_compute, missing))
     else:
-        with worker_pool(min(workers, len(tasks))) as pool:
-            outputs = list(pool.map(_cached, tasks))
+        computed = []
+    for backend, object_name, entry in computed:  # the cache is this machine's, written here only
+        write_json(_cache_path(backend, object_name, settings, cache), entry)
+        outputs.append((backend, object_name, entry, False))
+    done = {}
     for backend, object_name, entry, from_cache in outputs:
         done[(object_name, backend)] = entry
         sideways = "calibrated" if entry["calibrated"] else "not calibratable"
@@ -335,6 +353,9 @@ def _main(argv) -> None:
                         help=f"lifted grasps in each reference set (default {REFERENCE_LIFTS})")
     parser.add_argument("--seed", type=int, default=0, help="seed of the reference candidates (default 0)")
     parser.add_argument("--workers", type=int, default=1, help="processes over (object, engine) (default 1)")
+    parser.add_argument("--executor", default="local", help="local (default) or dask (README)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="with --executor dask: the cluster's scheduler; without it an embedded LocalCluster")
     parser.add_argument("--out", type=Path, default=Path("calibration.json"),
                         help="where to write the calibration (default calibration.json)")
     args = parser.parse_args(argv)
@@ -343,7 +364,8 @@ def _main(argv) -> None:
     if args.seed < 0:
         raise CalibrationError(f"--seed must be a whole number >= 0, got {args.seed}")
     result = calibrate(backends, objects, CalibrationSettings(args.reference_lifts, args.seed, args.robot),
-                       args.workers, echo=lambda line: print(line, file=sys.stderr))
+                       args.workers, echo=lambda line: print(line, file=sys.stderr),
+                       executor=ExecutorChoice(args.executor, args.scheduler))
     write_json(args.out, result)
     print(f"wrote {args.out}")
 

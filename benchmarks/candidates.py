@@ -64,6 +64,14 @@ def make_candidates(scene: Scene, count: int, seed: int, grasp_z: float) -> list
     return candidates
 
 
+def candidates_from_grasps(scene: Scene, grasps: list[Grasp]) -> list[Candidate]:
+    """Given grasps as candidates (a user's own, benchmarks.grasps_file), in their order, each with
+    its angle bin and its finger-landing class."""
+    silhouette = footprint(scene)
+    return [Candidate(i, grasp, min(ANGLE_BINS - 1, int(grasp.theta // (math.pi / ANGLE_BINS))),
+                      finger_lands_on_object(silhouette, scene.robot, grasp)) for i, grasp in enumerate(grasps)]
+
+
 def _world_mesh(scene: Scene) -> trimesh.Trimesh:
     """The object's mesh posed as it rests in the scene."""
     body = make_transform(quat_to_matrix(scene.object_quaternion), scene.object_position)

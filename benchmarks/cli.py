@@ -16,6 +16,7 @@ from typing import NoReturn
 from backends import BACKEND_NAMES
 from objects.catalog import OBJECT_NAMES, get_spec
 from objects.errors import HagbenchError
+from objects.executors import ExecutorChoice
 
 
 class UsageError(HagbenchError):
@@ -80,9 +81,23 @@ def add_run_options(
     parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help=f"{workers_help} (default: the number of cores, {os.cpu_count() or 1} here)")
+    parser.add_argument("--executor", default="local", help="where the parallel work runs: local (this machine's "
+                        "process pool, default) or dask (a dask.distributed cluster: README)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="with --executor dask: the cluster's scheduler (tcp://host:8786); without it the run "
+                             "starts a LocalCluster of --workers processes")
     if resumable:
         parser.add_argument("--resume", default=None, metavar="DIR",
                             help="finish an interrupted run in DIR (the run's own options are kept)")
     parser.add_argument("--no-rrd", action="store_true",
                         help=f"do not write {recording}" if recording is not None
                         else "accepted for every suite; this one writes no Rerun recording")
+
+
+def executor_choice(args: argparse.Namespace) -> ExecutorChoice:
+    """The run's executor (--executor, --scheduler), checked.
+
+    Raises:
+        ExecutorError: An unknown executor, or --scheduler without dask.
+    """
+    return ExecutorChoice(args.executor, args.scheduler)

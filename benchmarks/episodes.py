@@ -178,35 +178,50 @@ def attempt_grasp(
 
 
 @dataclass
-class ChosenGrasp:
-    """The first half of an attempt: where the object rests, what the policy saw and chose."""
+class View:
+    """What the robot sees before it chooses: where the object rests, the picture, the candidates."""
 
     world: WorldState
     position: np.ndarray
     quaternion: np.ndarray
     image: np.ndarray
     candidates: PatchSet
-    choice: GraspChoice
-    grasp: Grasp
-
-    def attempt(self, result: EpisodeResult, error: str = "") -> Attempt:
-        return Attempt(self.world, self.image, self.candidates, self.choice, result, error)
+    grasp_z: float
 
 
-def choose_grasp(protocol: Protocol, policy: GraspPolicy, world: WorldState, rng: np.random.Generator,
-                 training: bool, episode: int = 0) -> ChosenGrasp:
-    """Place the object, take the picture with the arm parked and choose a grasp (attempt_grasp's
-    arguments); nothing is executed yet."""
+def look(protocol: Protocol, policy: GraspPolicy, world: WorldState, rng: np.random.Generator) -> View:
+    """Place the object, take the picture with the arm parked, and sample the candidate patches."""
     backend = protocol.backend
     scene = backend.scene
     position, quaternion = resting_pose(scene.obj, (world.x, world.y), world.yaw)
     backend.place_object(position, quaternion)
     image = protocol.take_picture()
-    z = grasp_height(scene.robot)
-    candidates = policy.candidates(image, rng)
-    choice = policy.decide(candidates, rng, training=training, episode=episode, z_m=z)
-    return ChosenGrasp(world, np.asarray(position, dtype=float), np.asarray(quaternion, dtype=float), image,
-                  candidates, choice, Grasp(choice.x, choice.y, choice.theta, z))
+    return View(world, np.asarray(position, dtype=float), np.asarray(quaternion, dtype=float), image,
+                policy.candidates(image, rng), grasp_height(scene.robot))
+
+
+@dataclass
+class ChosenGrasp:
+    """The first half of an attempt: what the robot saw, and the grasp it chose."""
+
+    view: View
+    choice: GraspChoice
+
+    @property
+    def grasp(self) -> Grasp:
+        return Grasp(self.choice.x, self.choice.y, self.choice.theta, self.view.grasp_z)
+
+    def attempt(self, result: EpisodeResult, error: str = "") -> Attempt:
+        return Attempt(self.view.world, self.view.image, self.view.candidates, self.choice, result, error)
+
+
+def choose_grasp(protocol: Protocol, policy: GraspPolicy, world: WorldState, rng: np.random.Generator,
+                 training: bool, episode: int = 0) -> ChosenGrasp:
+    """Look (place the object, take the picture, sample the candidates) and let the policy choose
+    (attempt_grasp's arguments); nothing is executed yet."""
+    view = look(protocol, policy, world, rng)
+    return ChosenGrasp(view, policy.decide(view.candidates, rng, training=training, episode=episode,
+                                           z_m=view.grasp_z))
 
 
 def execute(protocol: Protocol, chosen: ChosenGrasp, trace: bool = False) -> Attempt:
@@ -348,7 +363,34 @@ def play_round(
     """
     started = time.perf_counter()
     hooks.grasping()
-    attempt = attempt_grasp(protocol, policy, world, policy_rng, training=training, episode=episode, trace=trace)
+    chosen = choose_grasp(protocol, policy, world, policy_rng, training=training, episode=episode)
+    return play_chosen(protocol, chosen, opponent, adversary_rng, alpha, episode, lift_index, hooks, trace,
+                       magnitudes, started)
+
+
+def play_chosen(
+    protocol: Protocol,
+    chosen: ChosenGrasp,
+    opponent: Adversary,
+    adversary_rng: np.random.Generator,
+    alpha: float,
+    episode: int,
+    lift_index: int,
+    hooks: RoundHooks = NO_HOOKS,
+    trace: bool = False,
+    magnitudes: PushMagnitudes | None = None,
+    started: float | None = None,
+) -> Round | None:
+    """The rest of play_round once the grasp is chosen (by a policy, or by an agent of its own):
+    execute it; if it lifted the object, the adversary may push once and learns from it.
+
+    Args:
+        chosen: The grasp and what the robot saw (choose_grasp, or look plus a choice).
+        started: When the round began (perf_counter), for its wall_s; None: now.
+        The others: as play_round's.
+    """
+    started = time.perf_counter() if started is None else started
+    attempt = execute(protocol, chosen, trace)
     if hooks.stopped():
         return None
     played = Round(episode, protocol.backend.scene.obj.name, attempt)
@@ -430,7 +472,7 @@ def evaluate(
         chosen = choose_grasp(protocol, policies[name], draw_world_state(rng, random_pose), rng, training=False)
         direction = PUSH_DIRECTIONS[int(rng.integers(len(PUSH_DIRECTIONS)))]
         store = game.outcomes if every_direction else None
-        key = None if store is None else store.key(protocol, chosen.position, chosen.quaternion, chosen.grasp,
+        key = None if store is None else store.key(protocol, chosen.view.position, chosen.view.quaternion, chosen.grasp,
                                                    magnitudes)
         stored = None if key is None else store.get(key)
         if stored is not None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import concurrent.futures
 import dataclasses
 import json
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -40,6 +41,7 @@ from benchmarks.episodes import Game, Round, evaluate
 from benchmarks.presets import study_preset, train_settings
 from benchmarks.pretrain import ensure_pretrained
 from benchmarks.records import EpisodeLog
+from benchmarks.shipping import Shipped, pack, unpack
 from benchmarks.stats import rate
 from benchmarks.study import USERS, StudyError, object_sessions
 from benchmarks.study_figures import figure_multi_object
@@ -48,6 +50,7 @@ from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoin
 from grasp_net.model import GRASP_CONFIG
 from grasp_net.train import make_optimizer
 from objects.catalog import OBJECT_NAMES
+from objects.executors import LOCAL, ExecutorChoice, SchedulerLost, open_executor, scheduler_lost
 from objects.files import write_atomic, write_json
 from objects.model import load_study_object
 from objects.processes import worker_pool
@@ -121,6 +124,18 @@ def _run_job(backend: str, condition: str, pretrained: Path, train_episodes: int
         game.close()
 
 
+def _run_job_shipped(backend: str, condition: str, start: Shipped, start_file: str, train_episodes: int,
+                     test_episodes: int, update_every: int, seed: int, logs: Shipped, run_name: str,
+                     learning_rate: float) -> tuple[dict, dict[str, bytes]]:
+    """_run_job on a worker that may be on another machine: from the shipped pretrained network and
+    logs, in a temporary folder; returns the entry and the run's files for the driver to write."""
+    with tempfile.TemporaryDirectory(prefix="hagbench-multi-") as folder:
+        run_dir = Path(folder) / run_name
+        entry = _run_job(backend, condition, start.land() / start_file, train_episodes, test_episodes, update_every,
+                         seed, logs.land(), run_dir, learning_rate)
+        return entry, pack(run_dir)
+
+
 class _MultiHooks(LoopHooks):
     """The experiment's side of Algorithm 1: the episode log and the training curve."""
 
@@ -182,6 +197,7 @@ def run_multi_object(
     echo: Callable[[str], None] | None = None,
     pretrained: dict[str, Path] | None = None,
     workers: int = 1,
+    executor: ExecutorChoice = LOCAL,
 ) -> dict:
     """Run the multi-object experiment in each engine and write results.json and results.md.
 
@@ -199,6 +215,8 @@ def run_multi_object(
         pretrained: Per engine, a pretrained checkpoint to start from instead of the cache's (e.g.
             the one a study pinned in its pretrained.json, so both experiments share one start).
         workers: Processes over the (engine, condition) runs; each builds its own engines.
+        executor: The local pool (default) or a dask cluster; on dask each run takes the
+            pretrained network and the logs with it and returns its files, written here.
 
     Returns:
         The results written to out/results.json.
@@ -238,7 +256,8 @@ def run_multi_object(
         f"{len(MULTI_CONDITIONS) * len(backends) - len(pending)} already recorded")
     for backend in sorted({b for b, _ in pending}):
         if backend not in pinned:
-            pinned[backend] = ensure_pretrained(backend, "baxter", train.pretrain, pretrain_dir, echo, workers).path
+            pinned[backend] = ensure_pretrained(backend, "baxter", train.pretrain, pretrain_dir, echo, workers,
+                                                executor).path
     results["pretrained"] = {b: str(start) for b, start in pinned.items()}
     jobs = {(b, c): (b, c, pinned[b], settings.multi_train_episodes, settings.multi_test_episodes,
                      settings.multi_update_every, seed, human_logs, out / f"{b}-{c}", train.learning_rate)
@@ -254,7 +273,24 @@ def run_multi_object(
         say(f"{backend}/{condition}: before {entry['before']['rate']:.0%}, after {entry['after']['rate']:.0%}")
 
     try:
-        if workers == 1:
+        if executor.is_dask and jobs:
+            logs = Shipped.of(resolve_logs_dir(None if human_logs is None else str(human_logs)))
+            starts = {b: Shipped.of(start.parent) for b, start in pinned.items()}
+            with open_executor(executor, workers) as pool:
+                futures = {pool.submit(_run_job_shipped, b, c, starts[b], pinned[b].name, *job[3:7], logs,
+                                       job[8].name, job[9]): (b, c) for (b, c), job in jobs.items()}
+                for future in concurrent.futures.as_completed(futures):
+                    backend, condition = futures[future]
+                    try:
+                        entry, files = future.result()
+                    except Exception as exc:
+                        if scheduler_lost(exc):
+                            raise SchedulerLost(f"lost the dask scheduler {executor.scheduler or ''}; the finished "
+                                                f"conditions are in {path}; continue with --resume") from None
+                        raise
+                    unpack(files, out / entry["run_dir"])
+                    finished(backend, condition, entry)
+        elif workers == 1:
             for (backend, condition), job in jobs.items():
                 finished(backend, condition, _run_job(*job))
         else:

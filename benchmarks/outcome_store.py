@@ -77,16 +77,12 @@ def protocol_fingerprint(protocol: Protocol) -> str:
     """Everything about a protocol that an episode's outcome depends on, besides the episode."""
     backend, scene = protocol.backend, protocol.backend.scene
     obj = scene.obj
-    parts = hashlib.sha256()
-    for part in obj.parts:
-        parts.update(np.ascontiguousarray(part.vertices, dtype=np.float64).tobytes())
-        parts.update(np.ascontiguousarray(part.faces, dtype=np.int64).tobytes())
     fields = {
         "backend": backend.name, "settings": repr(backend.settings), "source": _source_digest(),
         "robot": scene.robot.name, "base": [_exact(v) for v in np.asarray(scene.base).ravel()],
         "park_q": [_exact(v) for v in scene.park_q], "gripper_force_n": _exact(scene.gripper_force_n),
         "servo_s": _exact(scene.arm_servo_time_constant_s), "table": repr(scene.table),
-        "object": obj.name, "parts": parts.hexdigest(), "mass_kg": _exact(obj.mass_kg),
+        "object": obj.name, "parts": obj.parts_digest(), "mass_kg": _exact(obj.mass_kg),
         "inertia": [_exact(v) for v in obj.inertia_diag], "friction": _exact(obj.friction),
         "body_from_mesh": [_exact(v) for v in np.asarray(obj.body_from_mesh).ravel()],
         "timing": {name: _exact(v) for name, v in protocol.timing.to_json().items()},

@@ -13,6 +13,7 @@ outcome: the runner spreads them over worker processes and hands them back in ep
 from __future__ import annotations
 
 import concurrent.futures
+import contextlib
 import hashlib
 import json
 import math
@@ -39,9 +40,9 @@ from grasp_net.patches import DILATE_PX, N_PATCHES, NET_INPUT_PX, PATCH_SIZE_PX
 from grasp_net.policy import EpsilonSchedule, GraspPolicy
 from grasp_net.pretrain_objects import build_pretrain_objects
 from grasp_net.train import LEARNING_RATE, TrainingRecord, grasp_record, grasp_target, make_optimizer, update
+from objects.executors import LOCAL, ExecutorChoice, open_executor, shutdown
 from objects.files import cache_dir, write_json
 from objects.model import ObjectModel
-from objects.processes import worker_pool
 from objects.seeds import derived_seed, stream
 
 PRETRAIN_VERSION = 3
@@ -115,6 +116,7 @@ def ensure_pretrained(
     root: Path | None = None,
     echo: Callable[[str], None] | None = None,
     workers: int = 1,
+    executor: ExecutorChoice = LOCAL,
 ) -> Pretrained:
     """The pretrained network for these settings: read from the cache, or trained and cached.
 
@@ -125,6 +127,7 @@ def ensure_pretrained(
         root: Cache folder; default pretrain_cache_dir().
         echo: Receives progress lines.
         workers: Processes that run the pretraining episodes; the network does not depend on it.
+        executor: The local pool (default) or a dask cluster for those episodes.
 
     Returns:
         The checkpoint's path and its pretraining summary.
@@ -144,7 +147,7 @@ def ensure_pretrained(
             shutil.rmtree(folder)
         folder.mkdir(parents=True)
         summary = _pretrain(backend, robot, settings, folder, weights, cache_dir() / "pretrain-objects", echo,
-                            workers)
+                            workers, executor)
         write_json(summary_path, summary)
     return Pretrained(weights, summary, from_cache=False)
 
@@ -158,6 +161,7 @@ def _pretrain(
     objects_dir: Path,
     echo: Callable[[str], None] | None,
     workers: int = 1,
+    executor: ExecutorChoice = LOCAL,
 ) -> dict:
     started = time.perf_counter()
     built = build_pretrain_objects(settings.objects, objects_dir)
@@ -169,7 +173,7 @@ def _pretrain(
     records: list[TrainingRecord] = []
     curve: list[dict] = []
     lifted: list[bool] = []
-    with _PretrainRunner(backend, robot, built.objects, settings, workers) as runner:
+    with _PretrainRunner(backend, robot, built.objects, settings, workers, executor) as runner:
         before = runner.evaluate(model)
         with EpisodeLog(folder) as log:
             for first in range(0, settings.episodes, settings.episodes_per_update):
@@ -271,19 +275,38 @@ def _pretrain_evaluation(state: dict[str, np.ndarray], seed: int, indices: list[
     return lifted
 
 
+def _in_worker(init_args: tuple, run: Callable[[list[int]], list], chunk: list[int]) -> list:
+    """A pretraining task on a dask worker, which runs no initializer: it builds its engines on its
+    first task (and again if another pretraining's task comes)."""
+    key = (init_args[0], init_args[1], tuple(obj.parts_digest() for obj in init_args[2]), init_args[3])
+    if _PRETRAIN_WORKER.get("key") != key:
+        _pretrain_worker_close()
+        _pretrain_worker_init(*init_args)
+        _PRETRAIN_WORKER["key"] = key
+    return run(chunk)
+
+
 class _PretrainRunner:
-    """Runs pretraining episodes in this process (workers=1) or over spawned worker processes."""
+    """Runs pretraining episodes in this process (workers=1), over spawned worker processes, or
+    on a dask cluster."""
 
     def __init__(self, backend: str, robot: str, objects: list[ObjectModel], settings: PretrainSettings,
-                 workers: int) -> None:
+                 workers: int, executor: ExecutorChoice = LOCAL) -> None:
         self.settings = settings
         self.workers = workers
-        self.pool: concurrent.futures.ProcessPoolExecutor | None = None
-        init_args = (backend, robot, list(objects), settings.seed)
-        if workers == 1:
-            _pretrain_worker_init(*init_args)
+        self.pool: concurrent.futures.Executor | None = None
+        self._stack = contextlib.ExitStack()
+        self.init_args = (backend, robot, list(objects), settings.seed)
+        if executor.is_dask:
+            self.pool = self._stack.enter_context(open_executor(executor, workers))
+            self.dask = True
+        elif workers == 1:
+            _pretrain_worker_init(*self.init_args)
+            self.dask = False
         else:
-            self.pool = worker_pool(workers, _pretrain_worker_init, init_args)
+            self.pool = self._stack.enter_context(open_executor(executor, workers, _pretrain_worker_init,
+                                                                self.init_args))
+            self.dask = False
 
     def __enter__(self) -> _PretrainRunner:
         return self
@@ -292,12 +315,18 @@ class _PretrainRunner:
         if self.pool is None:
             _pretrain_worker_close()
         else:
-            self.pool.shutdown(wait=True, cancel_futures=True)
+            shutdown(self.pool, wait=True)
+        self._stack.close()
 
     def _map(self, run: Callable[[list[int]], list], items: list[int]) -> list:
         """`run` over chunks of `items`, here or in the pool; the results in the items' order."""
         chunks = [items[k:k + PRETRAIN_CHUNK] for k in range(0, len(items), PRETRAIN_CHUNK)]
-        parts = map(run, chunks) if self.pool is None else self.pool.map(run, chunks)
+        if self.pool is None:
+            parts = map(run, chunks)
+        elif self.dask:
+            parts = self.pool.map(partial(_in_worker, self.init_args, run), chunks)
+        else:
+            parts = self.pool.map(run, chunks)
         return [item for part in parts for item in part]
 
     def episodes(self, model: GraspNet, schedule: EpsilonSchedule,

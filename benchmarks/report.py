@@ -209,9 +209,12 @@ def build_results(run: dict, records: list[dict]) -> dict:
     results = {
         key: run[key] for key in ("suite", "backends", "robot", "seed", "preset", "settings", "versions")
     }
+    sets = run.get("candidate_sets")  # a --grasps run has its own count per object
     results["complete"] = all(
-        len(grouped.get((o, b), [])) == run["candidates"] for o in objects for b in backends
+        len(grouped.get((o, b), [])) == (len(sets[o]) if sets else run["candidates"]) for o in objects for b in backends
     )
+    if "grasps_file" in run:
+        results["grasps_file"] = run["grasps_file"]
     results["objects"] = {
         o: {b: object_summary(grouped.get((o, b), [])) for b in backends} for o in objects
     }

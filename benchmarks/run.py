@@ -9,6 +9,7 @@ unless --no-rrd, recording.rrd (benchmarks.recording) under --out, and prints th
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import sys
@@ -20,15 +21,17 @@ from pathlib import Path
 
 from backends import engine_settings, parse_backends, parse_setting
 from backends.planner import Grasp
-from backends.protocol import Timing
+from backends.protocol import Timing, grasp_height
 from backends.robot import ROBOTS
-from benchmarks.candidates import Candidate
-from benchmarks.cli import OneLineParser, UsageError, add_run_options, parse_object_names, run_main
+from backends.scene import make_scene
+from benchmarks.candidates import Candidate, candidates_from_grasps
+from benchmarks.cli import OneLineParser, UsageError, add_run_options, executor_choice, parse_object_names, run_main
+from benchmarks.grasps_file import GraspsFileError, read_grasps
 from benchmarks.presets import PROTOCOL_PRESETS, protocol_preset
 from benchmarks.recording import RECORDING_FILE, Recorder
 from benchmarks.records import RUN_FILE, read_episodes
 from benchmarks.report import build_results, results_markdown
-from benchmarks.suite import ObjectSource, Task, build_candidates, execute, pending_tasks
+from benchmarks.suite import ObjectSource, Task, build_candidates, execute, pending_tasks, portable
 from objects.catalog import OBJECT_NAMES
 from objects.files import write_atomic, write_json
 
@@ -61,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--robot", default="baxter", help="baxter (the arm, default) or gripper (floating gripper)")
     parser.add_argument("--candidates", type=int, default=None,
                         help="grasp candidates per object (default: the preset's)")
+    parser.add_argument("--grasps", default=None, metavar="FILE",
+                        help="your own grasps (CSV or JSON Lines: object, x, y, theta[, z]; README) in place of "
+                             "the seeded candidates; the run's objects are the ones the file names")
     parser.add_argument("--set", action="append", default=[], metavar="ENGINE.KEY=VALUE",
                         help="override an engine setting, e.g. --set mujoco.timestep_s=0.001 (repeatable; "
                              "each value is checked for type and range)")
@@ -89,19 +95,28 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
         raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
     if args.robot not in ROBOTS:
         raise UsageError(f"unknown robot {args.robot!r}; choose from {', '.join(ROBOTS)}")
+    if args.grasps is not None and args.candidates is not None:
+        raise UsageError("give either --grasps or --candidates: the file's rows are the candidates")
     candidates = protocol_preset(args.preset).candidates if args.candidates is None else args.candidates
     if candidates < 1:
         raise UsageError(f"--candidates must be at least 1, got {candidates}")
     if args.workers < 1:
         raise UsageError(f"--workers must be at least 1, got {args.workers}")
+    executor_choice(args)
     sources = _object_sources(args)
     overrides = _overrides(args.set, backends)
     settings = {b: engine_settings(b, overrides[b]) for b in backends}  # validates the overrides
     # Drawn before anything is written: this builds each object's scene, which refuses an object
     # that does not fit the workspace.
-    candidate_sets = {
-        s.name: [_candidate_json(c) for c in build_candidates(s, args.robot, candidates, args.seed)] for s in sources
-    }
+    if args.grasps is None:
+        candidate_sets = {
+            s.name: [_candidate_json(c) for c in build_candidates(s, args.robot, candidates, args.seed)]
+            for s in sources
+        }
+    else:
+        candidate_sets = _grasp_candidates(Path(args.grasps), sources, args.robot)
+        sources = [s for s in sources if s.name in candidate_sets]
+        candidates = max(len(c) for c in candidate_sets.values())
     out = Path(args.out) if args.out else Path("runs") / (
         datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{args.backend}"
     )
@@ -130,6 +145,8 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
         # Names the run's Rerun recording, so that a resumed session adds to the same one.
         "recording_id": str(uuid.uuid4()),
     }
+    if args.grasps is not None:
+        run["grasps_file"] = {"path": args.grasps, "sha256": hashlib.sha256(Path(args.grasps).read_bytes()).hexdigest()}
     run["candidate_sets"] = candidate_sets
     write_json(out / RUN_FILE, run)
     return run, out
@@ -164,6 +181,17 @@ def _object_sources(args: argparse.Namespace) -> list[ObjectSource]:
         source.load()  # validates the file and fills the decomposition cache before any worker starts
         return [source]
     return [ObjectSource(name) for name in parse_object_names(args.objects)]
+
+
+def _grasp_candidates(path: Path, sources: list[ObjectSource], robot: str) -> dict[str, list[dict]]:
+    """The candidate sets of a --grasps file: its rows, by object, checked before anything runs."""
+    scenes = {s.name: make_scene(robot, s.load()) for s in sources}
+    try:
+        grasps = read_grasps(path, tuple(scenes), {name: grasp_height(scene.robot) for name, scene in scenes.items()})
+    except GraspsFileError as exc:
+        raise UsageError(str(exc)) from None
+    return {name: [_candidate_json(c) for c in candidates_from_grasps(scenes[name], grasps[name])]
+            for name in scenes if name in grasps}
 
 
 def _candidate_json(candidate: Candidate) -> dict:
@@ -201,7 +229,8 @@ def _refuse_conflicts(directory: str, given: dict, run: dict) -> None:
 
     for flag, key, theirs in (("--suite", "suite", run.get("suite", "protocol")), ("--robot", "robot", run["robot"]),
                               ("--seed", "seed", run["seed"]), ("--preset", "preset", run["preset"]),
-                              ("--candidates", "candidates", run["candidates"])):
+                              ("--candidates", "candidates", run["candidates"]),
+                              ("--grasps", "grasps", run.get("grasps_file", {}).get("path"))):
         if key in given:
             compare(flag, given[key], theirs)
     if "backend" in given:
@@ -231,7 +260,8 @@ def _refuse_conflicts(directory: str, given: dict, run: dict) -> None:
 
 
 def _tasks(run: dict, trace: bool) -> list[Task]:
-    sources = {s["name"]: ObjectSource(**s) for s in run["object_sources"]}
+    # Portable: each task carries its mesh's bytes and parts digest, for a worker on another machine.
+    sources = {s["name"]: portable(ObjectSource(**s)) for s in run["object_sources"]}
     timing = Timing.from_json(run.get("timing"))
     tasks = []
     for backend in run["backends"]:
@@ -292,7 +322,8 @@ def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder 
     workers = max(1, min(args.workers, len(tasks))) if tasks else 1
     try:
         with tqdm(total=len(tasks), unit="ep", desc="episodes", file=sys.stderr) as bar:
-            execute(tasks, out, workers, bar, on_output=recorder.add if recorder is not None else None)
+            execute(tasks, out, workers, bar, on_output=recorder.add if recorder is not None else None,
+                    executor=executor_choice(args))
     except KeyboardInterrupt:
         print(f"\ninterrupted: finished episodes are in {out / 'episodes.jsonl'}; "
               f"continue with --resume {out}", file=sys.stderr)

@@ -19,8 +19,11 @@ Sizes (STUDY_PRESETS) were chosen from measured run times; see the presets' comm
 from __future__ import annotations
 
 import concurrent.futures
+import hashlib
 import json
+import shutil
 import statistics
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -32,9 +35,11 @@ from adversaries.log_reader import read_human_logs, resolve_logs_dir
 from backends import BACKEND_NAMES, BackendError
 from backends.pushes import DIRECTION_NAMES, PushMagnitudes
 from benchmarks.calibrate import CalibrationSettings, calibrate, calibration_markdown, magnitudes_of
+from benchmarks.outcome_store import OUTCOMES_FOLDER
 from benchmarks.presets import StudyPreset, study_preset, train_settings
 from benchmarks.pretrain import Pretrained, ensure_pretrained
 from benchmarks.records import read_episodes
+from benchmarks.shipping import Shipped, pack, unpack
 from benchmarks.stats import mean_rate, rate
 from benchmarks.study_figures import write_study_figures
 from benchmarks.study_stats import analyse_study, statistics_markdown
@@ -42,12 +47,14 @@ from benchmarks.train_suite import (
     PRETRAINED,
     TrainSuiteError,
     condition_key,
+    merge_results,
     run_pretrained_test,
     run_train_suite,
 )
 from objects.catalog import OBJECT_NAMES, get_spec
 from objects.errors import HagbenchError
-from objects.files import write_atomic, write_json
+from objects.executors import LOCAL, ExecutorChoice, SchedulerLost, open_executor, scheduler_lost
+from objects.files import cache_dir, write_atomic, write_json
 from objects.processes import worker_pool
 
 USERS = 5
@@ -183,8 +190,66 @@ def _run_task(task: Task, preset: StudyPreset, runs_dir: Path, human_logs: Path 
     return task.key, _summarise_run(entry, runs_dir)
 
 
+def _run_shipped(task: Task, preset: StudyPreset, start: Shipped, start_file: str, start_summary: dict,
+                 logs: Shipped | None, store: str) -> tuple[str, dict, dict[str, bytes]]:
+    """Run one task on a worker that may be on another machine: from the shipped pretrained
+    network and human logs, in a temporary folder, with the outcome store of this machine's
+    cache; returns the run's entry and its files, for the driver to write."""
+    pretrained = Pretrained(start.land() / start_file, start_summary, from_cache=True)
+    logs_dir = None if logs is None else logs.land()
+    with tempfile.TemporaryDirectory(prefix="hagbench-run-") as folder:
+        runs = Path(folder)
+        common = {"seed": task.seed, "out": runs, "pretrained": pretrained, "push_magnitudes": task.magnitudes,
+                  "store_outcomes": cache_dir() / OUTCOMES_FOLDER / store, **_settings_args(preset)}
+        if task.adversary == PRETRAINED:
+            entry = run_pretrained_test(task.backend, task.object_name, **common)
+        else:
+            entry = run_train_suite(task.backend, task.object_name, task.adversary, logs_dir=logs_dir, **common)
+        return task.key, entry, pack(runs / entry["run_dir"])
+
+
+def _land_run(runs_dir: Path, entry: dict, files: dict[str, bytes], start: Pretrained) -> dict:
+    """The driver's side of a shipped run: write its files and its entry (with the driver's own
+    path of the pretrained network, as a local run records it)."""
+    run_dir = runs_dir / entry["run_dir"]
+    if run_dir.exists():
+        shutil.rmtree(run_dir)
+    unpack(files, run_dir)
+    entry["pretrained"]["checkpoint"] = str(start.path)
+    merge_results(runs_dir, entry["condition"], entry)
+    return _summarise_run(entry, runs_dir)
+
+
+def _run_on_dask(pending: list[Task], settings: StudyPreset, runs_dir: Path, human_logs: Path | None,
+                 pretrained: dict[str, Pretrained], executor: ExecutorChoice, workers: int, done: dict,
+                 failed: dict, bar) -> None:
+    """The pending runs on a dask cluster; each finished run is written here as it comes back."""
+    starts = {b: Shipped.of(p.path.parent) for b, p in pretrained.items()}
+    logs = Shipped.of(resolve_logs_dir(None if human_logs is None else str(human_logs)))
+    store = hashlib.sha256(str(runs_dir.resolve()).encode()).hexdigest()[:16]
+    with open_executor(executor, workers) as pool:
+        futures = {pool.submit(_run_shipped, task, settings, starts[task.backend], pretrained[task.backend].path.name,
+                               pretrained[task.backend].summary, logs, store): task for task in pending}
+        for future in concurrent.futures.as_completed(futures):
+            task = futures[future]
+            try:
+                key, entry, files = future.result()
+            except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the others go on
+                if scheduler_lost(exc):
+                    raise SchedulerLost(f"lost the dask scheduler {executor.scheduler or ''} with "
+                                        f"{len(futures) - len(done)} runs unfinished; the finished ones are in "
+                                        f"{runs_dir}; continue with --resume") from None
+                failed[task.key] = f"{type(exc).__name__}: {exc}"
+                bar.update()
+                continue
+            done[key] = _land_run(runs_dir, entry, files, pretrained[task.backend])
+            bar.set_postfix_str(key)
+            bar.update()
+
+
 def _pin_pretrained(out: Path, backends: tuple[str, ...], pretrain, pretrain_dir: Path | None, resume: bool,
-                    echo: Callable[[str], None] | None, workers: int) -> dict[str, Pretrained]:
+                    echo: Callable[[str], None] | None, workers: int,
+                    executor: ExecutorChoice = LOCAL) -> dict[str, Pretrained]:
     """The pretrained network of each engine: the recorded one when resuming, else the cache's."""
     path = out / PINNED_FILE
     recorded = {}
@@ -200,7 +265,7 @@ def _pin_pretrained(out: Path, backends: tuple[str, ...], pretrain, pretrain_dir
         if weights.exists() and summary.exists():
             pinned[backend] = Pretrained(weights, json.loads(summary.read_text()), from_cache=True)
         else:
-            pinned[backend] = ensure_pretrained(backend, "baxter", pretrain, pretrain_dir, echo, workers)
+            pinned[backend] = ensure_pretrained(backend, "baxter", pretrain, pretrain_dir, echo, workers, executor)
     recorded.update({b: {"checkpoint": str(p.path)} for b, p in pinned.items()})
     write_json(path, recorded)
     return pinned
@@ -244,6 +309,7 @@ def run_study(
     report_only: bool = False,
     push_magnitudes: str = "calibrated",
     calibration_cache: Path | None = None,
+    executor: ExecutorChoice = LOCAL,
 ) -> dict:
     """Run the study: every condition on every object in each engine; write results and figures.
 
@@ -263,6 +329,10 @@ def run_study(
         push_magnitudes: "calibrated": calibrate every object's pushes in each engine first
             (benchmarks.calibrate, cached) and push with those; "study": the study's magnitudes.
         calibration_cache: Cache folder of calibrations; default the project cache.
+        executor: The local pool (default) or a dask cluster for the runs, the calibration and
+            the pretraining. On dask each run takes the pretrained network and the human logs
+            with it and returns its files, which this process writes (only it writes out/);
+            a run that fails every time is listed in results.json's failed_runs.
 
     Returns:
         The results written to out/results.json.
@@ -294,7 +364,7 @@ def run_study(
     if push_magnitudes == "calibrated":
         say(f"calibrating the pushes (or reading the cached calibration) for {', '.join(backends)}")
         calibration = calibrate(backends, OBJECT_NAMES, CalibrationSettings(settings.calibration_lifts, seed),
-                                workers, calibration_cache, echo)
+                                workers, calibration_cache, echo, executor)
         forces = {(o, b): magnitudes_of(calibration, o, b) for o in OBJECT_NAMES for b in backends}
     else:
         forces = {(o, b): PushMagnitudes.study(get_spec(o).push_force_n, get_spec(o).push_down_force_n)
@@ -303,7 +373,7 @@ def run_study(
     say(f"pretraining (or reading the cached or recorded network) for {', '.join(backends)}")
     tick = time.perf_counter()
     pretrained = _pin_pretrained(out, backends, train_settings(**_settings_args(settings)).pretrain,
-                                 pretrain_dir, resume, echo, workers)
+                                 pretrain_dir, resume, echo, workers, executor)
     pretrain_s = round(time.perf_counter() - tick, 2)
     done = _recorded_runs(runs_dir, settings, pretrained, tasks) if resume else {}
     pending = [] if report_only else [task for task in tasks if task.key not in done]
@@ -311,8 +381,11 @@ def run_study(
 
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(pending), desc=f"study {preset}", unit="run",
                disable=not progress, dynamic_ncols=True)
+    failed: dict[str, str] = {}
     try:
-        if workers == 1:
+        if executor.is_dask and pending:
+            _run_on_dask(pending, settings, runs_dir, human_logs, pretrained, executor, workers, done, failed, bar)
+        elif workers == 1:
             for task in pending:
                 bar.set_postfix_str(task.key)
                 key, summary = _run_task(task, settings, runs_dir, human_logs, pretrained[task.backend])
@@ -331,6 +404,7 @@ def run_study(
         bar.close()
 
     results = build_study_results(tasks, done, settings, preset, backends, seed, sessions)
+    results["failed_runs"] = failed
     results["push_magnitudes"] = push_magnitudes
     results["calibration"] = calibration
     results["snatch_rates"] = snatch_rates(results, read_human_logs(resolve_logs_dir(
@@ -565,6 +639,8 @@ def study_markdown(results: dict) -> str:
     if not results.get("complete", True):
         lines += [f"**Partial:** {len(results['missing_runs'])} runs are not recorded yet; their cells read n/a "
                   "(or pool fewer seeds), and the statistics use the recorded runs only.", ""]
+        lines += [f"- failed: {key}: {why}" for key, why in results.get("failed_runs", {}).items()]
+        lines += [""] if results.get("failed_runs") else []
     for backend in results["backends"]:
         lines += [f"## {backend}", "", *_table(results, backend), "",
                   f"The final checkpoint (batch {s['batches']}) instead of the selected one:", "",

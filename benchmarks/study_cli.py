@@ -13,7 +13,7 @@ from pathlib import Path
 
 from adversaries.log_reader import resolve_logs_dir
 from backends import parse_backends
-from benchmarks.cli import OneLineParser, UsageError, add_run_options, run_main
+from benchmarks.cli import OneLineParser, UsageError, add_run_options, executor_choice, run_main
 from benchmarks.multi_object import run_multi_object
 from benchmarks.presets import PRESET_NAMES
 from benchmarks.study import PUSH_MAGNITUDE_CHOICES, run_study
@@ -44,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    executor = executor_choice(args)
     if args.suite not in SUITES:
         raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
     backends = parse_backends(args.backend)
@@ -54,10 +55,10 @@ def _main(argv: list[str] | None = None) -> int:
     echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
     if args.suite == "study":
         run_study(backends, args.preset, out, seed=args.seed, human_logs=logs, resume=args.resume is not None,
-                  workers=args.workers, echo=echo, push_magnitudes=args.push_magnitudes)
+                  workers=args.workers, echo=echo, push_magnitudes=args.push_magnitudes, executor=executor)
     else:
         run_multi_object(backends, args.preset, out, seed=args.seed, human_logs=logs,
-                         resume=args.resume is not None, workers=args.workers, echo=echo)
+                         resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor)
     print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)
     return 0
 

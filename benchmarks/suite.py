@@ -7,12 +7,13 @@ what is there; a worker that dies has its episodes run again; Ctrl-C leaves a re
 
 from __future__ import annotations
 
+import hashlib
 import signal
 import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,8 +24,19 @@ from backends.scene import make_scene
 from benchmarks.candidates import Candidate, make_candidates
 from benchmarks.records import EpisodeLog, read_episodes
 from benchmarks.trace import Track, pack
+from objects.errors import ObjectError
+from objects.executors import (
+    LOCAL,
+    ExecutorChoice,
+    SchedulerLost,
+    open_executor,
+    scheduler_lost,
+    shutdown,
+    worker_killed,
+    worker_name,
+)
+from objects.files import cache_dir, write_bytes_atomic
 from objects.model import ObjectModel, load_mesh_object, load_study_object
-from objects.processes import worker_pool
 from objects.seeds import derived_seed
 
 # A task whose worker died this many times is recorded as failed instead of run again.
@@ -33,19 +45,74 @@ MAX_TASK_ATTEMPTS = 3
 
 @dataclass(frozen=True)
 class ObjectSource:
-    """Where an object comes from: a study object's name, or a user's mesh file."""
+    """Where an object comes from: a study object's name, or a user's mesh file.
+
+    A task carries its source to a worker that may run on another machine (benchmarks.run
+    --executor dask), so a portable source (`portable`) also carries the mesh file's bytes and
+    the collision parts' digest: the worker rebuilds the object from them (CoACD, cached there)
+    and refuses to run if its parts differ from the driver's.
+
+    Attributes:
+        name: The object's name.
+        mesh_path: The user's mesh file, as the driver sees it; None for a study object.
+        scale: Scale applied to the mesh.
+        mass_kg: The mesh's mass; None takes the default.
+        mesh_data: The mesh file's bytes, for a worker that cannot read mesh_path.
+        parts_sha256: ObjectModel.parts_digest() of the driver's object.
+    """
 
     name: str
     mesh_path: str | None = None
     scale: float = 1.0
     mass_kg: float | None = None
+    mesh_data: bytes | None = field(default=None, repr=False)
+    parts_sha256: str | None = None
 
     def load(self) -> ObjectModel:
+        """The object; with parts_sha256, checked against the driver's.
+
+        Raises:
+            ObjectError: If the object cannot be built, or its parts differ from the driver's.
+        """
+        obj = self._build()
+        if self.parts_sha256 is not None and obj.parts_digest() != self.parts_sha256:
+            raise ObjectError(f"object {self.name!r}: this worker's collision parts differ from the driver's "
+                              f"(digest {obj.parts_digest()[:12]}, expected {self.parts_sha256[:12]}): "
+                              "another version of hagbench, coacd or the mesh")
+        return obj
+
+    def _build(self) -> ObjectModel:
         if self.mesh_path is None:
             return load_study_object(self.name)
+        path = self._local_mesh()
         if self.mass_kg is None:
-            return load_mesh_object(self.mesh_path, self.scale)
-        return load_mesh_object(self.mesh_path, self.scale, self.mass_kg)
+            return load_mesh_object(path, self.scale)
+        return load_mesh_object(path, self.scale, self.mass_kg)
+
+    def _local_mesh(self) -> str:
+        """mesh_path if it holds the carried bytes (or none were carried), else a copy of the
+        bytes in this machine's cache, under the file's own name."""
+        if self.mesh_data is None:
+            return self.mesh_path
+        digest = hashlib.sha256(self.mesh_data).hexdigest()
+        local = Path(self.mesh_path)
+        try:
+            if local.is_file() and hashlib.sha256(local.read_bytes()).hexdigest() == digest:
+                return str(local)
+        except OSError:
+            pass
+        copy = cache_dir() / "meshes" / digest / local.name
+        if not copy.is_file():
+            write_bytes_atomic(copy, self.mesh_data)
+        return str(copy)
+
+
+
+def portable(source: ObjectSource) -> ObjectSource:
+    """The source with what a worker on another machine needs: the mesh's bytes and the parts' digest."""
+    data = None if source.mesh_path is None else Path(source.mesh_path).read_bytes()
+    plain = replace(source, mesh_data=data, parts_sha256=None)
+    return replace(plain, parts_sha256=plain.load().parts_digest())
 
 
 @dataclass(frozen=True)
@@ -139,6 +206,7 @@ def run_task(task: Task) -> TaskOutput:
         record.update(grasp_success=False, reason="sim_unstable", error=f"{type(exc).__name__}: {exc}",
                       pushes={}, sim_steps=protocol.sim_steps, diagnostics=None)
     record["wall_s"] = time.perf_counter() - started
+    record["worker"] = worker_name()
     if result is None or result.trace is None:
         return TaskOutput(record, image=None if result is None else result.image)
     links = [link.name for link in protocol.backend.scene.robot.links]
@@ -170,60 +238,72 @@ def execute(
     workers: int,
     progress_bar=None,
     on_output: Callable[[TaskOutput], None] | None = None,
+    executor: ExecutorChoice = LOCAL,
 ) -> Progress:
-    """Run `tasks` on `workers` processes, appending each record as it arrives.
+    """Run `tasks` on `workers` processes (or a dask cluster), appending each record as it arrives.
 
-    `on_output`, if given, also receives every finished episode (with its trace, for tasks that
-    asked for one), in the parent process, after its record is in the log.
+    Only this process writes episodes.jsonl. `on_output`, if given, also receives every finished
+    episode (with its trace, for tasks that asked for one), here, after its record is in the log.
 
-    A pool whose worker dies is rebuilt and its unfinished tasks are submitted again, up to
-    MAX_TASK_ATTEMPTS times each; after that the episode is recorded with reason worker_died.
+    A local pool whose worker dies is rebuilt and its unfinished tasks are submitted again, up to
+    MAX_TASK_ATTEMPTS times each; after that the episode is recorded with reason worker_died. On
+    dask the scheduler runs a dead worker's tasks again elsewhere (and gives up, KilledWorker,
+    after its own bound: recorded as worker_died). A task that raises is recorded as failed
+    (reason task_failed, with its error) once its retries are spent.
+
+    Raises:
+        SchedulerLost: If the dask scheduler goes away; every finished episode is in the log.
     """
     progress = Progress()
     attempts = {t.key: 0 for t in tasks}
     remaining = list(tasks)
     started = time.perf_counter()
+
+    def finish(log: EpisodeLog, task: Task, output: TaskOutput) -> None:
+        log.append(output.record)
+        if on_output is not None:
+            on_output(output)
+        remaining.remove(task)
+        progress.done += 1
+        if progress_bar is not None:
+            progress_bar.update(1)
+
     with EpisodeLog(run_dir) as log:
         while remaining:
             for task in remaining:
                 attempts[task.key] += 1
             broken = False
-            executor = worker_pool(workers, _worker_init)
-            try:
-                futures = {executor.submit(run_task, t): t for t in remaining}
-                unfinished = set(futures)
-                while unfinished:
-                    finished, unfinished = wait(unfinished, return_when=FIRST_COMPLETED)
-                    for future in finished:
-                        task = futures[future]
-                        try:
-                            output = future.result()
-                        except BrokenProcessPool:
-                            broken = True
-                            continue
-                        log.append(output.record)
-                        if on_output is not None:
-                            on_output(output)
-                        remaining.remove(task)
-                        progress.done += 1
-                        if progress_bar is not None:
-                            progress_bar.update(1)
-            except KeyboardInterrupt:
-                executor.shutdown(wait=False, cancel_futures=True)
-                raise
-            finally:
-                executor.shutdown(wait=not broken, cancel_futures=True)
+            with open_executor(executor, workers, _worker_init) as pool:
+                try:
+                    futures = {pool.submit(run_task, t): t for t in remaining}
+                    unfinished = set(futures)
+                    while unfinished:
+                        finished, unfinished = wait(unfinished, return_when=FIRST_COMPLETED)
+                        for future in finished:
+                            task = futures[future]
+                            try:
+                                output = future.result()
+                            except BrokenProcessPool:
+                                broken = True
+                                continue
+                            except Exception as exc:  # noqa: BLE001 - a failed task is recorded, not fatal
+                                if scheduler_lost(exc):
+                                    raise SchedulerLost(
+                                        f"lost the dask scheduler {executor.scheduler or ''} with "
+                                        f"{len(remaining)} episodes unfinished; the {progress.done} finished ones "
+                                        f"are in {log.path}; continue with --resume {run_dir}") from None
+                                output = TaskOutput(_failed_record(task, exc))
+                            finish(log, task, output)
+                except KeyboardInterrupt:
+                    shutdown(pool)
+                    raise
+                if broken:
+                    shutdown(pool)
             if broken:
                 progress.failed_workers += 1
                 progress.retried += len(remaining)
                 for task in [t for t in remaining if attempts[t.key] >= MAX_TASK_ATTEMPTS]:
-                    log.append(_worker_died_record(task))
-                    if on_output is not None:
-                        on_output(TaskOutput(_worker_died_record(task)))
-                    remaining.remove(task)
-                    progress.done += 1
-                    if progress_bar is not None:
-                        progress_bar.update(1)
+                    finish(log, task, TaskOutput(_worker_died_record(task)))
     progress.wall_s = time.perf_counter() - started
     return progress
 
@@ -246,3 +326,10 @@ def _worker_died_record(task: Task) -> dict:
         **_record_header(task), "grasp_success": False, "reason": "worker_died", "pushes": {},
         "sim_steps": 0, "diagnostics": None, "wall_s": 0.0,
     }
+
+
+def _failed_record(task: Task, exc: BaseException) -> dict:
+    """The record of a task that could not run: its workers kept dying, or it raised every time."""
+    if worker_killed(exc):
+        return _worker_died_record(task)
+    return {**_worker_died_record(task), "reason": "task_failed", "error": f"{type(exc).__name__}: {exc}"}

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from adversaries.factory import ADVERSARY_CHOICES
 from backends import parse_backends
-from benchmarks.cli import OneLineParser, UsageError, add_run_options, run_main
+from benchmarks.cli import OneLineParser, UsageError, add_run_options, executor_choice, run_main
 from benchmarks.presets import PRESET_NAMES
 from benchmarks.train_suite import run_train_suite
 from objects.catalog import OBJECT_NAMES
@@ -55,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    executor = executor_choice(args)
     backends = parse_backends(args.backend)
     if args.workers < 1:
         raise UsageError(f"--workers must be at least 1, got {args.workers}")
@@ -83,6 +84,7 @@ def _main(argv: list[str] | None = None) -> int:
             pretrain_dir=None if args.pretrain_cache is None else Path(args.pretrain_cache),
             echo=lambda line: print(line, file=sys.stderr),
             pretrain_workers=args.workers,
+            pretrain_executor=executor,
         )
         print(f"wrote {out / 'results.json'}", file=sys.stderr)
     return 0

@@ -54,6 +54,7 @@ from grasp_net.model import GRASP_CONFIG
 from grasp_net.train import make_optimizer
 from objects.catalog import get_spec
 from objects.errors import HagbenchError
+from objects.executors import LOCAL, ExecutorChoice, worker_name
 from objects.files import write_json
 from objects.model import load_study_object
 
@@ -110,7 +111,8 @@ def run_train_suite(
     pretrained: Pretrained | None = None,
     pretrain_workers: int = 1,
     push_magnitudes: PushMagnitudes | None = None,
-    store_outcomes: bool = True,
+    store_outcomes: bool | Path = True,
+    pretrain_executor: ExecutorChoice = LOCAL,
 ) -> dict:
     """Run one condition: pretraining (cached), Algorithm 1, early stopping, and the test protocol.
 
@@ -143,10 +145,13 @@ def run_train_suite(
             pins one start for all its runs, even if the code, and so the cache key, changes
             while it runs).
         pretrain_workers: Processes for the pretraining, if it has to run.
+        pretrain_executor: Where those processes run (the local pool or a dask cluster); the
+            condition itself runs in this process.
         push_magnitudes: The pushes' forces in training, validation and test; None takes the
             object's study magnitudes.
-        store_outcomes: Keep the validation and test episodes' outcomes in out/outcomes/ and
-            reuse those already there (benchmarks.outcome_store: the results are the same).
+        store_outcomes: Keep the validation and test episodes' outcomes in out/outcomes/ (or in
+            the folder given) and reuse those already there (benchmarks.outcome_store: the
+            results are the same); False keeps none.
 
     Returns:
         The condition's results entry (as written to results.json).
@@ -177,7 +182,8 @@ def run_train_suite(
 
     # 2. Pretrain.
     if pretrained is None:
-        pretrained = ensure_pretrained(backend, robot, settings.pretrain, pretrain_dir, echo, pretrain_workers)
+        pretrained = ensure_pretrained(backend, robot, settings.pretrain, pretrain_dir, echo, pretrain_workers,
+                                       pretrain_executor)
     pretrain_s = time.perf_counter() - started
     say(f"{key}: pretrained network {'from cache' if pretrained.from_cache else 'trained'} ({pretrained.path})")
 
@@ -185,7 +191,7 @@ def run_train_suite(
         shutil.rmtree(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True)
     game = Game.single(Protocol(make_backend(backend, scene)), alpha, push_magnitudes,
-                       OutcomeStore(Path(out) / OUTCOMES_FOLDER) if store_outcomes else None)
+                       _outcome_store(out, store_outcomes))
     wall: dict[str, float] = {"pretrain": pretrain_s}
     try:
         with EpisodeLog(run_dir) as log:
@@ -208,6 +214,7 @@ def run_train_suite(
     wall["total"] = time.perf_counter() - started
     entry = {
         "condition": key,
+        "worker": worker_name(),
         "backend": backend,
         "object": object_name,
         "adversary": adversary,
@@ -238,7 +245,7 @@ def run_train_suite(
         "wall_s": {name: round(seconds, 2) for name, seconds in wall.items()},
     }
     # 6. Write.
-    _merge_results(Path(out), key, entry)
+    merge_results(Path(out), key, entry)
     say(f"{key}: test before {_percent(entry['test']['before'])}, after {_percent(entry['test']['after'])} "
         f"(checkpoint batch-{chosen})")
     return entry
@@ -262,7 +269,7 @@ def run_pretrained_test(
     batches: int | None = None,
     episodes_per_batch: int | None = None,
     validation_episodes: int | None = None,
-    store_outcomes: bool = True,
+    store_outcomes: bool | Path = True,
 ) -> dict:
     """The test protocol on the pretrained network itself, with no fine-tuning: the study's
     "pretrained" row, on the same test episodes as every condition run with this seed.
@@ -289,14 +296,15 @@ def run_pretrained_test(
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True)
     game = Game.single(Protocol(make_backend(backend, scene)), obj.alpha, push_magnitudes,
-                       OutcomeStore(Path(out) / OUTCOMES_FOLDER) if store_outcomes else None)
+                       _outcome_store(out, store_outcomes))
     try:
         with EpisodeLog(run_dir) as log:
             test = run_test(game, pretrained.path, seed, settings, False, log, 0)
     finally:
         game.close()
     entry = {
-        "condition": key, "backend": backend, "object": object_name, "adversary": PRETRAINED, "seed": seed,
+        "condition": key, "worker": worker_name(), "backend": backend, "object": object_name,
+        "adversary": PRETRAINED, "seed": seed,
         "robot": robot, "preset": preset, "settings": asdict(settings),
         "pretrained": {"checkpoint": str(pretrained.path), "from_cache": pretrained.from_cache},
         "push_magnitudes": game.magnitudes_of(object_name).to_json(),
@@ -306,7 +314,7 @@ def run_pretrained_test(
         "run_dir": str(run_dir.relative_to(out)),
         "wall_s": {"test": round(time.perf_counter() - started, 2), "total": round(time.perf_counter() - started, 2)},
     }
-    _merge_results(Path(out), key, entry)
+    merge_results(Path(out), key, entry)
     return entry
 
 
@@ -433,7 +441,13 @@ def select(
             "per_checkpoint": per_checkpoint, "chosen_batch": chosen}
 
 
-def _merge_results(out: Path, key: str, entry: dict) -> None:
+def _outcome_store(out: Path, store_outcomes: bool | Path) -> OutcomeStore | None:
+    if store_outcomes is False:
+        return None
+    return OutcomeStore(Path(out) / OUTCOMES_FOLDER if store_outcomes is True else Path(store_outcomes))
+
+
+def merge_results(out: Path, key: str, entry: dict) -> None:
     """Put one condition's entry into out/results.json, keeping the other conditions there."""
     path = out / "results.json"
     with locked(out / ".results.lock"):

@@ -24,6 +24,7 @@ from backends.camera import TopDownCamera
 from grasp_net.model import score_patches
 from grasp_net.patches import (
     DILATE_PX,
+    N_ANGLE_BINS,
     N_PATCHES,
     NET_INPUT_PX,
     PATCH_SIZE_PX,
@@ -212,16 +213,47 @@ class GraspPolicy:
         scores = score_patches(self.model, candidates.patches)
         epsilon = self.schedule.epsilon(episode) if training else 0.0
         patch_index, angle_bin, explored = choose_from_scores(scores, epsilon, rng, self.schedule.top_k)
+        return self.choice_at(candidates, patch_index, angle_bin, z_m, scores, explored)
+
+    def choice_at(
+        self,
+        candidates: PatchSet,
+        patch_index: int,
+        angle_bin: int,
+        z_m: float = 0.0,
+        scores: np.ndarray | None = None,
+        explored: bool = False,
+    ) -> GraspChoice:
+        """The grasp of one (patch, angle bin) of the candidates, whoever chose it.
+
+        Args:
+            candidates: The decision's patches.
+            patch_index: Row of the chosen patch.
+            angle_bin: The chosen angle bin, 0..17.
+            z_m: Height of the plane the grasp point is back-projected onto, metres.
+            scores: The score matrix the choice came from; None (a choice made without the
+                network) records NaN scores.
+            explored: Whether an exploratory draw made the choice.
+
+        Raises:
+            ValueError: If the patch or the bin is out of range.
+        """
+        if not 0 <= patch_index < len(candidates):
+            raise ValueError(f"patch index must lie in [0, {len(candidates)}), got {patch_index}")
+        if not 0 <= angle_bin < N_ANGLE_BINS:
+            raise ValueError(f"angle bin must lie in [0, {N_ANGLE_BINS}), got {angle_bin}")
+        if scores is None:
+            scores = np.full((len(candidates), N_ANGLE_BINS), np.nan, dtype=np.float32)
         row, col = (int(v) for v in candidates.centres_rc[patch_index])
         x, y = patch_centre_to_table(self.camera, row, col, z_m)
         return GraspChoice(
-            patch_index=patch_index,
-            angle_bin=angle_bin,
+            patch_index=int(patch_index),
+            angle_bin=int(angle_bin),
             row=row,
             col=col,
             x=float(x),
             y=float(y),
-            theta=bin_to_angle(angle_bin),
+            theta=bin_to_angle(int(angle_bin)),
             scores=scores,
             explored=explored,
         )

@@ -12,6 +12,7 @@ through CoACD's manifold pre-pass, and takes its mass properties from the closed
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,6 +90,15 @@ class ObjectModel:
     def footprint_extents(self) -> np.ndarray:
         """x, y, z extents of the authored mesh."""
         return self.mesh.extents
+
+    def parts_digest(self) -> str:
+        """SHA-256 of the collision parts' vertices and faces: two objects with the same digest
+        collide the same way (a worker checks by it that it rebuilt the driver's object)."""
+        digest = hashlib.sha256()
+        for part in self.parts:
+            digest.update(np.ascontiguousarray(part.vertices, dtype=np.float64).tobytes())
+            digest.update(np.ascontiguousarray(part.faces, dtype=np.int64).tobytes())
+        return digest.hexdigest()
 
 
 def load_study_object(name: str, params: CoacdParams = CoacdParams()) -> ObjectModel:

@@ -456,6 +456,18 @@ def test_render_gives_the_top_down_camera_image(backend):
     assert abs(columns.mean() - u) < 6 and abs(rows.mean() - v) < 6
 
 
+def test_render_view_shows_the_scene_from_where_it_is_asked(backend):
+    """render_view: a (height, width, 3) uint8 picture from an eye towards a target; the table
+    fills the lower part of a view from above and in front, and a view turned away sees less of it."""
+    _parked(backend)
+    towards = backend.render_view(np.array([0.8, -0.8, 0.65]), np.array([0.0, 0.0, 0.05]), 320, 240)
+    away = backend.render_view(np.array([0.8, -0.8, 0.65]), np.array([1.6, -1.6, 1.3]), 320, 240)
+    assert towards.shape == (240, 320, 3) and towards.dtype == np.uint8
+    table = np.array(backend.scene.table.rgba[:3]) * 255.0
+    on_table = [(np.abs(view.astype(float) - table).max(axis=2) < 30).mean() for view in (towards, away)]
+    assert on_table[0] > 0.3 and on_table[1] < 0.05
+
+
 def test_close_releases_the_engine(engine, scene):
     """close: releases the engine's resources (also after rendering; a second close is harmless)."""
     backend = make_backend(engine, scene)

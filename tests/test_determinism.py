@@ -47,7 +47,8 @@ def _run(tasks: list[Task], workers: int, out) -> dict[tuple, TaskOutput]:
 
 
 def _without_timing(record: dict) -> dict:
-    return {k: v for k, v in record.items() if k != "wall_s"}
+    """The record without what may differ between layouts: its wall time and the process that ran it."""
+    return {k: v for k, v in record.items() if k not in ("wall_s", "worker")}
 
 
 def _assert_same(got: dict[tuple, TaskOutput], want: dict[tuple, TaskOutput], layout: str) -> None:

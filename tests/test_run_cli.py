@@ -83,7 +83,7 @@ def test_resume_runs_only_what_is_missing(tmp_path):
     assert "1 episodes to run" in resumed.stderr
     after = [json.loads(line) for line in log.read_text().splitlines()]
     assert sorted(r["candidate"] for r in after) == [0, 1, 2]
-    assert after[2] == json.loads(lines[2]) | {"wall_s": after[2]["wall_s"]}
+    assert after[2] == json.loads(lines[2]) | {"wall_s": after[2]["wall_s"], "worker": after[2]["worker"]}
     again = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1")
     assert "0 episodes to run" in again.stderr and len(log.read_text().splitlines()) == 3
 

@@ -50,7 +50,7 @@ from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoin
 from grasp_net.model import GRASP_CONFIG
 from grasp_net.train import make_optimizer
 from objects.catalog import OBJECT_NAMES
-from objects.executors import LOCAL, ExecutorChoice, SchedulerLost, open_executor, scheduler_lost
+from objects.executors import LOCAL, ExecutorChoice, SchedulerLost, open_executor, scheduler_lost, worker_name
 from objects.files import write_atomic, write_json
 from objects.model import load_study_object
 from objects.processes import worker_pool
@@ -171,7 +171,7 @@ def _run_condition(game: Game, condition: str, pretrained: Path, train_episodes:
                       Streams.named(seed, game.scope, "train"), sizes, UPDATE_EPOCHS,
                       lambda batch, episodes_seen: derived_seed(seed, episodes_seen - 1), random_pose=True)
     run_dir.mkdir(parents=True, exist_ok=True)
-    with EpisodeLog(run_dir) as log:
+    with EpisodeLog(run_dir, worker_name()) as log:
         hooks = _MultiHooks(log)
         loop.run(hooks)
         save_checkpoint(run_dir / "final.safetensors", model,

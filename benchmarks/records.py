@@ -19,14 +19,23 @@ RUN_FILE = "run.json"
 
 
 class EpisodeLog:
-    """Appends episode records to a run's episodes.jsonl."""
+    """Appends episode records to a run's episodes.jsonl.
 
-    def __init__(self, run_dir: Path):
+    Args:
+        run_dir: The run's folder.
+        worker: If given, every record gets it as "worker" (who ran the episode: a dask worker's
+            name and host, or host:pid; objects.executors.worker_name).
+    """
+
+    def __init__(self, run_dir: Path, worker: str | None = None):
         self.path = run_dir / EPISODES_FILE
+        self.worker = worker
         _drop_torn_tail(self.path)
         self._handle = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - closed in close()
 
     def append(self, record: dict) -> None:
+        if self.worker is not None:
+            record = {**record, "worker": self.worker}
         self._handle.write(json.dumps(record, separators=(",", ":")) + "\n")
         self._handle.flush()
         os.fsync(self._handle.fileno())

@@ -194,7 +194,7 @@ def run_train_suite(
                        _outcome_store(out, store_outcomes))
     wall: dict[str, float] = {"pretrain": pretrain_s}
     try:
-        with EpisodeLog(run_dir) as log:
+        with EpisodeLog(run_dir, worker_name()) as log:
             tick = time.perf_counter()
             curve, checkpoints = train(game, opponent, pretrained.path, settings, seed, random_pose, run_dir, log,
                                        say)
@@ -298,7 +298,7 @@ def run_pretrained_test(
     game = Game.single(Protocol(make_backend(backend, scene)), obj.alpha, push_magnitudes,
                        _outcome_store(out, store_outcomes))
     try:
-        with EpisodeLog(run_dir) as log:
+        with EpisodeLog(run_dir, worker_name()) as log:
             test = run_test(game, pretrained.path, seed, settings, False, log, 0)
     finally:
         game.close()

@@ -124,7 +124,8 @@ def test_a_smoke_loop_runs_end_to_end_in_pybullet(tmp_path, pretrain_dir):
 
 
 def _episodes(out: Path, entry: dict) -> list[dict]:
-    return [{k: v for k, v in r.items() if k != "wall_s"} for r in read_episodes(out / entry["run_dir"])]
+    records = read_episodes(out / entry["run_dir"])
+    return [{k: v for k, v in r.items() if k not in ("wall_s", "worker")} for r in records]
 
 
 def test_seeds_repeat_and_differ(tmp_path, pretrain_dir, mujoco_cli_run):
@@ -145,7 +146,7 @@ def test_seeds_repeat_and_differ(tmp_path, pretrain_dir, mujoco_cli_run):
 
 
 def _outcomes(records: list[dict]) -> list[dict]:
-    return [{k: v for k, v in r.items() if k not in ("wall_s", "stored")} for r in records]
+    return [{k: v for k, v in r.items() if k not in ("wall_s", "stored", "worker")} for r in records]
 
 
 def test_stored_outcomes_give_the_episodes_a_fresh_simulation_gives(tmp_path, pretrain_dir, mujoco_cli_run):

@@ -45,10 +45,11 @@ from objects.files import cache_dir, write_json
 from objects.model import ObjectModel
 from objects.seeds import derived_seed, stream
 
-PRETRAIN_VERSION = 3
+PRETRAIN_VERSION = 4
 """Part of the pretraining cache key: bump it when the pretraining procedure changes meaning.
 (2: each episode draws from its own stream, so that episodes can run in parallel; 3: the code
-moved out of benchmarks/learning.py, the procedure is unchanged.)"""
+moved out of benchmarks/learning.py, the procedure is unchanged; 4: the updates run on one
+thread, so that the network no longer depends on the worker count.)"""
 
 EPISODE_SOURCES = ("backends", "objects", "grasp_net", "benchmarks/episodes.py", "benchmarks/pretrain.py")
 """The code that shapes a pretraining episode and the network; its hash is part of the cache key,
@@ -164,6 +165,9 @@ def _pretrain(
     executor: ExecutorChoice = LOCAL,
 ) -> dict:
     started = time.perf_counter()
+    # The updates run in this process: one thread whatever the worker count, as the workers have
+    # (with more threads torch sums in another order, and the network depended on --workers).
+    torch.set_num_threads(1)
     built = build_pretrain_objects(settings.objects, objects_dir)
     if not built.objects:
         raise RuntimeError(f"no pretraining object could be built; rejected: {', '.join(built.rejected)}")

@@ -290,9 +290,14 @@ def test_decision_timing_reports_the_budget():
 
 
 def test_pretraining_gives_the_same_network_on_one_and_on_two_workers(tmp_path):
-    """Each pretraining episode draws from its own stream, so the workers only change the speed."""
-    runs = {n: ensure_pretrained("mujoco", "baxter", SMOKE.pretrain, tmp_path / f"workers-{n}", workers=n)
-            for n in (1, 2)}
+    """Each pretraining episode draws from its own stream, so the workers only change the speed.
+
+    The caller's torch runs two threads, as it does by default on a 2-core machine: the updates
+    must not depend on that (they once did: on two threads torch sums in another order)."""
+    runs = {}
+    for n in (1, 2):
+        torch.set_num_threads(2)  # the autouse fixture puts the caller's count back afterwards
+        runs[n] = ensure_pretrained("mujoco", "baxter", SMOKE.pretrain, tmp_path / f"workers-{n}", workers=n)
     one, two = (load_checkpoint(runs[n].path, GRASP_CONFIG).model.state_dict() for n in (1, 2))
     assert one.keys() == two.keys()
     assert all(torch.equal(one[name], two[name]) for name in one)

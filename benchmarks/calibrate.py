@@ -294,13 +294,13 @@ def calibrate(
                 missing.append((b, o, settings))
             else:
                 outputs.append((b, o, entry, True))
-    if missing and workers == 1 and not executor.is_dask:
+    if not missing:
+        computed = []
+    elif workers == 1 and not executor.is_dask:
         computed = [_compute(task) for task in missing]
-    elif missing:
+    else:
         with open_executor(executor, min(workers, len(missing))) as pool:
             computed = list(pool.map(_compute, missing))
-    else:
-        computed = []
     for backend, object_name, entry in computed:  # the cache is this machine's, written here only
         write_json(_cache_path(backend, object_name, settings, cache), entry)
         outputs.append((backend, object_name, entry, False))

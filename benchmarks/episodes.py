@@ -439,6 +439,24 @@ class TestOutcome:
     held_by_direction: list[dict[str, bool] | None] | None = None
 
 
+def _pushed(protocol: Protocol, chosen: ChosenGrasp, directions: tuple[PushDirection, ...], magnitudes: PushMagnitudes,
+            store: OutcomeStore | None) -> tuple[Attempt, dict[str, tuple[bool, str]], bool]:
+    """Execute a chosen grasp and, if it lifted, push it in each of `directions` from its saved
+    post-lift state: (attempt, (held, reason) by direction, whether it came from the store).
+    With a store (only for all six directions), an episode already there is not simulated."""
+    key = None if store is None else store.key(protocol, chosen.view.position, chosen.view.quaternion,
+                                               chosen.grasp, magnitudes)
+    stored = None if key is None else store.get(key)
+    if stored is not None:
+        attempt = chosen.attempt(EpisodeResult(chosen.grasp, stored.lifted, stored.reason), stored.error)
+        return attempt, dict(stored.pushes), True
+    attempt = execute(protocol, chosen)
+    outcomes = {d.name: push_lifted(protocol, attempt, d, magnitudes) for d in directions} if attempt.lifted else {}
+    if key is not None:
+        store.put(key, StoredOutcome(attempt.lifted, attempt.result.reason, attempt.error, outcomes))
+    return attempt, outcomes, False
+
+
 def evaluate(
     game: Game,
     model: GraspNet,
@@ -471,21 +489,8 @@ def evaluate(
         magnitudes = game.magnitudes_of(name)
         chosen = choose_grasp(protocol, policies[name], draw_world_state(rng, random_pose), rng, training=False)
         direction = PUSH_DIRECTIONS[int(rng.integers(len(PUSH_DIRECTIONS)))]
-        store = game.outcomes if every_direction else None
-        key = None if store is None else store.key(protocol, chosen.view.position, chosen.view.quaternion, chosen.grasp,
-                                                   magnitudes)
-        stored = None if key is None else store.get(key)
-        if stored is not None:
-            attempt = chosen.attempt(EpisodeResult(chosen.grasp, stored.lifted, stored.reason), stored.error)
-            outcomes = dict(stored.pushes)
-        else:
-            attempt = execute(protocol, chosen)
-            outcomes: dict[str, tuple[bool, str]] = {}
-            if attempt.lifted:
-                for pushed in (PUSH_DIRECTIONS if every_direction else (direction,)):
-                    outcomes[pushed.name] = push_lifted(protocol, attempt, pushed, magnitudes)
-            if key is not None:
-                store.put(key, StoredOutcome(attempt.lifted, attempt.result.reason, attempt.error, outcomes))
+        attempt, outcomes, stored = _pushed(protocol, chosen, PUSH_DIRECTIONS if every_direction else (direction,),
+                                            magnitudes, game.outcomes if every_direction else None)
         held, reason = outcomes.get(direction.name, (False, ""))
         objects.append(name)
         before.append(attempt.lifted)
@@ -502,7 +507,7 @@ def evaluate(
             if every_direction:
                 record["pushes"] = by_direction[-1]
                 record["held_expected"] = round(expected[-1], 6)
-            if stored is not None:
+            if stored:
                 record["stored"] = True
             record["wall_s"] = round(time.perf_counter() - started, 4)
             log.append(record)

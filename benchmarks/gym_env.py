@@ -33,12 +33,13 @@ from backends.protocol import Protocol, grasp_height
 from backends.pushes import PushMagnitudes
 from backends.robot import ROBOTS
 from backends.scene import make_scene
+from benchmarks.calibrate import CalibrationSettings, calibrate, magnitudes_of
 from benchmarks.episodes import ChosenGrasp, View, WorldState, draw_world_state, look, play_chosen
 from grasp_net.patches import N_ANGLE_BINS, N_PATCHES
 from grasp_net.policy import GraspPolicy
 from objects.catalog import OBJECT_NAMES
 from objects.errors import HagbenchError
-from objects.model import load_study_object
+from objects.model import ObjectModel, load_study_object
 from objects.seeds import stream
 
 POSES = ("study", "random", "rest")
@@ -58,8 +59,7 @@ class GraspGameError(HagbenchError, ValueError):
     """An environment option that the game cannot take."""
 
 
-def _magnitudes(option: str | dict | PushMagnitudes, backend: str, object_name: str, robot: str) -> PushMagnitudes:
-    obj = load_study_object(object_name)
+def _magnitudes(option: str | dict | PushMagnitudes, backend: str, obj: ObjectModel, robot: str) -> PushMagnitudes:
     if isinstance(option, PushMagnitudes):
         return option
     if isinstance(option, dict):
@@ -70,10 +70,8 @@ def _magnitudes(option: str | dict | PushMagnitudes, backend: str, object_name: 
     if option == "study":
         return PushMagnitudes.study(obj.push_force_n, obj.push_down_force_n)
     if option == "calibrated":
-        from benchmarks.calibrate import CalibrationSettings, calibrate, magnitudes_of
-
-        calibration = calibrate((backend,), (object_name,), CalibrationSettings(robot=robot))
-        return magnitudes_of(calibration, object_name, backend)
+        calibration = calibrate((backend,), (obj.name,), CalibrationSettings(robot=robot))
+        return magnitudes_of(calibration, obj.name, backend)
     raise GraspGameError(f"push_magnitudes must be 'study', 'calibrated' or a dict of newtons, got {option!r}")
 
 
@@ -136,7 +134,7 @@ class GraspGameEnv(gymnasium.Env):
         self.alpha = obj.alpha if alpha is None else float(alpha)
         if not (math.isfinite(self.alpha) and 0.0 <= self.alpha <= 1.0):
             raise GraspGameError(f"alpha must lie in [0, 1], got {alpha}")
-        self.magnitudes = _magnitudes(push_magnitudes, backend, object, robot)
+        self.magnitudes = _magnitudes(push_magnitudes, backend, obj, robot)
         scene = make_scene(robot, obj)
         spec = f"human-model:{object}" if adversary == "human-model" else adversary
         self.opponent = make_adversary(spec, scene.camera, grasp_height(scene.robot), adversary_seed, human_logs)
@@ -159,8 +157,9 @@ class GraspGameEnv(gymnasium.Env):
             return WorldState(0.0, 0.0, 0.0)
         return draw_world_state(rng, random_pose=self.pose == "random")
 
-    def _observation(self) -> dict[str, np.ndarray]:
-        view = self._view
+    @staticmethod
+    def _observation(view: View) -> dict[str, np.ndarray]:
+        """The observation of a view, as copies (gymnasium's checker refuses shared memory)."""
         return {"image": view.image.copy(), "patch_centres": np.array(view.candidates.centres_rc, dtype=np.int64)}
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -169,7 +168,7 @@ class GraspGameEnv(gymnasium.Env):
         rng = stream(episode_seed, "gym", self.object_name, "episode")
         self._view = look(self.protocol, self.policy, self._world(rng), rng)
         self._adversary_rng = stream(episode_seed, "gym", self.object_name, "adversary")
-        return self._observation(), {"world": self._view.world.to_json()}
+        return self._observation(self._view), {"world": self._view.world.to_json()}
 
     def step(self, action):
         if self._view is None:
@@ -193,9 +192,7 @@ class GraspGameEnv(gymnasium.Env):
         }
         if played.attempt.error:
             info["error"] = played.attempt.error
-        observation = {"image": view.image.copy(), "patch_centres": np.array(view.candidates.centres_rc,
-                                                                                dtype=np.int64)}
-        return observation, float(played.target), True, False, info
+        return self._observation(view), float(played.target), True, False, info
 
     def render(self) -> np.ndarray | None:
         """The scene as it now is (after reset: the object on the table, the arm parked; after a

@@ -50,7 +50,7 @@ from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoin
 from grasp_net.model import GRASP_CONFIG
 from grasp_net.train import make_optimizer
 from objects.catalog import OBJECT_NAMES
-from objects.executors import LOCAL, ExecutorChoice, SchedulerLost, open_executor, scheduler_lost, worker_name
+from objects.executors import LOCAL, ExecutorChoice, open_executor, raise_if_scheduler_lost, worker_name
 from objects.files import write_atomic, write_json
 from objects.model import load_study_object
 from objects.processes import worker_pool
@@ -284,9 +284,7 @@ def run_multi_object(
                     try:
                         entry, files = future.result()
                     except Exception as exc:
-                        if scheduler_lost(exc):
-                            raise SchedulerLost(f"lost the dask scheduler {executor.scheduler or ''}; the finished "
-                                                f"conditions are in {path}; continue with --resume") from None
+                        raise_if_scheduler_lost(exc, executor, f"the finished conditions are in {path}", out)
                         raise
                     unpack(files, out / entry["run_dir"])
                     finished(backend, condition, entry)

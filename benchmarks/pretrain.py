@@ -40,7 +40,7 @@ from grasp_net.patches import DILATE_PX, N_PATCHES, NET_INPUT_PX, PATCH_SIZE_PX
 from grasp_net.policy import EpsilonSchedule, GraspPolicy
 from grasp_net.pretrain_objects import build_pretrain_objects
 from grasp_net.train import LEARNING_RATE, TrainingRecord, grasp_record, grasp_target, make_optimizer, update
-from objects.executors import LOCAL, ExecutorChoice, open_executor, shutdown
+from objects.executors import LOCAL, ExecutorChoice, open_executor
 from objects.files import cache_dir, write_json
 from objects.model import ObjectModel
 from objects.seeds import derived_seed, stream
@@ -301,16 +301,12 @@ class _PretrainRunner:
         self.pool: concurrent.futures.Executor | None = None
         self._stack = contextlib.ExitStack()
         self.init_args = (backend, robot, list(objects), settings.seed)
-        if executor.is_dask:
-            self.pool = self._stack.enter_context(open_executor(executor, workers))
-            self.dask = True
-        elif workers == 1:
+        self.dask = executor.is_dask  # dask workers run no initializer: each task sets itself up
+        if workers == 1 and not self.dask:
             _pretrain_worker_init(*self.init_args)
-            self.dask = False
         else:
             self.pool = self._stack.enter_context(open_executor(executor, workers, _pretrain_worker_init,
                                                                 self.init_args))
-            self.dask = False
 
     def __enter__(self) -> _PretrainRunner:
         return self
@@ -318,9 +314,7 @@ class _PretrainRunner:
     def __exit__(self, *exc_info) -> None:
         if self.pool is None:
             _pretrain_worker_close()
-        else:
-            shutdown(self.pool, wait=True)
-        self._stack.close()
+        self._stack.close()  # closes the pool (and an embedded dask cluster)
 
     def _map(self, run: Callable[[list[int]], list], items: list[int]) -> list:
         """`run` over chunks of `items`, here or in the pool; the results in the items' order."""

@@ -57,6 +57,12 @@ class Shipped:
         files = pack(folder)
         return cls(files, _digest(files))
 
+    @classmethod
+    def file(cls, path: Path) -> Shipped:
+        """One file, landed under its own name."""
+        files = {Path(path).name: Path(path).read_bytes()}
+        return cls(files, _digest(files))
+
     def land(self) -> Path:
         """The folder on this machine: cache_dir()/shipped/<digest>, written the first time.
 

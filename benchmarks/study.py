@@ -53,7 +53,7 @@ from benchmarks.train_suite import (
 )
 from objects.catalog import OBJECT_NAMES, get_spec
 from objects.errors import HagbenchError
-from objects.executors import LOCAL, ExecutorChoice, SchedulerLost, open_executor, scheduler_lost
+from objects.executors import LOCAL, ExecutorChoice, open_executor, raise_if_scheduler_lost
 from objects.files import cache_dir, write_atomic, write_json
 from objects.processes import worker_pool
 
@@ -235,10 +235,7 @@ def _run_on_dask(pending: list[Task], settings: StudyPreset, runs_dir: Path, hum
             try:
                 key, entry, files = future.result()
             except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the others go on
-                if scheduler_lost(exc):
-                    raise SchedulerLost(f"lost the dask scheduler {executor.scheduler or ''} with "
-                                        f"{len(futures) - len(done)} runs unfinished; the finished ones are in "
-                                        f"{runs_dir}; continue with --resume") from None
+                raise_if_scheduler_lost(exc, executor, f"the finished runs are in {runs_dir}", runs_dir.parent)
                 failed[task.key] = f"{type(exc).__name__}: {exc}"
                 bar.update()
                 continue

@@ -7,7 +7,6 @@ what is there; a worker that dies has its episodes run again; Ctrl-C leaves a re
 
 from __future__ import annotations
 
-import hashlib
 import signal
 import time
 from collections.abc import Callable
@@ -23,19 +22,18 @@ from backends.protocol import EpisodeResult, Protocol, Timing, grasp_height
 from backends.scene import make_scene
 from benchmarks.candidates import Candidate, make_candidates
 from benchmarks.records import EpisodeLog, read_episodes
+from benchmarks.shipping import Shipped
 from benchmarks.trace import Track, pack
 from objects.errors import ObjectError
 from objects.executors import (
     LOCAL,
     ExecutorChoice,
-    SchedulerLost,
     open_executor,
-    scheduler_lost,
+    raise_if_scheduler_lost,
     shutdown,
     worker_killed,
     worker_name,
 )
-from objects.files import cache_dir, write_bytes_atomic
 from objects.model import ObjectModel, load_mesh_object, load_study_object
 from objects.seeds import derived_seed
 
@@ -48,7 +46,7 @@ class ObjectSource:
     """Where an object comes from: a study object's name, or a user's mesh file.
 
     A task carries its source to a worker that may run on another machine (benchmarks.run
-    --executor dask), so a portable source (`portable`) also carries the mesh file's bytes and
+    --executor dask), so a portable source (`portable`) also carries the mesh file itself and
     the collision parts' digest: the worker rebuilds the object from them (CoACD, cached there)
     and refuses to run if its parts differ from the driver's.
 
@@ -57,7 +55,7 @@ class ObjectSource:
         mesh_path: The user's mesh file, as the driver sees it; None for a study object.
         scale: Scale applied to the mesh.
         mass_kg: The mesh's mass; None takes the default.
-        mesh_data: The mesh file's bytes, for a worker that cannot read mesh_path.
+        mesh: The mesh file, shipped: a worker loads its landed copy rather than mesh_path.
         parts_sha256: ObjectModel.parts_digest() of the driver's object.
     """
 
@@ -65,7 +63,7 @@ class ObjectSource:
     mesh_path: str | None = None
     scale: float = 1.0
     mass_kg: float | None = None
-    mesh_data: bytes | None = field(default=None, repr=False)
+    mesh: Shipped | None = None
     parts_sha256: str | None = None
 
     def load(self) -> ObjectModel:
@@ -84,34 +82,16 @@ class ObjectSource:
     def _build(self) -> ObjectModel:
         if self.mesh_path is None:
             return load_study_object(self.name)
-        path = self._local_mesh()
+        path = self.mesh_path if self.mesh is None else str(self.mesh.land() / Path(self.mesh_path).name)
         if self.mass_kg is None:
             return load_mesh_object(path, self.scale)
         return load_mesh_object(path, self.scale, self.mass_kg)
 
-    def _local_mesh(self) -> str:
-        """mesh_path if it holds the carried bytes (or none were carried), else a copy of the
-        bytes in this machine's cache, under the file's own name."""
-        if self.mesh_data is None:
-            return self.mesh_path
-        digest = hashlib.sha256(self.mesh_data).hexdigest()
-        local = Path(self.mesh_path)
-        try:
-            if local.is_file() and hashlib.sha256(local.read_bytes()).hexdigest() == digest:
-                return str(local)
-        except OSError:
-            pass
-        copy = cache_dir() / "meshes" / digest / local.name
-        if not copy.is_file():
-            write_bytes_atomic(copy, self.mesh_data)
-        return str(copy)
-
-
 
 def portable(source: ObjectSource) -> ObjectSource:
     """The source with what a worker on another machine needs: the mesh's bytes and the parts' digest."""
-    data = None if source.mesh_path is None else Path(source.mesh_path).read_bytes()
-    plain = replace(source, mesh_data=data, parts_sha256=None)
+    mesh = None if source.mesh_path is None else Shipped.file(Path(source.mesh_path))
+    plain = replace(source, mesh=mesh, parts_sha256=None)
     return replace(plain, parts_sha256=plain.load().parts_digest())
 
 
@@ -287,11 +267,8 @@ def execute(
                                 broken = True
                                 continue
                             except Exception as exc:  # noqa: BLE001 - a failed task is recorded, not fatal
-                                if scheduler_lost(exc):
-                                    raise SchedulerLost(
-                                        f"lost the dask scheduler {executor.scheduler or ''} with "
-                                        f"{len(remaining)} episodes unfinished; the {progress.done} finished ones "
-                                        f"are in {log.path}; continue with --resume {run_dir}") from None
+                                raise_if_scheduler_lost(exc, executor, f"{len(remaining)} episodes unfinished, the "
+                                                        f"{progress.done} finished ones are in {log.path}", run_dir)
                                 output = TaskOutput(_failed_record(task, exc))
                             finish(log, task, output)
                 except KeyboardInterrupt:

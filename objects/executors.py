@@ -21,6 +21,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 
 from objects.errors import HagbenchError
 from objects.processes import worker_pool
@@ -145,6 +146,14 @@ def scheduler_lost(exc: BaseException) -> bool:
     """Whether a task's exception says that the dask scheduler is gone, rather than that the task failed."""
     name = type(exc).__name__
     return name in ("CancelledError", "CommClosedError", "StreamClosedError")
+
+
+def raise_if_scheduler_lost(exc: BaseException, choice: ExecutorChoice, kept: str, folder: Path) -> None:
+    """Raise SchedulerLost, in one line saying what is kept and how to finish, if `exc` says the
+    dask scheduler is gone; return otherwise (the task itself failed)."""
+    if scheduler_lost(exc):
+        raise SchedulerLost(f"lost the dask scheduler {choice.scheduler or '(embedded)'}; {kept}; "
+                            f"continue with --resume {folder}") from None
 
 
 def worker_killed(exc: BaseException) -> bool:

@@ -12,8 +12,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from backends import BACKEND_NAMES
-from benchmarks.gym_env import GraspGameEnv, GraspGameError
+from benchmarks.gym_env import GraspGameEnv
 from benchmarks.gym_registration import ENV_ID, register_envs
+from objects.errors import HagbenchError
 from tests.conftest import REPO_ROOT, run_cli
 
 
@@ -132,4 +133,4 @@ def test_the_environment_runs_in_a_vector_of_two():
 def test_a_bad_option_is_refused_with_its_reason(options, message):
     with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")) as caught:
         GraspGameEnv(**options)
-    assert isinstance(caught.value, (GraspGameError, ValueError))
+    assert isinstance(caught.value, HagbenchError), "a bad option is a user's mistake: one line, exit code 2"

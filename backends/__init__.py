@@ -11,7 +11,7 @@ from backends.base import Backend, BackendError
 from backends.scene import Scene
 from backends.settings import checked
 
-BACKEND_NAMES: tuple[str, ...] = ("mujoco", "pybullet")
+BACKEND_NAMES: tuple[str, ...] = ("mujoco", "pybullet", "physx")
 
 
 def _engine_module(name: str) -> ModuleType:
@@ -19,6 +19,8 @@ def _engine_module(name: str) -> ModuleType:
         from backends import mujoco_engine as module
     elif name == "pybullet":
         from backends import pybullet_engine as module
+    elif name == "physx":
+        from backends import physx_engine as module
     else:
         raise BackendError(f"unknown backend {name!r}; choose from {', '.join(BACKEND_NAMES)}")
     return module

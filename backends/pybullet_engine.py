@@ -443,5 +443,38 @@ class PybulletBackend(Backend):
         self.client = None
 
 
+class PosePainter:
+    """Draws another engine's scene state with PyBullet's TinyRenderer, a CPU rasterizer: the
+    scene is built here once and never stepped; each picture first puts the object and the
+    robot's joints where the other engine has them. So an engine with no renderer of its own
+    (PhysX on a machine without Vulkan) gets pictures of its own state with the same camera,
+    lights, colours and shapes as the PyBullet backend's."""
+
+    def __init__(self, scene: Scene):
+        self._backend = PybulletBackend(scene)
+
+    def _show(self, position: np.ndarray, quaternion: np.ndarray, joints: dict[str, float]) -> None:
+        backend = self._backend
+        backend._call(pybullet.resetBasePositionAndOrientation, backend.object, [float(v) for v in position],
+                      wxyz_to_xyzw(quaternion))
+        for name, value in joints.items():
+            backend._call(pybullet.resetJointState, backend.robot, backend._joint_index[name], float(value), 0.0)
+
+    def render(self, position: np.ndarray, quaternion: np.ndarray, joints: dict[str, float]) -> np.ndarray:
+        """The top-down camera image of the object at this pose and the robot at these joint values."""
+        self._show(position, quaternion, joints)
+        return self._backend.render()
+
+    def render_view(self, position: np.ndarray, quaternion: np.ndarray, joints: dict[str, float],
+                    eye: np.ndarray, target: np.ndarray, width_px: int, height_px: int,
+                    fovy_deg: float) -> np.ndarray:
+        """A picture for people (Backend.render_view) of the same state."""
+        self._show(position, quaternion, joints)
+        return self._backend.render_view(eye, target, width_px, height_px, fovy_deg)
+
+    def close(self) -> None:
+        self._backend.close()
+
+
 ENGINE = PybulletBackend
 SETTINGS = PybulletSettings

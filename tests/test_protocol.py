@@ -39,14 +39,19 @@ def _centre_grasp(protocol: Protocol) -> Grasp:
 def test_the_sweep_finds_a_grasp_that_lifts_each_object(engine, object_name):
     protocol = _protocol(engine, object_name)
     candidates = build_candidates(ObjectSource(object_name), "baxter", 60, seed=0)
+    # A lifted grasp is held by both fingers. It may still touch the table: in PhysX a stick held
+    # near one end turns about the closing axis until its far end rests on the table (the pads'
+    # load gathers on one point each, and the torsional friction of a one-point patch is all that
+    # holds it), so the search goes on to a grasp that holds the object clear.
     for candidate in candidates:
         result = protocol.grasp(candidate.grasp)
         if result.success:
             lifted = protocol.backend.object_pose()[0][2] - protocol.backend.scene.object_position[2]
             assert lifted > LIFT_THRESHOLD_M
             contacts = protocol.backend.contacts()
-            assert contacts.left_finger and contacts.right_finger and not contacts.table
-            break
+            assert contacts.left_finger and contacts.right_finger
+            if not contacts.table:
+                break
     else:
         pytest.fail(f"no grasp lifted the {object_name} in {engine} in {len(candidates)} candidates")
     protocol.backend.close()

@@ -1,28 +1,56 @@
 """Physics engines behind one small interface (backends.base.Backend).
 
-Engines are imported on first use, so naming one does not load the other.
+Engines are imported on first use, so naming one does not load the other. PhysX comes with the
+`physx` extra (SAPIEN 3, whose wheels exist for Linux x86_64, macOS 12+ and Windows only): where
+it is not installed, BACKEND_NAMES holds the other two, "all" means them, and naming physx is
+refused in one line that says how to install it.
 """
 
 from __future__ import annotations
 
+import importlib.util
 from types import ModuleType
 
 from backends.base import Backend, BackendError
 from backends.scene import Scene
 from backends.settings import checked
 
-BACKEND_NAMES: tuple[str, ...] = ("mujoco", "pybullet", "physx")
+KNOWN_BACKENDS: tuple[str, ...] = ("mujoco", "pybullet", "physx")
+# The Python package that provides each engine.
+ENGINE_PACKAGES: dict[str, str] = {"mujoco": "mujoco", "pybullet": "pybullet", "physx": "sapien"}
+PHYSX_MISSING = ("physx needs SAPIEN 3, which is not installed: pip install -e '.[physx]' (wheels for Linux x86_64, "
+                 "macOS 12+ and Windows)")
+
+
+def _installed(name: str) -> bool:
+    return name != "physx" or importlib.util.find_spec(ENGINE_PACKAGES[name]) is not None
+
+
+BACKEND_NAMES: tuple[str, ...] = tuple(name for name in KNOWN_BACKENDS if _installed(name))
+"""The engines this installation can run, in the order runs and reports use."""
+
+
+def check_backend(name: str, where: str = "", alternatives: str = "") -> None:
+    """Refuse a name that is not an engine this installation runs.
+
+    Raises:
+        BackendError: Naming the engines there are (and `alternatives`), or how to install PhysX.
+    """
+    if name in BACKEND_NAMES:
+        return
+    if name in KNOWN_BACKENDS:
+        raise BackendError(PHYSX_MISSING)
+    raise BackendError(f"unknown backend {name!r}{where}; choose from {', '.join(BACKEND_NAMES)}{alternatives}")
 
 
 def _engine_module(name: str) -> ModuleType:
+    check_backend(name)
     if name == "mujoco":
         from backends import mujoco_engine as module
     elif name == "pybullet":
         from backends import pybullet_engine as module
     elif name == "physx":
         from backends import physx_engine as module
-    else:
-        raise BackendError(f"unknown backend {name!r}; choose from {', '.join(BACKEND_NAMES)}")
     return module
 
 
@@ -57,8 +85,7 @@ def parse_setting(text: str) -> tuple[str, str, float | int | str]:
     engine, dot, key = head.partition(".")
     if not (sep and dot and key):
         raise BackendError(f"--set takes ENGINE.KEY=VALUE, for example mujoco.timestep_s=0.001; got {text!r}")
-    if engine not in BACKEND_NAMES:
-        raise BackendError(f"unknown backend {engine!r} in --set; choose from {', '.join(BACKEND_NAMES)}")
+    check_backend(engine, " in --set")
     for convert in (int, float):
         try:
             return engine, key, convert(raw)
@@ -75,11 +102,11 @@ def parse_backends(value: str) -> tuple[str, ...]:
     """
     if value == "all":
         return BACKEND_NAMES
-    if value not in BACKEND_NAMES:
-        raise BackendError(f"unknown backend {value!r}; choose from {', '.join(BACKEND_NAMES)} or all")
+    check_backend(value, alternatives=" or all")
     return (value,)
 
 
 __all__ = [
-    "BACKEND_NAMES", "Backend", "BackendError", "engine_settings", "make_backend", "parse_backends", "parse_setting",
+    "BACKEND_NAMES", "ENGINE_PACKAGES", "KNOWN_BACKENDS", "Backend", "BackendError", "check_backend", "engine_settings",
+    "make_backend", "parse_backends", "parse_setting",
 ]

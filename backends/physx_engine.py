@@ -36,7 +36,6 @@ PhysX specifics handled here, and only here:
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import asdict, dataclass
 

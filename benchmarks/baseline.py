@@ -1,8 +1,8 @@
 """The regression sweep, its committed baseline, and the tolerances the tests hold it to.
 
-A small fixed sweep (every study object, REGRESSION_CANDIDATES seeded candidates, both
-engines, the Baxter) is run by the tests and compared twice:
-- across engines: agreement and rate difference within CROSS_ENGINE tolerances;
+A small fixed sweep (every study object, REGRESSION_CANDIDATES seeded candidates, every
+installed engine, the Baxter) is run by the tests and compared twice:
+- across engines, each pair: agreement and rate difference within CROSS_ENGINE tolerances;
 - against benchmarks/baselines/regression.json: per engine, the share of candidates whose
   outcome changed stays within the noise floor (WITHIN_ENGINE tolerances).
 
@@ -39,10 +39,12 @@ from importlib.metadata import version
 from pathlib import Path
 
 from backends import BACKEND_NAMES
+from backends import ENGINE_PACKAGES as PACKAGE_OF
 from backends.pushes import DIRECTION_NAMES
 from benchmarks.cli import OneLineParser, run_main
+from benchmarks.mechanisms import engine_pairs
 from benchmarks.records import read_episodes
-from benchmarks.report import paired_agreement, pool_candidates
+from benchmarks.report import pair_name, paired_agreement, pool_candidates
 from benchmarks.suite import ObjectSource, Task, build_candidates, execute
 from objects.catalog import OBJECT_NAMES
 from objects.files import write_json
@@ -52,16 +54,16 @@ REGRESSION_CANDIDATES = 8
 REGRESSION_SEED = 2026
 REGRESSION_ROBOT = "baxter"
 
-ENGINE_PACKAGES: tuple[str, ...] = BACKEND_NAMES
-"""The distributions whose versions the baseline records: each backend's engine, which is distributed
-under the backend's own name (as run.json's "versions" assumes)."""
+ENGINE_PACKAGES: tuple[str, ...] = tuple(PACKAGE_OF[b] for b in BACKEND_NAMES)
+"""The distributions whose versions the baseline records: each installed backend's engine (PhysX's is
+sapien's)."""
 
 CROSS_ENGINE = {"min_grasp_agreement": 0.70, "min_push_agreement": 0.70, "max_rate_delta": 0.20}
 WITHIN_ENGINE = {"max_grasp_changed": 0.15, "max_push_changed": 0.15}
 
 
 def run_sweep(workers: int = 2) -> list[dict]:
-    """Run the regression sweep in both engines and return its episode records."""
+    """Run the regression sweep in every installed engine and return its episode records."""
     tasks = []
     for name in OBJECT_NAMES:
         source = ObjectSource(name)
@@ -85,9 +87,9 @@ def _outcomes(records: list[dict]) -> dict:
 
 
 def cross_engine(records: list[dict]) -> dict:
-    """Pooled agreement between the two engines on the sweep."""
-    sides = [pool_candidates([r for r in records if r["backend"] == b]) for b in BACKEND_NAMES]
-    return paired_agreement(*sides)
+    """Pooled agreement between every pair of engines on the sweep, by pair name ("mujoco/pybullet")."""
+    sides = {b: pool_candidates([r for r in records if r["backend"] == b]) for b in BACKEND_NAMES}
+    return {pair_name(pair): paired_agreement(sides[pair[0]], sides[pair[1]]) for pair in engine_pairs(BACKEND_NAMES)}
 
 
 def make_baseline(records: list[dict]) -> dict:
@@ -136,15 +138,17 @@ def baseline_failure(problems: list[str], mismatches: list[str]) -> str:
 
 
 def cross_engine_violations(records: list[dict]) -> list[str]:
-    """What in the sweep's cross-engine agreement is outside CROSS_ENGINE."""
-    grasp, push = (cross_engine(records)[part] for part in ("grasp", "push"))
+    """What in the sweep's cross-engine agreement, pair by pair, is outside CROSS_ENGINE."""
     problems = []
-    if grasp["agreement"] < CROSS_ENGINE["min_grasp_agreement"]:
-        problems.append(f"grasp agreement {grasp['agreement']:.2f} < {CROSS_ENGINE['min_grasp_agreement']}")
-    if push["agreement"] < CROSS_ENGINE["min_push_agreement"]:
-        problems.append(f"push agreement {push['agreement']:.2f} < {CROSS_ENGINE['min_push_agreement']}")
-    if abs(grasp["rate_delta"]) > CROSS_ENGINE["max_rate_delta"]:
-        problems.append(f"grasp rate delta {grasp['rate_delta']:+.2f} beyond ±{CROSS_ENGINE['max_rate_delta']}")
+    for pair, section in cross_engine(records).items():
+        grasp, push = section["grasp"], section["push"]
+        if grasp["agreement"] < CROSS_ENGINE["min_grasp_agreement"]:
+            problems.append(f"{pair}: grasp agreement {grasp['agreement']:.2f} < {CROSS_ENGINE['min_grasp_agreement']}")
+        if push["agreement"] < CROSS_ENGINE["min_push_agreement"]:
+            problems.append(f"{pair}: push agreement {push['agreement']:.2f} < {CROSS_ENGINE['min_push_agreement']}")
+        if abs(grasp["rate_delta"]) > CROSS_ENGINE["max_rate_delta"]:
+            problems.append(f"{pair}: grasp rate delta {grasp['rate_delta']:+.2f} beyond "
+                            f"±{CROSS_ENGINE['max_rate_delta']}")
     return problems
 
 
@@ -153,6 +157,9 @@ def baseline_violations(records: list[dict], baseline: dict) -> list[str]:
     now, then = _outcomes(records), baseline["outcomes"]
     problems = []
     for backend in BACKEND_NAMES:
+        if backend not in then:
+            problems.append(f"{backend}: the baseline has no outcomes for it (refresh it with the engine installed)")
+            continue
         pairs = [
             (then[backend][obj][cand], now[backend][obj][cand])
             for obj in then[backend]

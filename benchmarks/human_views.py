@@ -32,7 +32,7 @@ import numpy as np
 
 from adversaries.keyboard import QUIT_KEYS, KeyEvents, KeySource
 from adversaries.pybullet_gui import Frame, PybulletGuiWindow, View
-from backends import BACKEND_NAMES, Backend, BackendError
+from backends import Backend, BackendError, check_backend
 from backends.scene import Scene
 from benchmarks.recording import ARROW_M_PER_N, collision_archetypes
 from benchmarks.recording import ARROW_RGBA as PUSH_RGBA
@@ -569,8 +569,7 @@ def live_backend(backend_name: str, scene: Scene) -> Backend:
     Raises:
         BackendError: If the backend is unknown.
     """
-    if backend_name not in BACKEND_NAMES:
-        raise BackendError(f"unknown backend {backend_name!r}; choose from {', '.join(BACKEND_NAMES)}")
+    check_backend(backend_name)
     module = importlib.import_module(f"backends.{backend_name}_engine")
     live = type(f"Live{module.ENGINE.__name__}", (_LiveBackend, module.ENGINE), {})
     return live(scene, module.SETTINGS())
@@ -586,8 +585,7 @@ def open_view(ui: str, backend_name: str, scene: Scene, speed: float, rerun_view
     Raises:
         BackendError: If the backend or UI is unknown, or the engine's window cannot open.
     """
-    if backend_name not in BACKEND_NAMES:
-        raise BackendError(f"unknown backend {backend_name!r}; choose from {', '.join(BACKEND_NAMES)}")
+    check_backend(backend_name)
     if ui == "terminal":
         backend = live_backend(backend_name, scene)
         try:
@@ -604,6 +602,9 @@ def open_view(ui: str, backend_name: str, scene: Scene, speed: float, rerun_view
         raise BackendError("the engine's window needs a display (DISPLAY is not set); try --ui terminal")
     if backend_name == "mujoco":
         return _mujoco_view_classes()(scene, speed)
+    if backend_name != "pybullet":
+        raise BackendError(f"{backend_name} has no window of its own here (SAPIEN's viewer needs Vulkan); "
+                           "try --ui terminal")
     backend = live_backend(backend_name, scene)
     try:
         view = PybulletGuiView(backend, speed)

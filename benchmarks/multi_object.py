@@ -33,7 +33,7 @@ from adversaries.base import Adversary
 from adversaries.factory import make_adversary
 from adversaries.log_reader import read_human_logs, resolve_logs_dir
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
-from backends import BACKEND_NAMES, BackendError, make_backend
+from backends import check_backend, make_backend
 from backends.protocol import Protocol, grasp_height
 from backends.scene import make_scene
 from benchmarks.algorithm import Algorithm1, Batch, LoopHooks, Streams
@@ -224,8 +224,7 @@ def run_multi_object(
     started = time.perf_counter()
     settings = study_preset(preset)
     for backend in backends:
-        if backend not in BACKEND_NAMES:
-            raise BackendError(f"unknown backend {backend!r}; choose from {', '.join(BACKEND_NAMES)}")
+        check_backend(backend)
     if workers < 1:
         raise StudyError(f"--workers must be at least 1, got {workers}")
     say = echo or (lambda line: None)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from backends import make_backend, parse_backends
+from backends import BACKEND_NAMES, make_backend, parse_backends
 from backends.planner import Grasp
 from backends.protocol import Protocol, grasp_height
 from backends.pushes import PUSH_DIRECTIONS
@@ -219,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
-    parser.add_argument("--backend", default="all", help="mujoco, pybullet or all (default all)")
+    parser.add_argument("--backend", default="all", help=f"{', '.join(BACKEND_NAMES)} or all (default all)")
     parser.add_argument("--json", required=True, metavar="FILE", help="where to write the figures")
     parser.add_argument("--episodes", type=int, default=12, help="timed episodes per engine and robot (default 12)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes for the scaling test")

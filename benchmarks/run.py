@@ -19,7 +19,7 @@ from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-from backends import engine_settings, parse_backends, parse_setting
+from backends import ENGINE_PACKAGES, engine_settings, parse_backends, parse_setting
 from backends.planner import Grasp
 from backends.protocol import Timing, grasp_height
 from backends.robot import ROBOTS
@@ -80,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _versions(backends: tuple[str, ...]) -> dict:
     versions = {}
-    for name in ("hagbench", *backends):
+    for name in ("hagbench", *(ENGINE_PACKAGES[b] for b in backends)):
         try:
             versions[name] = version(name)
         except PackageNotFoundError:

@@ -32,7 +32,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from adversaries.log_reader import read_human_logs, resolve_logs_dir
-from backends import BACKEND_NAMES, BackendError
+from backends import check_backend
 from backends.pushes import DIRECTION_NAMES, PushMagnitudes
 from benchmarks.calibrate import CalibrationSettings, calibrate, calibration_markdown, magnitudes_of
 from benchmarks.outcome_store import OUTCOMES_FOLDER
@@ -340,8 +340,7 @@ def run_study(
     started = time.perf_counter()
     settings = study_preset(preset)
     for backend in backends:
-        if backend not in BACKEND_NAMES:
-            raise BackendError(f"unknown backend {backend!r}; choose from {', '.join(BACKEND_NAMES)}")
+        check_backend(backend)
     if workers < 1:
         raise StudyError(f"--workers must be at least 1, got {workers}")
     if seed < 0:

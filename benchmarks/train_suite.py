@@ -37,7 +37,7 @@ import torch
 
 from adversaries.base import Adversary
 from adversaries.factory import make_adversary
-from backends import BACKEND_NAMES, BackendError, make_backend
+from backends import check_backend, make_backend
 from backends.protocol import Protocol, grasp_height
 from backends.pushes import PushMagnitudes
 from backends.robot import ROBOTS
@@ -79,8 +79,7 @@ def condition_key(backend: str, object_name: str, adversary: str, seed: int, ran
 
 
 def _check_inputs(backend: str, object_name: str, robot: str, alpha: float | None, seed: int) -> None:
-    if backend not in BACKEND_NAMES:
-        raise BackendError(f"unknown backend {backend!r}; choose from {', '.join(BACKEND_NAMES)}")
+    check_backend(backend)
     get_spec(object_name)
     if robot not in ROBOTS:
         raise TrainSuiteError(f"unknown robot {robot!r}; choose from {', '.join(ROBOTS)}")

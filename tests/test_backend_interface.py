@@ -473,6 +473,25 @@ def test_render_gives_the_top_down_camera_image(backend):
     assert abs(columns.mean() - u) < 6 and abs(rows.mean() - v) < 6
 
 
+def test_render_shows_the_engine_s_own_state(backend):
+    """render: the picture is of this engine's state: after a push tips the bottle over, it is
+    drawn where the engine now has it (its centre of mass seen from above)."""
+    _parked(backend)
+    weight_n = backend.scene.obj.mass_kg * -GRAVITY[2]
+    backend.apply_object_force(np.array([0.6 * weight_n, 0.0, 0.0]))
+    backend.step(_seconds(backend, 0.3))
+    backend.apply_object_force(np.zeros(3))
+    backend.step(_seconds(backend, 0.5))
+    position, _ = backend.object_pose()
+    assert position[0] - XY[0] > 0.03 and position[2] < backend.object_rest_position[2] - 0.01, "it fell over"
+    image = backend.render()
+    camera = backend.scene.camera
+    table = np.array(backend.scene.table.rgba[:3]) * 255.0
+    rows, columns = np.nonzero(np.abs(image.astype(float) - table).max(axis=2) > 40)
+    u, v = camera.table_to_pixel(position[0], position[1], z=position[2])
+    assert len(rows) > 100 and abs(columns.mean() - u) < 6 and abs(rows.mean() - v) < 6
+
+
 def test_render_view_shows_the_scene_from_where_it_is_asked(backend):
     """render_view: a (height, width, 3) uint8 picture from an eye towards a target; the table
     fills the lower part of a view from above and in front, and a view turned away sees less of it."""

@@ -109,18 +109,20 @@ def test_the_floating_gripper_lifts_the_bottle_in_both_engines():
         protocol.backend.close()
 
 
-def test_both_engines_render_the_same_picture():
+def test_every_engine_renders_the_same_picture():
     scene = make_scene("baxter", load_study_object("t-shape"), xy=(0.02, -0.01), yaw=0.4)
-    images = []
+    images = {}
     for engine in BACKEND_NAMES:
         backend = make_backend(engine, scene)
         backend.set_configuration(scene.park_q, scene.robot.finger_open)
-        images.append(backend.render().astype(float))
+        images[engine] = backend.render().astype(float)
         backend.close()
-    mujoco_image, pybullet_image = images
-    assert mujoco_image.shape == pybullet_image.shape == (224, 224, 3)
+    reference = images[BACKEND_NAMES[0]]
     table = np.array(scene.table.rgba[:3]) * 255
-    object_pixels = np.abs(mujoco_image - table).max(axis=2) > 40
+    object_pixels = np.abs(reference - table).max(axis=2) > 40
     assert 0.03 < object_pixels.mean() < 0.5, "the object is in view and the arm is not"
-    # Measured 1.2 / 255 mean absolute difference, all of it at the object's edges.
-    assert np.abs(mujoco_image - pybullet_image).mean() < 4.0
+    for engine, image in images.items():
+        assert image.shape == (224, 224, 3)
+        # Measured against MuJoCo: PyBullet 1.2 / 255 mean absolute difference, all of it at the
+        # object's edges; PhysX (its own poses, drawn by PyBullet's rasterizer) the same.
+        assert np.abs(image - reference).mean() < 4.0, engine

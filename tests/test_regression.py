@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from backends import BACKEND_NAMES
 from benchmarks.baseline import (
     BASELINE_PATH,
     ENGINE_PACKAGES,
@@ -35,10 +36,12 @@ def sweep():
 
 def test_the_engines_agree_within_tolerance(sweep):
     assert cross_engine_violations(sweep) == []
-    agreement = cross_engine(sweep)
-    lifted = [{(r["object"], r["candidate"]) for r in sweep if r["backend"] == b and r["grasp_success"]}
-              for b in ("mujoco", "pybullet")]
-    assert agreement["grasp"]["n"] == 40 and agreement["push"]["n"] == 6 * len(lifted[0] & lifted[1]) > 0
+    pairs = cross_engine(sweep)
+    assert len(pairs) == len(BACKEND_NAMES) * (len(BACKEND_NAMES) - 1) // 2
+    for pair, agreement in pairs.items():
+        lifted = [{(r["object"], r["candidate"]) for r in sweep if r["backend"] == b and r["grasp_success"]}
+                  for b in pair.split("/")]
+        assert agreement["grasp"]["n"] == 40 and agreement["push"]["n"] == 6 * len(lifted[0] & lifted[1]) > 0
 
 
 def test_nothing_moved_past_its_noise_against_the_baseline(sweep):

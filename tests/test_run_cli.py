@@ -12,6 +12,7 @@ import time
 import pytest
 import trimesh
 
+from backends import BACKEND_NAMES, ENGINE_PACKAGES
 from backends.pushes import DIRECTION_NAMES
 from objects.catalog import OBJECT_NAMES
 from tests.conftest import REPO_ROOT, run_cli
@@ -30,12 +31,12 @@ def smoke_run(tmp_path_factory):
 def test_a_smoke_run_writes_the_results_shape(smoke_run):
     out, done = smoke_run
     results = json.loads((out / "results.json").read_text())
-    assert results["suite"] == "protocol" and results["backends"] == ["mujoco", "pybullet"]
+    assert results["suite"] == "protocol" and results["backends"] == list(BACKEND_NAMES)
     assert results["robot"] == "baxter" and results["preset"] == "smoke" and results["complete"]
-    assert set(results["settings"]) == {"mujoco", "pybullet"}
-    assert {"hagbench", "mujoco", "pybullet"} <= set(results["versions"])
+    assert set(results["settings"]) == set(BACKEND_NAMES)
+    assert {"hagbench", *(ENGINE_PACKAGES[b] for b in BACKEND_NAMES)} <= set(results["versions"])
     for name in OBJECT_NAMES:
-        for backend in ("mujoco", "pybullet"):
+        for backend in BACKEND_NAMES:
             summary = results["objects"][name][backend]
             assert summary["candidates"] == 4
             assert set(summary["grasp_success"]) == RATE_KEYS
@@ -48,9 +49,9 @@ def test_a_smoke_run_writes_the_results_shape(smoke_run):
     # Push agreement is over the candidates that lifted in both engines.
     records = [json.loads(line) for line in lines]
     lifted = [{(r["object"], r["candidate"]) for r in records if r["backend"] == b and r["grasp_success"]}
-              for b in ("mujoco", "pybullet")]
+              for b in BACKEND_NAMES[:2]]
     assert results["agreement"]["overall"]["push"]["n"] == len(lifted[0] & lifted[1]) * len(DIRECTION_NAMES)
-    assert len(lines) == 2 * 4 * len(OBJECT_NAMES)
+    assert len(lines) == len(BACKEND_NAMES) * 4 * len(OBJECT_NAMES)
     record = json.loads(lines[0])
     assert {"backend", "object", "candidate", "grasp", "grasp_success", "reason", "pushes", "sim_steps",
             "wall_s"} <= set(record)
@@ -60,13 +61,31 @@ def test_a_smoke_run_writes_the_results_shape(smoke_run):
     assert "| bottle | mujoco |" in done.stdout
 
 
-def test_the_same_candidates_go_to_both_engines(smoke_run):
+def test_the_same_candidates_go_to_every_engine(smoke_run):
     out, _ = smoke_run
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     by_engine = {}
     for r in records:
         by_engine.setdefault(r["backend"], {})[(r["object"], r["candidate"])] = r["grasp"]
-    assert by_engine["mujoco"] == by_engine["pybullet"]
+    assert sorted(by_engine) == sorted(BACKEND_NAMES)
+    assert all(grasps == by_engine["mujoco"] for grasps in by_engine.values())
+
+
+def test_without_sapien_physx_is_refused_in_one_line_and_all_means_the_other_two(tmp_path):
+    """Where SAPIEN is not installed (no wheel for the platform), naming physx says how to install
+    it; "all" runs the engines there are."""
+    hide = "import sys; sys.modules['sapien'] = None; import runpy; runpy.run_module('benchmarks.run', run_name='__main__')"
+    refused = subprocess.run([sys.executable, "-c", hide, "--backend", "physx", "--out", str(tmp_path / "p")],
+                             cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
+    assert "physx needs SAPIEN 3, which is not installed: pip install -e '.[physx]'" in refused.stderr
+    assert not (tmp_path / "p").exists()
+    out = tmp_path / "all"
+    done = subprocess.run([sys.executable, "-c", hide, "--backend", "all", "--objects", "stick", "--candidates", "1",
+                           "--workers", "1", "--no-rrd", "--out", str(out)],
+                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert json.loads((out / "results.json").read_text())["backends"] == ["mujoco", "pybullet"]
 
 
 def test_resume_runs_only_what_is_missing(tmp_path):
@@ -119,7 +138,7 @@ def _write(path, data: bytes):
 @pytest.mark.parametrize(
     ("make_args", "message"),
     [
-        (lambda d: ["--backend", "gazebo"], "unknown backend 'gazebo'; choose from mujoco, pybullet or all"),
+        (lambda d: ["--backend", "gazebo"], "unknown backend 'gazebo'; choose from mujoco, pybullet, physx or all"),
         (lambda d: ["--objects", "bottle,mug"], "unknown object 'mug'; choose from bottle"),
         (lambda d: ["--object-mesh", str(d / "missing.obj")], "mesh file not found"),
         (lambda d: ["--object-mesh", _write(d / "notes.txt", b"hi")], "is not a mesh file"),

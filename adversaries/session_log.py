@@ -79,7 +79,7 @@ class SessionInfo:
     Attributes:
         object_name: The project's object name.
         model_file: The study's model file for it (config's object_xml), e.g. "bottle.xml".
-        backend: The engine, "mujoco" or "pybullet".
+        backend: The engine, one of backends.BACKEND_NAMES.
         alpha: The adversary weight of the robot's reward.
         force_n: The push magnitude of left, outward, right, inside and up.
         down_force_n: The (smaller) magnitude of down.

@@ -74,7 +74,16 @@ MAX_SPEED = 1e4
 
 @dataclass(frozen=True)
 class PhysxSettings:
-    """PhysX's solver settings.
+    """PhysX's solver settings, chosen by convergence (README, "PhysX's settings").
+
+    The rule, fixed before the runs: of the settings tried, the cheapest whose grasp and push
+    outcomes agree with a finer reference on at least 0.97 of candidates and 0.96 of (candidate,
+    push) pairs (the other engines' noise floors), on 20 Baxter candidates per object. The
+    reference first named, 1 ms with 64 position iterations, disagreed with every other setting
+    on 5% of pushes, 1 ms with 32 among them, while those agreed with one another on 96 to 99%; so
+    1 ms with 32 iterations is the reference, and TGS at 1 ms with 8 position iterations and 1
+    velocity iteration is the cheapest setting that meets the rule against it (grasps 0.98,
+    pushes 0.973). PGS at 2 ms with 32 iterations agreed on 0.94 / 0.92 only.
 
     Attributes:
         timestep_s: Physics step.
@@ -82,13 +91,14 @@ class PhysxSettings:
         position_iterations: Solver position iterations per step.
         velocity_iterations: Solver velocity iterations per step.
         contact_offset_m: Distance at which PhysX starts generating contacts for a shape.
-        rest_offset_m: Distance at which shapes come to rest (0: touching surfaces).
+        rest_offset_m: Distance at which shapes come to rest (0: touching surfaces, as in the
+            other engines).
     """
 
-    timestep_s: float = timestep(0.002)
+    timestep_s: float = timestep(0.001)
     solver: str = setting("TGS", Limits(choices=("TGS", "PGS")))
-    position_iterations: int = setting(32, Limits(1, 255))
-    velocity_iterations: int = setting(4, Limits(0, 255))
+    position_iterations: int = setting(8, Limits(1, 255))
+    velocity_iterations: int = setting(1, Limits(0, 255))
     contact_offset_m: float = setting(0.002, Limits(0.0, low_open=True))
     rest_offset_m: float = setting(0.0, Limits(0.0))
 

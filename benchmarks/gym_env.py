@@ -86,7 +86,7 @@ class GraspGameEnv(gymnasium.Env):
     world (the object's x, y, yaw) and alpha.
 
     Args:
-        backend: "mujoco" or "pybullet".
+        backend: An engine of backends.BACKEND_NAMES.
         object: A study object.
         adversary: "none", "random", "learned", "human-model" (this object's, or
             "human-model:<object>"), or "replay:<session>".

@@ -77,7 +77,7 @@ class SessionConfig:
     """One keyboard session.
 
     Attributes:
-        backend: The engine, "mujoco" or "pybullet".
+        backend: The engine, one of backends.BACKEND_NAMES.
         object_name: The study object the robot learns to grasp.
         ui: "viewer" (the engine's window) or "terminal" (keys in the terminal, Rerun shows the scene).
         batches: B of Algorithm 1 (study: 5).

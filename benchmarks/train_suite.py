@@ -122,7 +122,7 @@ def run_train_suite(
     condition replaces that folder. The condition's entry is merged into out/results.json.
 
     Args:
-        backend: "mujoco" or "pybullet".
+        backend: An engine of backends.BACKEND_NAMES.
         object_name: A study object.
         adversary: "none", "random", "learned", "replay:<session>" or "human-model:<object>".
         batches: B; None takes the preset's.

@@ -40,7 +40,7 @@ class CheckpointInfo:
     Attributes:
         object_name: The object trained on, e.g. "bottle" (or "multi" for the multi-object run).
         condition: Training condition, e.g. "pretrained", "self", "simulated", "human".
-        engine: Physics engine of the training episodes, "mujoco" or "pybullet".
+        engine: Physics engine of the training episodes (a name of backends.BACKEND_NAMES).
         seed: Seed of the training session.
         episodes_seen: Training episodes the weights have learnt from.
     """

@@ -76,14 +76,14 @@ MAX_SPEED = 1e4
 class PhysxSettings:
     """PhysX's solver settings, chosen by convergence (README, "PhysX's settings").
 
-    The rule, fixed before the runs: of the settings tried, the cheapest whose grasp and push
-    outcomes agree with a finer reference on at least 0.97 of candidates and 0.96 of (candidate,
-    push) pairs (the other engines' noise floors), on 20 Baxter candidates per object. The
-    reference first named, 1 ms with 64 position iterations, disagreed with every other setting
-    on 5% of pushes, 1 ms with 32 among them, while those agreed with one another on 96 to 99%; so
-    1 ms with 32 iterations is the reference, and TGS at 1 ms with 8 position iterations and 1
-    velocity iteration is the cheapest setting that meets the rule against it (grasps 0.98,
-    pushes 0.973). PGS at 2 ms with 32 iterations agreed on 0.94 / 0.92 only.
+    The rule: of the settings tried, the cheapest whose grasp and push outcomes agree with a finer
+    reference on at least 0.97 of candidates and 0.96 of (candidate, push) pairs (the other
+    engines' noise floors), on 20 Baxter candidates per object, and that passes the analytic slip
+    check (tests/test_friction_check.py). The reference first named, 1 ms with 64 position
+    iterations, disagreed with every other setting on 5% of pushes, so 1 ms with 32 is the
+    reference; against it 1 ms x 8 and 2 ms x 32 meet the agreement rule (0.98 / 0.973 both), and
+    of the two only 2 ms x 32 holds the box below 0.8 of the friction bound (2.3 mm of slide;
+    1 ms x 8 let it slide 24.5 mm). PGS at 2 ms with 32 iterations agreed on 0.94 / 0.92 only.
 
     Attributes:
         timestep_s: Physics step.
@@ -95,10 +95,10 @@ class PhysxSettings:
             other engines).
     """
 
-    timestep_s: float = timestep(0.001)
+    timestep_s: float = timestep(0.002)
     solver: str = setting("TGS", Limits(choices=("TGS", "PGS")))
-    position_iterations: int = setting(8, Limits(1, 255))
-    velocity_iterations: int = setting(1, Limits(0, 255))
+    position_iterations: int = setting(32, Limits(1, 255))
+    velocity_iterations: int = setting(4, Limits(0, 255))
     contact_offset_m: float = setting(0.002, Limits(0.0, low_open=True))
     rest_offset_m: float = setting(0.0, Limits(0.0))
 
@@ -407,7 +407,9 @@ class PhysxBackend(Backend):
                 normals += [tuple(float(v) for v in p.normal) for p in touching]
                 left |= key in self._left_links
                 right |= key in self._right_links
-        return Contacts(left, right, table, tuple(points), tuple(normals))
+        # PhysX lists its contact pairs in an order that depends on where in memory they were made
+        # (it differed between processes for the same episode); the interface's lists are sets.
+        return Contacts(left, right, table, tuple(sorted(points)), tuple(sorted(normals)))
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         poses = {}

@@ -120,7 +120,7 @@ def version_mismatches(baseline: dict, installed: dict[str, str]) -> list[str]:
     """
     recorded = baseline.get("versions", {})
     mismatches = []
-    for name in ENGINE_PACKAGES:
+    for name in installed:
         if name not in recorded:
             mismatches.append(f"installed {name} {installed[name]} differs from the baseline's (none recorded)")
         elif recorded[name] != installed[name]:

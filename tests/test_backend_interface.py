@@ -184,7 +184,7 @@ def test_object_velocity_is_in_the_world_frame(backend):
     At most steps the velocity read back is the pose's change over the step. Not at every step:
     PhysX moves a body out of a contact by position corrections that its velocity does not carry,
     so while the bottle pivots on its rim a few steps differ (by up to 0.4 rad/s); the median step
-    agrees within 2% in every engine, where a body-frame reading would be off by far more.
+    agrees within 2% in every engine, where a body-frame reading would be off by more than 20%.
     """
     _parked(backend)
     weight_n = backend.scene.obj.mass_kg * -GRAVITY[2]

@@ -15,7 +15,7 @@ from adversaries.factory import AdversaryError, make_adversary
 from adversaries.learned import AdversarySchedule, LearnedAdversary
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
 from adversaries.simple import NoAdversary, RandomAdversary
-from backends import make_backend
+from backends import BACKEND_NAMES, make_backend
 from backends.camera import TopDownCamera
 from backends.planner import Grasp
 from backends.protocol import Protocol
@@ -271,7 +271,7 @@ def test_cli_refuses_an_unknown_adversary_in_one_line(tmp_path):
         (["--preset", "huge"], "error: unknown preset 'huge'; choose from smoke, standard, paper"),
         (["--object", "teapot"], "error: unknown object 'teapot'; choose from bottle, t-shape, half-nut, round-nut, "
                                  "stick"),
-        (["--backend", "bullet"], "error: unknown backend 'bullet'; choose from mujoco, pybullet or all"),
+        (["--backend", "bullet"], f"error: unknown backend 'bullet'; choose from {', '.join(BACKEND_NAMES)} or all"),
     ],
 )
 def test_cli_refuses_bad_options_with_exit_code_2(option, message, tmp_path, capsys):

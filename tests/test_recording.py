@@ -9,11 +9,12 @@ import shutil
 import numpy as np
 import pytest
 
+from backends import BACKEND_NAMES
 from backends.protocol import Timing
 from benchmarks.recording import RECORDING_FILE, Recorder, episode_window_s
 from tests.conftest import run_cli
 
-ENGINES = ("mujoco", "pybullet")
+ENGINES = BACKEND_NAMES
 CHUNK_LINE = re.compile(r"^Chunk\(\S+\) with (\d+) rows \([^)]*\) - (\S+) - ")
 
 
@@ -72,16 +73,16 @@ def test_each_engine_has_its_tree_with_scene_images_and_outcomes(recorded):
         assert {"EncodedImage:blob", "Pinhole:image_from_camera"} <= components
         assert any(c["path"] == f"/{engine}/object/parts" and "Mesh3D:vertex_positions" in c["components"]
                    for c in chunks)
-    assert {"/metrics/grasp_success/mujoco", "/metrics/grasp_success/pybullet"} <= paths
+    assert {f"/metrics/grasp_success/{engine}" for engine in ENGINES} <= paths
 
 
 def test_frames_are_on_the_episode_candidate_and_sim_time_timelines(recorded):
     _, chunks = recorded
     poses = [c for c in chunks if c["path"] == "/pybullet/robot/right_wrist" and c["rows"]]
     assert poses and all({"episode", "candidate", "sim_time"} <= c["indexes"] for c in poses)
-    # The same candidate of the same object has the same episode number in both engines.
+    # The same candidate of the same object has the same episode number in every engine.
     episodes = {e: {r["episode"] for c in chunks if c["path"] == f"/{e}/outcome" for r in c["rows"]} for e in ENGINES}
-    assert episodes["mujoco"] == episodes["pybullet"] == {"0", "1", "2", "3"}
+    assert all(numbers == {"0", "1", "2", "3"} for numbers in episodes.values())
 
 
 def test_pushes_are_arrows_shown_while_they_act(recorded):

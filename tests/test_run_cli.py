@@ -74,7 +74,8 @@ def test_the_same_candidates_go_to_every_engine(smoke_run):
 def test_without_sapien_physx_is_refused_in_one_line_and_all_means_the_other_two(tmp_path):
     """Where SAPIEN is not installed (no wheel for the platform), naming physx says how to install
     it; "all" runs the engines there are."""
-    hide = "import sys; sys.modules['sapien'] = None; import runpy; runpy.run_module('benchmarks.run', run_name='__main__')"
+    hide = ("import sys; sys.modules['sapien'] = None; import runpy; "
+            "runpy.run_module('benchmarks.run', run_name='__main__')")
     refused = subprocess.run([sys.executable, "-c", hide, "--backend", "physx", "--out", str(tmp_path / "p")],
                              cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
     assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1
@@ -138,7 +139,7 @@ def _write(path, data: bytes):
 @pytest.mark.parametrize(
     ("make_args", "message"),
     [
-        (lambda d: ["--backend", "gazebo"], "unknown backend 'gazebo'; choose from mujoco, pybullet, physx or all"),
+        (lambda d: ["--backend", "gazebo"], f"unknown backend 'gazebo'; choose from {', '.join(BACKEND_NAMES)} or all"),
         (lambda d: ["--objects", "bottle,mug"], "unknown object 'mug'; choose from bottle"),
         (lambda d: ["--object-mesh", str(d / "missing.obj")], "mesh file not found"),
         (lambda d: ["--object-mesh", _write(d / "notes.txt", b"hi")], "is not a mesh file"),

@@ -158,7 +158,7 @@ def test_a_lost_scheduler_stops_the_run_in_one_line_and_resume_finishes_it(clust
     done = run_cli("benchmarks.run", "--resume", str(out), "--no-rrd", "--executor", "local")
     assert done.returncode == 0, done.stderr
     records = read_episodes(out)
-    assert len(records) == len(_outcomes(records)) == 2 * len(OBJECTS) * 4
+    assert len(records) == len(_outcomes(records)) == len(BACKEND_NAMES) * len(OBJECTS) * 4
     assert all(r in records for r in kept), "a resumed run keeps what it had"
 
 

@@ -265,13 +265,16 @@ def test_an_engine_setting_can_be_overridden_and_a_wrong_one_is_refused(tmp_path
     assert not (tmp_path / "b").exists()
 
 
-def test_the_train_suite_runs_through_benchmarks_run(tmp_path):
+@pytest.mark.parametrize("engine", [b for b in ("mujoco", "physx") if b in BACKEND_NAMES])
+def test_the_train_suite_runs_through_benchmarks_run(tmp_path, engine):
+    """One training condition end to end (pretraining, Algorithm 1, validation, test), in MuJoCo and
+    in PhysX; the whole study table runs in MuJoCo and PyBullet in test_study.py."""
     out = tmp_path / "train"
-    done = run_cli("benchmarks.run", "--suite", "train", "--backend", "mujoco", "--object", "stick",
+    done = run_cli("benchmarks.run", "--suite", "train", "--backend", engine, "--object", "stick",
                    "--adversary", "random", "--preset", "smoke", "--out", str(out))
     assert done.returncode == 0, done.stderr
     results = json.loads((out / "results.json").read_text())
-    entry = results["conditions"]["mujoco/stick/random/seed0"]
+    entry = results["conditions"][f"{engine}/stick/random/seed0"]
     assert {"before", "after"} <= set(entry["test"]) and set(entry["test"]["after"]) >= {"rate", "ci95", "n"}
 
 

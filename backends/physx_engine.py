@@ -29,9 +29,13 @@ PhysX specifics handled here, and only here:
   the driven finger's drive is stiff and limited to the scene's grip force;
 - an external force lasts one step, so pushes re-apply it every step;
 - nothing sleeps (a sleeping body would wake on a force in a way that depends on its history);
-- a saved state is the system's packed bodies, articulation joints and drive targets; PhysX also
-  keeps contact caches and warm starts outside it, so every reset and restore builds the world
-  again and unpacks the state into it (see `_rebuilt`), and an episode's outcome depends only on its inputs.
+- contacts: PhysX holds touching shapes at the rest offset, a fraction of a millimetre apart, so
+  a point touches if it penetrates or carries an impulse; the points are sorted, since PhysX's
+  order of contact pairs depends on memory;
+- a saved state is the system's packed state (poses, velocities, joint values); PhysX also keeps
+  contact caches and warm starts outside it, so every reset and restore builds the world again
+  and unpacks the state into it (see `_rebuilt`), and an episode's outcome depends only on its
+  inputs; the commands are set again after a restore, as the interface asks.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from backends.base import Backend, BackendError, Contacts
 from backends.robot import Collision, Joint
 from backends.scene import GRAVITY, Scene
 from backends.settings import Limits, setting, timestep
+from backends.transforms import quat_to_matrix
 
 
 def _import_sapien():
@@ -187,8 +192,6 @@ class PhysxBackend(Backend):
         self._object = body
         start = np.eye(4)
         start[:3, 3] = scene.object_position
-        from backends.transforms import quat_to_matrix
-
         start[:3, :3] = quat_to_matrix(scene.object_quaternion)
         self._add(body, start, "object")
         self._build_robot(material)

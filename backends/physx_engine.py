@@ -49,7 +49,7 @@ from backends.base import Backend, BackendError, Contacts
 from backends.robot import Collision, Joint
 from backends.scene import GRAVITY, Scene
 from backends.settings import Limits, setting, timestep
-from backends.transforms import quat_to_matrix
+from backends.transforms import make_transform, quat_to_matrix
 
 
 def _import_sapien():
@@ -145,6 +145,7 @@ class PhysxBackend(Backend):
         self.timestep_s = settings.timestep_s
         self._force = np.zeros(3)
         self._renderer = None
+        self._servo_gains: dict[str, tuple[float, float]] | None = None
         self._build()
         self._initial = self.system.pack()
         self.reset()
@@ -170,7 +171,7 @@ class PhysxBackend(Backend):
         box = physx.PhysxCollisionShapeBox(half_size=np.array(scene.table.half_extents), material=material)
         box.set_collision_groups(WORLD_GROUPS)
         table.attach(box)
-        self._table = self._add(table, np.array([0.0, 0.0, -scene.table.half_extents[2]]), "table")
+        self._table = self._add(table, make_transform(np.eye(3), [0.0, 0.0, -scene.table.half_extents[2]]), "table")
 
         body = physx.PhysxRigidDynamicComponent()
         patch_radius = scene.torsional_friction_m / obj.friction if obj.friction > 0 else 0.0
@@ -190,21 +191,14 @@ class PhysxBackend(Backend):
         body.max_angular_velocity = MAX_SPEED
         body.max_depenetration_velocity = MAX_SPEED
         self._object = body
-        start = np.eye(4)
-        start[:3, 3] = scene.object_position
-        start[:3, :3] = quat_to_matrix(scene.object_quaternion)
-        self._add(body, start, "object")
+        self._add(body, make_transform(quat_to_matrix(scene.object_quaternion), scene.object_position), "object")
         self._build_robot(material)
 
     def _add(self, component, transform: np.ndarray, name: str):
         entity = sapien.Entity()
         entity.name = name
         entity.add_component(component)
-        matrix = np.asarray(transform, dtype=float)
-        if matrix.shape == (3,):
-            matrix = np.eye(4)
-            matrix[:3, 3] = transform
-        entity.set_pose(_pose(matrix))
+        entity.set_pose(_pose(transform))
         self.world.add_entity(entity)
         return component
 
@@ -232,9 +226,7 @@ class PhysxBackend(Backend):
             for collision in link.collisions:
                 component.attach(self._shape(collision, material))
             component.mass = link.mass
-            centre = np.eye(4)
-            centre[:3, 3] = link.com
-            component.cmass_local_pose = _pose(centre)
+            component.cmass_local_pose = _pose(make_transform(np.eye(3), link.com))
             component.inertia = np.asarray(link.inertia, dtype=np.float32)
             component.name = link.name
             if joint is None:
@@ -268,7 +260,11 @@ class PhysxBackend(Backend):
         self._right = self._index[robot.right_finger]
         self._arm_joints = [joints[n] for n in robot.arm_joints]
         self._finger_joint = joints[robot.left_finger]
-        self._set_servo_gains(joints)
+        if self._servo_gains is None:
+            self._servo_gains = self._servo_gains_at_seed()
+        for name, (kp, kd) in self._servo_gains.items():
+            joint = robot.joint(name)
+            joints[name].set_drive_properties(kp, kd + joint.damping, joint.effort, "force")
         finger = robot.joint(robot.left_finger)
         self._finger_joint.set_drive_properties(FINGER_STIFFNESS, finger.damping, self.scene.gripper_force_n, "force")
         other = joints[robot.right_finger]
@@ -278,24 +274,21 @@ class PhysxBackend(Backend):
         self.articulation.create_fixed_tendon([common, left_link, right_link], [0.0, 1.0, 1.0], [0.0, 1.0, 1.0],
                                               rest_length=0.0, stiffness=COUPLING_STIFFNESS,
                                               damping=COUPLING_DAMPING)
-        self._left_links = {id(left_link)}
-        self._right_links = {id(right_link)}
-        self._robot_components = {id(c) for c in components.values()}
+        self._left_link, self._right_link = left_link, right_link
 
-    def _set_servo_gains(self, joints: dict) -> None:
-        """Each arm drive's kd and kp = kd / T, from the joint's inertia (the diagonal of the
-        joint-space inertia, everything outboard of the joint included) in the posture every plan
-        starts from (the planner's seed), as MuJoCo's arm servo."""
-        robot = self.scene.robot
+    def _servo_gains_at_seed(self) -> dict[str, tuple[float, float]]:
+        """Each arm drive's kp = kd / T and kd, by joint name, from the joint's inertia (the diagonal
+        of the joint-space inertia, everything outboard of the joint included) in the posture every
+        plan starts from (the planner's seed), as MuJoCo's arm servo. Computed once: every rebuilt
+        world has the same robot."""
         qpos = np.zeros(self.articulation.dof)
         qpos[self._arm] = self.scene.planner().seed_q
-        model = self.articulation.create_pinocchio_model()
-        inertia = np.asarray(model.compute_generalized_mass_matrix(qpos))
-        for name, index in zip(robot.arm_joints, self._arm, strict=True):
+        inertia = np.asarray(self.articulation.create_pinocchio_model().compute_generalized_mass_matrix(qpos))
+        gains = {}
+        for name, index in zip(self.scene.robot.arm_joints, self._arm, strict=True):
             kd = SERVO_RIGIDITY * inertia[index, index] / self.timestep_s
-            kp = kd / self.scene.arm_servo_time_constant_s
-            joint = robot.joint(name)
-            joints[name].set_drive_properties(kp, kd + joint.damping, joint.effort, "force")
+            gains[name] = (kd / self.scene.arm_servo_time_constant_s, kd)
+        return gains
 
     # -- the interface --------------------------------------------------------------------
 
@@ -403,13 +396,12 @@ class PhysxBackend(Backend):
             if not touching:
                 continue
             points += [tuple(float(v) for v in p.position) for p in touching]
-            key = id(other)
             if other is self._table:
                 table = True
-            elif key in self._left_links or key in self._right_links:
+            elif other is self._left_link or other is self._right_link:
                 normals += [tuple(float(v) for v in p.normal) for p in touching]
-                left |= key in self._left_links
-                right |= key in self._right_links
+                left |= other is self._left_link
+                right |= other is self._right_link
         # PhysX lists its contact pairs in an order that depends on where in memory they were made
         # (it differed between processes for the same episode); the interface's lists are sets.
         return Contacts(left, right, table, tuple(sorted(points)), tuple(sorted(normals)))
@@ -421,16 +413,16 @@ class PhysxBackend(Backend):
             poses[name] = (np.asarray(pose.p, dtype=float), np.asarray(pose.q, dtype=float))
         return poses
 
-    def joint_values(self) -> dict[str, float]:
+    def _joint_values(self) -> dict[str, float]:
         qpos = self.articulation.get_qpos()
         return {name: float(qpos[i]) for name, i in self._index.items()}
 
     def render(self) -> np.ndarray:
-        return self._pose_renderer().render(*self.object_pose(), self.joint_values())
+        return self._pose_renderer().render(*self.object_pose(), self._joint_values())
 
     def render_view(self, eye: np.ndarray, target: np.ndarray, width_px: int = 480, height_px: int = 360,
                     fovy_deg: float = 45.0) -> np.ndarray:
-        return self._pose_renderer().render_view(*self.object_pose(), self.joint_values(), eye, target,
+        return self._pose_renderer().render_view(*self.object_pose(), self._joint_values(), eye, target,
                                                  width_px, height_px, fovy_deg)
 
     def _pose_renderer(self):

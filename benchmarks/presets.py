@@ -59,12 +59,14 @@ def protocol_preset(preset: str) -> ProtocolPreset:
 
 # -- one training condition (Algorithm 1, benchmarks.train_suite) ------------------------------------
 
-FINE_TUNE_LEARNING_RATE = 1e-4
+FINE_TUNE_LEARNING_RATE = 3e-4
 """RMSProp step size of a session's updates (with 5 epochs per update), chosen on held-out
 pretraining objects only by the rule of benchmarks.learning_rate: the highest mean greedy grasp
 success after one session of self-training. Measured (MuJoCo, standard pretraining, six held-out
-objects, 20 test episodes each): untrained start 0.667; 1e-5: 0.658 / 0.667 (2 / 5 epochs);
-3e-5: 0.675 / 0.675; 1e-4: 0.750 / 0.833; 3e-4: 0.767 / 0.767; 1e-3: 0.767 / 0.758."""
+objects, 20 test episodes each, `python -m benchmarks.learning_rate --backend mujoco --workers 2`):
+untrained start 0.500; 1e-5: 0.658 / 0.750 (2 / 5 epochs); 3e-5: 0.833 / 0.825; 1e-4: 0.825 /
+0.775; 3e-4: 0.825 / 0.967; 1e-3: 0.817 / 0.650. The margin comes from one held-out object
+(its grasp success 0.9 at 3e-4 with 5 epochs, 0.0 to 0.35 with the others)."""
 
 FINE_TUNE_EPOCHS = 5
 """Epochs per update of a session, chosen with FINE_TUNE_LEARNING_RATE."""

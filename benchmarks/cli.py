@@ -94,6 +94,13 @@ def add_run_options(
                         else "accepted for every suite; this one writes no Rerun recording")
 
 
+def given_options(parser: argparse.ArgumentParser, argv: Sequence[str]) -> dict:
+    """The options the command line itself gives (no defaults), by destination."""
+    for action in parser._actions:
+        action.default = argparse.SUPPRESS
+    return vars(parser.parse_args(list(argv)))
+
+
 def executor_choice(args: argparse.Namespace) -> ExecutorChoice:
     """The run's executor (--executor, --scheduler), checked.
 

@@ -25,7 +25,15 @@ from backends.protocol import Timing, grasp_height
 from backends.robot import ROBOTS
 from backends.scene import make_scene
 from benchmarks.candidates import Candidate, candidates_from_grasps
-from benchmarks.cli import OneLineParser, UsageError, add_run_options, executor_choice, parse_object_names, run_main
+from benchmarks.cli import (
+    OneLineParser,
+    UsageError,
+    add_run_options,
+    executor_choice,
+    given_options,
+    parse_object_names,
+    run_main,
+)
 from benchmarks.grasps_file import GraspsFileError, read_grasps
 from benchmarks.presets import PROTOCOL_PRESETS, protocol_preset
 from benchmarks.recording import RECORDING_FILE, Recorder
@@ -209,14 +217,6 @@ def _load_run(directory: str) -> tuple[dict, Path]:
     return run, out
 
 
-def _given(argv: list[str]) -> dict:
-    """The options the command line itself gives (no defaults), by destination."""
-    parser = build_parser()
-    for action in parser._actions:
-        action.default = argparse.SUPPRESS
-    return vars(parser.parse_args(argv))
-
-
 def _refuse_conflicts(directory: str, given: dict, run: dict) -> None:
     """Refuse options that differ from the run being resumed (equal ones are fine)."""
     sources = run["object_sources"]
@@ -301,7 +301,7 @@ def _main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     if args.resume:
         run, out = _load_run(args.resume)
-        _refuse_conflicts(args.resume, _given(argv), run)
+        _refuse_conflicts(args.resume, given_options(build_parser(), argv), run)
     else:
         run, out = _new_run(args)
     # Opened before any episode runs, so that an unwritable recording fails here, in one line.

@@ -7,18 +7,22 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
 from adversaries.log_reader import resolve_logs_dir
-from backends import parse_backends
-from benchmarks.cli import OneLineParser, UsageError, add_run_options, executor_choice, run_main
+from backends import check_backend, parse_backends
+from benchmarks.cli import OneLineParser, UsageError, add_run_options, executor_choice, given_options, run_main
 from benchmarks.multi_object import run_multi_object
-from benchmarks.presets import PRESET_NAMES
+from benchmarks.presets import PRESET_NAMES, study_preset
 from benchmarks.study import PUSH_MAGNITUDE_CHOICES, run_study
+from objects.files import write_json
 
 SUITES = ("study", "multi-object")
+OPTIONS_FILE = "options.json"
+"""In a run folder: the options it was started with, which --resume keeps."""
 
 PROG = "python -m benchmarks.run --suite study|multi-object"
 
@@ -43,24 +47,79 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     executor = executor_choice(args)
     if args.suite not in SUITES:
         raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
-    backends = parse_backends(args.backend)
     out = Path(args.resume or args.out or Path("runs") / (
         f"{args.suite}-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")))
+    options = _run_options(args, out, given_options(build_parser(), argv))
+    backends = tuple(options["backends"])
     # Every study suite has human-derived conditions: find the logs before anything runs.
     logs = resolve_logs_dir(args.human_logs)
+    _check(options, args.workers)
+    write_json(out / OPTIONS_FILE, options)
     echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
     if args.suite == "study":
-        run_study(backends, args.preset, out, seed=args.seed, human_logs=logs, resume=args.resume is not None,
-                  workers=args.workers, echo=echo, push_magnitudes=args.push_magnitudes, executor=executor)
+        run_study(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
+                  resume=args.resume is not None, workers=args.workers, echo=echo,
+                  push_magnitudes=options["push_magnitudes"], executor=executor)
     else:
-        run_multi_object(backends, args.preset, out, seed=args.seed, human_logs=logs,
+        run_multi_object(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
                          resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor)
     print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)
     return 0
+
+
+def _run_options(args: argparse.Namespace, out: Path, given: dict) -> dict:
+    """The run's options: the command line's for a new run, the folder's own for --resume.
+
+    A resumed run keeps the options it was started with; one given again must be equal. A run
+    folder from before OPTIONS_FILE existed takes the command line's, as it did then.
+    """
+    options = {"suite": args.suite, "backends": list(parse_backends(args.backend)), "preset": args.preset,
+               "seed": args.seed}
+    if args.suite == "study":
+        options["push_magnitudes"] = args.push_magnitudes
+    path = out / OPTIONS_FILE
+    if args.resume is None:
+        if path.exists():
+            raise UsageError(f"{out} already holds a {args.suite} run; use --resume {out} or another --out")
+        return options
+    if not path.exists():
+        if not (out / "results.json").exists() and not (out / "conditions").is_dir():
+            raise UsageError(f"--resume {out} is not a study or multi-object run folder (no {OPTIONS_FILE})")
+        return options
+    try:
+        stored = json.loads(path.read_text())
+        stored["backends"], stored["preset"], stored["seed"]  # noqa: B018 - shape check
+    except (OSError, ValueError, KeyError, TypeError):
+        raise UsageError(f"--resume {out}: its {OPTIONS_FILE} is not readable") from None
+    flags = {"suite": "--suite", "backends": "--backend", "preset": "--preset", "seed": "--seed",
+             "push_magnitudes": "--push-magnitudes"}
+    given = {("backends" if key == "backend" else key) for key in given}
+    conflicts = [f"{flag} {_shown(options.get(key))} (the run has {_shown(stored.get(key))})"
+                 for key, flag in flags.items() if key in given and options.get(key) != stored.get(key)]
+    if conflicts:
+        raise UsageError(f"--resume {out} keeps the run's own options, and these differ from them: "
+                         + "; ".join(conflicts) + ". Drop them, or start a new run with another --out")
+    return stored
+
+
+def _shown(value) -> str:
+    return ",".join(value) if isinstance(value, list) else str(value)
+
+
+def _check(options: dict, workers: int) -> None:
+    """Refuse bad options before the run folder is written to."""
+    study_preset(options["preset"])
+    for backend in options["backends"]:
+        check_backend(backend)
+    if options["seed"] < 0:
+        raise UsageError(f"--seed must be a whole number >= 0, got {options['seed']}")
+    if workers < 1:
+        raise UsageError(f"--workers must be at least 1, got {workers}")
 
 
 if __name__ == "__main__":

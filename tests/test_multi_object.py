@@ -57,8 +57,11 @@ def test_resume_keeps_finished_conditions(smoke_run):
     results = json.loads((smoke_run / "results.json").read_text())
     del results["conditions"]["random"]["mujoco"]
     (smoke_run / "results.json").write_text(json.dumps(results))
-    done = run_cli("benchmarks.run", "--suite", "multi-object", "--backend", "mujoco", "--preset", "smoke",
-                   "--resume", str(smoke_run), "--human-logs", str(LOGS), "--workers", "1")
+    # The run's own options (options.json) are kept: without --backend and --preset a resume would
+    # otherwise run the default engines (27 runs) at the default preset.
+    assert json.loads((smoke_run / "options.json").read_text())["backends"] == ["mujoco"]
+    done = run_cli("benchmarks.run", "--suite", "multi-object", "--resume", str(smoke_run),
+                   "--human-logs", str(LOGS), "--workers", "1")
     assert done.returncode == 0, done.stderr
     assert "9 runs, 8 already recorded" in done.stderr
     again = json.loads((smoke_run / "results.json").read_text())
@@ -66,6 +69,20 @@ def test_resume_keeps_finished_conditions(smoke_run):
         if condition != "random":
             assert again["conditions"][condition]["mujoco"] == results["conditions"][condition]["mujoco"]
     assert again["conditions"]["random"]["mujoco"]["before"]["n"] == SMOKE.multi_test_episodes
+
+
+@needs_logs
+def test_a_resume_with_other_options_or_a_new_run_in_the_folder_is_refused_in_one_line(smoke_run):
+    before = {path: path.stat().st_mtime_ns for path in smoke_run.rglob("*")}
+    for args, expected in ((("--resume", str(smoke_run), "--preset", "standard", "--backend", "pybullet"),
+                            "these differ from them: --backend pybullet (the run has mujoco); --preset standard "
+                            "(the run has smoke)"),
+                           (("--out", str(smoke_run), "--backend", "mujoco"), "already holds a multi-object run"),
+                           (("--resume", str(smoke_run.parent / "nothing-here"),), "is not a study or multi-object")):
+        done = run_cli("benchmarks.run", "--suite", "multi-object", *args, "--human-logs", str(LOGS))
+        assert done.returncode == 2, done.stderr
+        assert expected in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert {path: path.stat().st_mtime_ns for path in smoke_run.rglob("*")} == before
 
 
 def test_each_object_keeps_its_own_lift_count():

@@ -83,13 +83,15 @@ def _run_options(args: argparse.Namespace, out: Path, given: dict) -> dict:
     if args.suite == "study":
         options["push_magnitudes"] = args.push_magnitudes
     path = out / OPTIONS_FILE
+    # What a run writes once its options are checked: the study its conditions/, multi-object its results.
+    started = (out / "conditions").is_dir() or (out / "results.json").exists()
     if args.resume is None:
-        if path.exists():
+        if path.exists() and started:
             raise UsageError(f"{out} already holds a {args.suite} run; use --resume {out} or another --out")
         return options
+    if not started:
+        raise UsageError(f"--resume {out} is not a study or multi-object run folder (no runs recorded)")
     if not path.exists():
-        if not (out / "results.json").exists() and not (out / "conditions").is_dir():
-            raise UsageError(f"--resume {out} is not a study or multi-object run folder (no {OPTIONS_FILE})")
         return options
     try:
         stored = json.loads(path.read_text())

@@ -78,7 +78,8 @@ def test_a_resume_with_other_options_or_a_new_run_in_the_folder_is_refused_in_on
                             "these differ from them: --backend pybullet (the run has mujoco); --preset standard "
                             "(the run has smoke)"),
                            (("--out", str(smoke_run), "--backend", "mujoco"), "already holds a multi-object run"),
-                           (("--resume", str(smoke_run.parent / "nothing-here"),), "is not a study or multi-object")):
+                           (("--resume", str(smoke_run.parent / "nothing-here"),),
+                            "is not a study or multi-object run folder")):
         done = run_cli("benchmarks.run", "--suite", "multi-object", *args, "--human-logs", str(LOGS))
         assert done.returncode == 2, done.stderr
         assert expected in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr

@@ -32,6 +32,8 @@ from statsmodels.stats.multitest import multipletests
 from statsmodels.stats.power import NormalIndPower
 from statsmodels.stats.proportion import confint_proportions_2indep
 
+from benchmarks.train_suite import PRETRAINED
+
 SIGNIFICANCE = 0.05
 """Family-wise error rate of the Holm-corrected comparisons."""
 
@@ -276,13 +278,13 @@ def summary_sentences(analysis: dict, backend: str) -> list[str]:
             f"[{entry['ci95'][0] * 100:+.0f}, {entry['ci95'][1] * 100:+.0f}]){odds}; Holm p = {p_holm}: "
             f"{entry['conclusion']}.")
     if better:
-        lines.append(f"So in {backend}, training against {', '.join(better)} gave more robust grasps than "
+        lines.append(f"So in {backend}, {_what(better)} gave more robust grasps than "
                      "self-training, beyond what chance explains.")
     elif not worse:
         lines.append(f"So in {backend}, no adversarial condition beat self-training by more than chance explains "
                      "at this sample size.")
     if worse:
-        lines.append(f"Training against {', '.join(worse)} gave less robust grasps than self-training in {backend}.")
+        lines.append(f"In {backend}, {_what(worse)} gave less robust grasps than self-training.")
     significant = [f"{c} on {o} ({v['diff'] * 100:+.0f} points, Holm p = {v['p_holm']:.3g})"
                    for o, by_c in analysis["per_object"].items() for c, v in by_c.items()
                    if v["conclusion"] != "no difference detected"]
@@ -356,3 +358,11 @@ def statistics_markdown(analysis: dict) -> list[str]:
             lines += ["The engines reach the same conclusion on every comparison."]
         lines.append("")
     return lines
+
+
+def _what(conditions: list[str]) -> str:
+    """The rows named as what produced their grasps: the pretrained row was not trained at all."""
+    trained = [c for c in conditions if c != PRETRAINED]
+    parts = ([f"training against {', '.join(trained)}"] if trained else []) + (
+        ["the pretrained network with no fine-tuning"] if PRETRAINED in conditions else [])
+    return " and ".join(parts)

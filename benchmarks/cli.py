@@ -94,8 +94,9 @@ def add_run_options(
                         else "accepted for every suite; this one writes no Rerun recording")
 
 
-def given_options(parser: argparse.ArgumentParser, argv: Sequence[str]) -> dict:
+def given_options(build_parser: Callable[[], argparse.ArgumentParser], argv: Sequence[str]) -> dict:
     """The options the command line itself gives (no defaults), by destination."""
+    parser = build_parser()
     for action in parser._actions:
         action.default = argparse.SUPPRESS
     return vars(parser.parse_args(list(argv)))

@@ -33,17 +33,17 @@ from adversaries.base import Adversary
 from adversaries.factory import make_adversary
 from adversaries.log_reader import read_human_logs, resolve_logs_dir
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
-from backends import check_backend, make_backend
+from backends import make_backend
 from backends.protocol import Protocol, grasp_height
 from backends.scene import make_scene
 from benchmarks.algorithm import Algorithm1, Batch, LoopHooks, Streams
 from benchmarks.episodes import Game, Round, evaluate
-from benchmarks.presets import study_preset, train_settings
+from benchmarks.presets import train_settings
 from benchmarks.pretrain import ensure_pretrained
 from benchmarks.records import EpisodeLog
 from benchmarks.shipping import Shipped, pack, unpack
 from benchmarks.stats import rate
-from benchmarks.study import USERS, StudyError, object_sessions
+from benchmarks.study import USERS, check_study_options, object_sessions
 from benchmarks.study_figures import figure_multi_object
 from benchmarks.study_stats import analyse_counts
 from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
@@ -222,11 +222,7 @@ def run_multi_object(
         The results written to out/results.json.
     """
     started = time.perf_counter()
-    settings = study_preset(preset)
-    for backend in backends:
-        check_backend(backend)
-    if workers < 1:
-        raise StudyError(f"--workers must be at least 1, got {workers}")
+    settings = check_study_options(backends, preset, workers, seed)
     say = echo or (lambda line: None)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -301,7 +301,7 @@ def _main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
     if args.resume:
         run, out = _load_run(args.resume)
-        _refuse_conflicts(args.resume, given_options(build_parser(), argv), run)
+        _refuse_conflicts(args.resume, given_options(build_parser, argv), run)
     else:
         run, out = _new_run(args)
     # Opened before any episode runs, so that an unwritable recording fails here, in one line.

@@ -292,6 +292,22 @@ def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretra
     return done
 
 
+def check_study_options(backends: tuple[str, ...], preset: str, workers: int, seed: int) -> StudyPreset:
+    """The preset's settings, once the options every study suite shares are checked.
+
+    Raises:
+        PresetError, BackendError, StudyError, TrainSuiteError: For a bad option.
+    """
+    settings = study_preset(preset)
+    for backend in backends:
+        check_backend(backend)
+    if workers < 1:
+        raise StudyError(f"--workers must be at least 1, got {workers}")
+    if seed < 0:
+        raise TrainSuiteError(f"--seed must be a whole number >= 0, got {seed}")
+    return settings
+
+
 def run_study(
     backends: tuple[str, ...],
     preset: str,
@@ -338,13 +354,7 @@ def run_study(
         StudyError, TrainSuiteError, BackendError, HumanLogsError: For bad input, before any run.
     """
     started = time.perf_counter()
-    settings = study_preset(preset)
-    for backend in backends:
-        check_backend(backend)
-    if workers < 1:
-        raise StudyError(f"--workers must be at least 1, got {workers}")
-    if seed < 0:
-        raise TrainSuiteError(f"--seed must be a whole number >= 0, got {seed}")
+    settings = check_study_options(backends, preset, workers, seed)
     if push_magnitudes not in PUSH_MAGNITUDE_CHOICES:
         raise StudyError(f"--push-magnitudes must be one of {', '.join(PUSH_MAGNITUDE_CHOICES)}, "
                          f"got {push_magnitudes!r}")

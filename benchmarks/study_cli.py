@@ -13,11 +13,11 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from adversaries.log_reader import resolve_logs_dir
-from backends import check_backend, parse_backends
+from backends import parse_backends
 from benchmarks.cli import OneLineParser, UsageError, add_run_options, executor_choice, given_options, run_main
 from benchmarks.multi_object import run_multi_object
-from benchmarks.presets import PRESET_NAMES, study_preset
-from benchmarks.study import PUSH_MAGNITUDE_CHOICES, run_study
+from benchmarks.presets import PRESET_NAMES
+from benchmarks.study import PUSH_MAGNITUDE_CHOICES, check_study_options, run_study
 from objects.files import write_json
 
 SUITES = ("study", "multi-object")
@@ -54,11 +54,12 @@ def _main(argv: list[str] | None = None) -> int:
         raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
     out = Path(args.resume or args.out or Path("runs") / (
         f"{args.suite}-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")))
-    options = _run_options(args, out, given_options(build_parser(), argv))
+    options = _run_options(args, out, given_options(build_parser, argv))
     backends = tuple(options["backends"])
     # Every study suite has human-derived conditions: find the logs before anything runs.
     logs = resolve_logs_dir(args.human_logs)
-    _check(options, args.workers)
+    # Checked before the run folder is written to.
+    check_study_options(backends, options["preset"], args.workers, options["seed"])
     write_json(out / OPTIONS_FILE, options)
     echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
     if args.suite == "study":
@@ -111,17 +112,6 @@ def _run_options(args: argparse.Namespace, out: Path, given: dict) -> dict:
 
 def _shown(value) -> str:
     return ",".join(value) if isinstance(value, list) else str(value)
-
-
-def _check(options: dict, workers: int) -> None:
-    """Refuse bad options before the run folder is written to."""
-    study_preset(options["preset"])
-    for backend in options["backends"]:
-        check_backend(backend)
-    if options["seed"] < 0:
-        raise UsageError(f"--seed must be a whole number >= 0, got {options['seed']}")
-    if workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {workers}")
 
 
 if __name__ == "__main__":

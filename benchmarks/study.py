@@ -419,7 +419,7 @@ def run_study(
                                  "pretrain_wall_s": p.summary.get("wall_s")}
                              for b, p in pretrained.items()}
     results["pretrain_check_s"] = pretrain_s
-    results["statistics"] = analyse_study(results)
+    results["statistics"] = analyse_study(results, HUMAN_DERIVED)
     results["figures"] = write_study_figures(results, out)
     results["wall_s"] = {"total": round(time.perf_counter() - started, 2), "report_only": report_only,
                          "runs_summed": {b: round(sum(done[t.key]["wall_s"] for t in tasks

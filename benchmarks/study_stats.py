@@ -16,6 +16,10 @@ Post-hoc, each adversarial condition against self-trained:
 - per object: Fisher's exact test, the difference in success rate (Newcombe CI) and the sample
   odds ratio.
 p-values are Holm-corrected within each family (the overall comparisons; the per-object ones).
+
+The human-derived rows (the human-model adversary and the User replays) are also compared with the
+simulated adversary (the learned one) directly, by the same analysis restricted to those rows with
+the learned row as the reference: a family of its own, Holm-corrected on its own.
 """
 
 from __future__ import annotations
@@ -47,6 +51,9 @@ infinity because of separation; its Wald interval and p-value mean nothing then.
 UNBOUNDED_LOG_ODDS = 50.0
 """A Wald interval reaching past this log odds ratio (e^50) is unbounded in practice: too few
 outcomes to estimate the ratio, even when the estimate itself is moderate."""
+
+SIMULATED = "learned"
+"""The simulated adversary, which the human-derived rows are compared with directly."""
 
 Counts = dict[tuple[str, str], tuple[int, int]]
 """(object, condition) -> (episodes held after the push, test episodes)."""
@@ -220,10 +227,19 @@ def study_counts(results: dict, backend: str) -> Counts:
     return counts
 
 
-def analyse_study(results: dict) -> dict:
-    """analyse_counts per engine, a sentence per engine, and where the engines disagree."""
+def analyse_study(results: dict, human_derived: tuple[str, ...] = ()) -> dict:
+    """analyse_counts per engine, a sentence per engine, and where the engines disagree; with
+    human_derived, also those rows against the simulated adversary (SIMULATED), per engine."""
     analysis = {"per_backend": {b: analyse_counts(study_counts(results, b)) for b in results["backends"]}}
     analysis["summary"] = {b: summary_sentences(a, b) for b, a in analysis["per_backend"].items()}
+    against = {}
+    for backend in results["backends"]:
+        counts = {key: value for key, value in study_counts(results, backend).items()
+                  if key[1] in human_derived or key[1] == SIMULATED}
+        if {c for _, c in counts} - {SIMULATED} and any(c == SIMULATED for _, c in counts):
+            against[backend] = analyse_counts(counts, reference=SIMULATED)
+    if against:
+        analysis["against_simulated"] = against
     if len(results["backends"]) == 2:
         first, second = (analysis["per_backend"][b] for b in results["backends"])
         disagreements = []
@@ -274,7 +290,7 @@ def summary_sentences(analysis: dict, backend: str) -> list[str]:
         p_holm = "n/a" if entry["p_holm"] is None else f"{entry['p_holm']:.3g}"
         lines.append(
             f"{condition}: held after the push in {entry['rate']:.0%} of test episodes against "
-            f"{entry['reference_rate']:.0%} self-trained (difference {entry['diff'] * 100:+.0f} points, 95% CI "
+            f"{entry['reference_rate']:.0%} {analysis['reference']} (difference {entry['diff'] * 100:+.0f} points, 95% CI "
             f"[{entry['ci95'][0] * 100:+.0f}, {entry['ci95'][1] * 100:+.0f}]){odds}; Holm p = {p_holm}: "
             f"{entry['conclusion']}.")
     if better:
@@ -308,6 +324,43 @@ def _power_lines(power: dict) -> list[str]:
     return lines
 
 
+def _comparison_tables(result: dict) -> list[str]:
+    """One family's overall table (adjusted odds ratios) and per-object table (Fisher, Holm)."""
+    reference = result["reference"]
+    lines = [f"| condition vs {reference} | rate | {reference} | difference [95% CI] | OR (adj.) [95% CI] "
+             "| p | Holm p | conclusion |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for condition, e in result["overall"].items():
+        odds = "n/a" if e.get("odds_ratio") is None else (
+            f"{e['odds_ratio']:.2f} [{e['odds_ratio_ci95'][0]:.2f}, {e['odds_ratio_ci95'][1]:.2f}]")
+        p = "n/a" if e["p"] is None else f"{e['p']:.3g}"
+        p_holm = "n/a" if e["p_holm"] is None else f"{e['p_holm']:.3g}"
+        lines.append(f"| {condition} | {e['rate']:.0%} | {e['reference_rate']:.0%} | {e['diff'] * 100:+.0f} "
+                     f"[{e['ci95'][0] * 100:+.0f}, {e['ci95'][1] * 100:+.0f}] | {odds} | {p} | {p_holm} "
+                     f"| {e['conclusion']} |")
+    lines += ["", "Per object (Fisher's exact test, Holm over all object-condition pairs; difference in "
+              "points, Holm p):", "", "| condition | " + " | ".join(result["per_object"]) + " |",
+              "| --- |" + " --- |" * len(result["per_object"])]
+    for condition in result["overall"]:
+        cells = []
+        for by_condition in result["per_object"].values():
+            e = by_condition.get(condition)
+            passes = e is not None and e["p_holm"] is not None and e["p_holm"] < SIGNIFICANCE
+            cells.append("n/a" if e is None else
+                         f"{e['diff'] * 100:+.0f} (p {e['p_holm']:.2g}{', passes Holm' if passes else ''})")
+        lines.append(f"| {condition} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def against_simulated_sentence(result: dict, backend: str) -> str:
+    """In words: do the human-derived rows beat the simulated adversary in this engine?"""
+    better = [c for c, e in result["overall"].items() if e["conclusion"] == "better"]
+    worse = [c for c, e in result["overall"].items() if e["conclusion"] == "worse"]
+    verdict = (f"{', '.join(better)} beat the {result['reference']} adversary" if better else
+               f"no human-derived row beat the {result['reference']} adversary by more than chance explains")
+    return (f"In {backend}, {verdict}" + (f"; {', '.join(worse)} did worse than it" if worse else "")
+            + " (pooled over objects, Holm over the human-derived rows).")
+
+
 def statistics_markdown(analysis: dict) -> list[str]:
     """The statistics section of results.md."""
     lines = ["## Statistics: adversarial training against self-training (held after the push)", ""]
@@ -317,31 +370,17 @@ def statistics_markdown(analysis: dict) -> list[str]:
             lines += ["| effect (Type II LR test) | chi2 | df | p |", "| --- | --- | --- | --- |"]
             lines += [f"| {k} | {v['chi2']:.2f} | {v['df']} | {_p(v['p'])} |" for k, v in result["anova"].items()]
             lines.append("")
-        lines += ["| condition vs self-trained | rate | self-trained | difference [95% CI] | OR (adj.) [95% CI] "
-                  "| p | Holm p | conclusion |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-        for condition, e in result["overall"].items():
-            odds = "n/a" if e.get("odds_ratio") is None else (
-                f"{e['odds_ratio']:.2f} [{e['odds_ratio_ci95'][0]:.2f}, {e['odds_ratio_ci95'][1]:.2f}]")
-            p = "n/a" if e["p"] is None else f"{e['p']:.3g}"
-            p_holm = "n/a" if e["p_holm"] is None else f"{e['p_holm']:.3g}"
-            lines.append(f"| {condition} | {e['rate']:.0%} | {e['reference_rate']:.0%} | {e['diff'] * 100:+.0f} "
-                         f"[{e['ci95'][0] * 100:+.0f}, {e['ci95'][1] * 100:+.0f}] | {odds} | {p} | {p_holm} "
-                         f"| {e['conclusion']} |")
-        lines += ["", "Per object (Fisher's exact test, Holm over all object-condition pairs; difference in "
-                  "points, Holm p):", "", "| condition | " + " | ".join(result["per_object"]) + " |",
-                  "| --- |" + " --- |" * len(result["per_object"])]
-        conditions = list(result["overall"])
-        for condition in conditions:
-            cells = []
-            for by_condition in result["per_object"].values():
-                e = by_condition.get(condition)
-                passes = e is not None and e["p_holm"] is not None and e["p_holm"] < SIGNIFICANCE
-                cells.append("n/a" if e is None else
-                             f"{e['diff'] * 100:+.0f} (p {e['p_holm']:.2g}{', passes Holm' if passes else ''})")
-            lines.append(f"| {condition} | " + " | ".join(cells) + " |")
+        lines += _comparison_tables(result)
         if result.get("power"):
             lines += _power_lines(result["power"])
         lines += ["", *analysis["summary"][backend], ""]
+    for backend, result in analysis.get("against_simulated", {}).items():
+        lines += [f"### {backend}: the human-derived adversaries against the simulated ({result['reference']}) one",
+                  "", f"The same analysis on the {result['reference']} and human-derived rows only, the "
+                  f"{result['reference']} row as the reference (a family of its own for Holm). Model: "
+                  f"{result['model']}.", ""]
+        lines += _comparison_tables(result)
+        lines += ["", against_simulated_sentence(result, backend), ""]
     if "disagreements" in analysis:
         if analysis["disagreements"]:
             lines += ["### Where the engines disagree", ""]

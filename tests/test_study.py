@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from benchmarks.study import CONDITIONS, run_study
-from benchmarks.study_stats import analyse_counts, detectable_difference
+from benchmarks.study import CONDITIONS, HUMAN_DERIVED, run_study
+from benchmarks.study_stats import analyse_counts, analyse_study, detectable_difference, statistics_markdown
 from objects.catalog import OBJECT_NAMES
 
 LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
@@ -63,7 +63,7 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
             entry = results["calibration"]["calibration"][name][backend]
             assert {"sideways_n", "vertical_n", "robust_fraction", "n_reference", "study_sideways_n",
                     "calibrated"} <= set(entry)
-            assert entry["n_reference"] == 3
+            assert entry["n_reference"] == 2
     assert results["push_magnitudes"] == "calibrated"
     # The human-derived rows' training snatch rates sit next to the public sessions'.
     rates = results["snatch_rates"]["bottle"]
@@ -73,6 +73,10 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     # Power and Holm per object.
     power = results["statistics"]["per_backend"]["mujoco"]["power"]
     assert set(power["per_object"]) == set(OBJECT_NAMES) and power["power"] == 0.8
+    # The human-derived rows against the simulated adversary, per engine.
+    against = results["statistics"]["against_simulated"]
+    assert set(against) == set(BACKENDS)
+    assert set(against["mujoco"]["overall"]) == {"human-model", *(f"user-{k}" for k in range(1, 6))}
     # Each User row replays that object's k-th public session, and says so.
     assert results["conditions"]["user-1"]["bottle"]["mujoco"]["session"] == 101
     assert results["conditions"]["user-5"]["t-shape"]["pybullet"]["session"] == 125
@@ -81,7 +85,8 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     assert "## Difference, mujoco minus pybullet" in markdown
     assert "| User 1 (replay 101/106/120/110/115) |" in markdown
     for section in ("## Push calibration", "The final checkpoint", "## Snatch rates", "| pretrained |",
-                    "Power: the smallest difference from self-trained"):
+                    "Power: the smallest difference from self-trained",
+                    "### mujoco: the human-derived adversaries against the simulated (learned) one"):
         assert section in markdown
     for name in results["figures"].values():
         assert (out / name).stat().st_size > 10_000
@@ -157,6 +162,26 @@ def test_the_statistics_find_a_known_effect_and_none_in_a_null_table():
         assert analysis["per_object"][name]["adv"]["p_holm"] < 0.05
         assert analysis["per_object"][name]["null"]["p_holm"] == 1.0
     assert analysis["anova"]["condition"]["p"] < 1e-6
+
+
+def test_the_human_derived_rows_are_compared_with_the_learned_adversary_directly():
+    # human-model holds 85% and user-1 50% on every object, the learned adversary 50%, self-training
+    # 20%: against self-training all three are better; against the learned adversary only human-model.
+    rates = {"self-trained": 0.2, "learned": 0.5, "human-model": 0.85, "user-1": 0.5}
+    results = {"backends": ["mujoco"],
+               "conditions": {c: {o: {"mujoco": {"after": {"rate": r, "n": 200}}} for o in ("A", "B")}
+                              for c, r in rates.items()}}
+    analysis = analyse_study(results, HUMAN_DERIVED)
+    against = analysis["against_simulated"]["mujoco"]
+    assert set(against["overall"]) == {"human-model", "user-1"}
+    assert against["overall"]["human-model"]["conclusion"] == "better"
+    assert against["overall"]["user-1"]["conclusion"] == "no difference detected"
+    assert against["per_object"]["A"]["human-model"]["reference_rate"] == pytest.approx(0.5)
+    assert analysis["per_backend"]["mujoco"]["overall"]["user-1"]["conclusion"] == "better"
+    text = "\n".join(statistics_markdown(analysis))
+    assert "| condition vs learned |" in text
+    assert "In mujoco, human-model beat the learned adversary" in text
+    assert "against_simulated" not in analyse_study(results)  # no human-derived rows named: no such family
 
 
 def test_the_detectable_difference_is_the_one_with_80_percent_power():

@@ -241,29 +241,37 @@ def analyse_study(results: dict, human_derived: tuple[str, ...] = ()) -> dict:
     if against:
         analysis["against_simulated"] = against
     if len(results["backends"]) == 2:
-        first, second = (analysis["per_backend"][b] for b in results["backends"])
-        disagreements = []
-        for condition, entry in first["overall"].items():
-            other = second["overall"].get(condition)
-            if other and other["conclusion"] != entry["conclusion"]:
-                disagreements.append({"object": "all", "condition": condition,
-                                      results["backends"][0]: entry["conclusion"],
-                                      results["backends"][1]: other["conclusion"]})
-        for name, by_condition in first["per_object"].items():
-            for condition, entry in by_condition.items():
-                other = second["per_object"].get(name, {}).get(condition)
-                if other and other["conclusion"] != entry["conclusion"]:
-                    disagreements.append({"object": name, "condition": condition,
-                                          results["backends"][0]: entry["conclusion"],
-                                          results["backends"][1]: other["conclusion"]})
+        names = tuple(results["backends"])
+        first, second = (analysis["per_backend"][b] for b in names)
+        disagreements = _disagreements(first, second, names)
+        if all(b in against for b in names):
+            disagreements += _disagreements(against[names[0]], against[names[1]], names)
         for effect in ("condition", "object", "condition:object"):
             tests = [a["anova"][effect]["p"] < SIGNIFICANCE if a["anova"] and a["anova"][effect]["p"] is not None
                      else None for a in (first, second)]
             if tests[0] != tests[1]:
-                disagreements.append({"object": "anova", "condition": effect,
-                                      results["backends"][0]: tests[0], results["backends"][1]: tests[1]})
+                disagreements.append({"object": "anova", "condition": effect, names[0]: tests[0], names[1]: tests[1]})
         analysis["disagreements"] = disagreements
     return analysis
+
+
+def _disagreements(first: dict, second: dict, names: tuple[str, str]) -> list[dict]:
+    """The comparisons of one family (pooled, then per object) whose conclusions differ between
+    two engines' analyses."""
+    found = []
+    reference = first["reference"]
+    for condition, entry in first["overall"].items():
+        other = second["overall"].get(condition)
+        if other and other["conclusion"] != entry["conclusion"]:
+            found.append({"object": "all", "condition": condition, "reference": reference,
+                          names[0]: entry["conclusion"], names[1]: other["conclusion"]})
+    for name, by_condition in first["per_object"].items():
+        for condition, entry in by_condition.items():
+            other = second["per_object"].get(name, {}).get(condition)
+            if other and other["conclusion"] != entry["conclusion"]:
+                found.append({"object": name, "condition": condition, "reference": reference,
+                              names[0]: entry["conclusion"], names[1]: other["conclusion"]})
+    return found
 
 
 def summary_sentences(analysis: dict, backend: str) -> list[str]:
@@ -385,13 +393,13 @@ def statistics_markdown(analysis: dict) -> list[str]:
         if analysis["disagreements"]:
             lines += ["### Where the engines disagree", ""]
             for d in analysis["disagreements"]:
-                engines = [k for k in d if k not in ("object", "condition")]
+                engines = [k for k in d if k not in ("object", "condition", "reference")]
                 if d["object"] == "anova":
                     verdicts = {True: "significant", False: "not significant", None: "not testable"}
                     lines.append(f"- the {d['condition']} effect (Type II LR test, p < {SIGNIFICANCE}): "
                                  + "; ".join(f"{k}: {verdicts[d[k]]}" for k in engines))
                     continue
-                lines.append(f"- {d['condition']} against self-trained on {d['object']}: "
+                lines.append(f"- {d['condition']} against {d['reference']} on {d['object']}: "
                              + "; ".join(f"{k}: {d[k]}" for k in engines))
         else:
             lines += ["The engines reach the same conclusion on every comparison."]

@@ -167,11 +167,16 @@ def test_the_statistics_find_a_known_effect_and_none_in_a_null_table():
 def test_the_human_derived_rows_are_compared_with_the_learned_adversary_directly():
     # human-model holds 85% and user-1 50% on every object, the learned adversary 50%, self-training
     # 20%: against self-training all three are better; against the learned adversary only human-model.
+    # In pybullet human-model equals learned, so the engines disagree on that comparison.
     rates = {"self-trained": 0.2, "learned": 0.5, "human-model": 0.85, "user-1": 0.5}
-    results = {"backends": ["mujoco"],
-               "conditions": {c: {o: {"mujoco": {"after": {"rate": r, "n": 200}}} for o in ("A", "B")}
+    results = {"backends": ["mujoco", "pybullet"],
+               "conditions": {c: {o: {"mujoco": {"after": {"rate": r, "n": 200}},
+                                      "pybullet": {"after": {"rate": 0.5 if c == "human-model" else r, "n": 200}}}
+                                  for o in ("A", "B")}
                               for c, r in rates.items()}}
     analysis = analyse_study(results, HUMAN_DERIVED)
+    assert {"object": "all", "condition": "human-model", "reference": "learned", "mujoco": "better",
+            "pybullet": "no difference detected"} in analysis["disagreements"]
     against = analysis["against_simulated"]["mujoco"]
     assert set(against["overall"]) == {"human-model", "user-1"}
     assert against["overall"]["human-model"]["conclusion"] == "better"
@@ -181,6 +186,7 @@ def test_the_human_derived_rows_are_compared_with_the_learned_adversary_directly
     text = "\n".join(statistics_markdown(analysis))
     assert "| condition vs learned |" in text
     assert "In mujoco, human-model beat the learned adversary" in text
+    assert "- human-model against learned on all: mujoco: better; pybullet: no difference detected" in text
     assert "against_simulated" not in analyse_study(results)  # no human-derived rows named: no such family
 
 

@@ -298,8 +298,8 @@ def summary_sentences(analysis: dict, backend: str) -> list[str]:
         p_holm = "n/a" if entry["p_holm"] is None else f"{entry['p_holm']:.3g}"
         lines.append(
             f"{condition}: held after the push in {entry['rate']:.0%} of test episodes against "
-            f"{entry['reference_rate']:.0%} {analysis['reference']} (difference {entry['diff'] * 100:+.0f} points, 95% CI "
-            f"[{entry['ci95'][0] * 100:+.0f}, {entry['ci95'][1] * 100:+.0f}]){odds}; Holm p = {p_holm}: "
+            f"{entry['reference_rate']:.0%} {analysis['reference']} (difference {entry['diff'] * 100:+.0f} points, "
+            f"95% CI [{entry['ci95'][0] * 100:+.0f}, {entry['ci95'][1] * 100:+.0f}]){odds}; Holm p = {p_holm}: "
             f"{entry['conclusion']}.")
     if better:
         lines.append(f"So in {backend}, {_what(better)} gave more robust grasps than "

@@ -236,7 +236,8 @@ def analyse_study(results: dict, human_derived: tuple[str, ...] = ()) -> dict:
     for backend in results["backends"]:
         counts = {key: value for key, value in study_counts(results, backend).items()
                   if key[1] in human_derived or key[1] == SIMULATED}
-        if {c for _, c in counts} - {SIMULATED} and any(c == SIMULATED for _, c in counts):
+        conditions = {condition for _, condition in counts}
+        if SIMULATED in conditions and len(conditions) > 1:
             against[backend] = analyse_counts(counts, reference=SIMULATED)
     if against:
         analysis["against_simulated"] = against
@@ -382,6 +383,8 @@ def statistics_markdown(analysis: dict) -> list[str]:
         if result.get("power"):
             lines += _power_lines(result["power"])
         lines += ["", *analysis["summary"][backend], ""]
+    if analysis.get("against_simulated"):
+        lines += ["## Statistics: the human-derived adversaries against the simulated one (held after the push)", ""]
     for backend, result in analysis.get("against_simulated", {}).items():
         lines += [f"### {backend}: the human-derived adversaries against the simulated ({result['reference']}) one",
                   "", f"The same analysis on the {result['reference']} and human-derived rows only, the "
@@ -391,7 +394,7 @@ def statistics_markdown(analysis: dict) -> list[str]:
         lines += ["", against_simulated_sentence(result, backend), ""]
     if "disagreements" in analysis:
         if analysis["disagreements"]:
-            lines += ["### Where the engines disagree", ""]
+            lines += ["## Where the engines disagree", ""]
             for d in analysis["disagreements"]:
                 engines = [k for k in d if k not in ("object", "condition", "reference")]
                 if d["object"] == "anova":

@@ -42,6 +42,7 @@ from benchmarks.records import read_episodes
 from benchmarks.shipping import Shipped, pack, unpack
 from benchmarks.stats import mean_rate, rate
 from benchmarks.study_figures import write_study_figures
+from benchmarks.study_grasps import grasp_choices, grasp_choices_markdown
 from benchmarks.study_stats import analyse_study, statistics_markdown
 from benchmarks.train_suite import (
     PRETRAINED,
@@ -141,12 +142,14 @@ def _settings_args(preset: StudyPreset) -> dict:
 
 
 def _test_outcomes(episodes: list[dict], checkpoint: int) -> dict[str, list]:
-    """One checkpoint's test episodes: before, after (one random push), after_expected (six pushes)."""
+    """One checkpoint's test episodes: before, after (one random push), after_expected (six pushes),
+    and the angle bin of each episode's grasp."""
     test = sorted((r for r in episodes if r.get("phase") == "test" and r.get("checkpoint", checkpoint) == checkpoint),
                   key=lambda r: r["episode"])
     return {"before": [bool(r["lifted"]) for r in test],
             "after": [bool(r["lifted"] and r.get("held")) for r in test],
-            "after_expected": [float(r.get("held_expected", 0.0)) if r["lifted"] else 0.0 for r in test]}
+            "after_expected": [float(r.get("held_expected", 0.0)) if r["lifted"] else 0.0 for r in test],
+            "angle_bin": [int(r["angle_bin"]) for r in test]}
 
 
 def _summarise_run(entry: dict, runs_dir: Path) -> dict:
@@ -175,6 +178,10 @@ def _summarise_run(entry: dict, runs_dir: Path) -> dict:
 
 PINNED_FILE = "pretrained.json"
 """The study's record of the pretrained network each engine's runs start from."""
+
+OPTIONS_FILE = "options.json"
+"""In a study or multi-object run folder: the options it was started with, which --resume keeps
+(written by benchmarks.study_cli)."""
 
 
 def _run_task(task: Task, preset: StudyPreset, runs_dir: Path, human_logs: Path | None,
@@ -420,6 +427,7 @@ def run_study(
                              for b, p in pretrained.items()}
     results["pretrain_check_s"] = pretrain_s
     results["statistics"] = analyse_study(results, HUMAN_DERIVED)
+    results["grasp_choices"] = grasp_choices(results)
     results["figures"] = write_study_figures(results, out)
     results["wall_s"] = {"total": round(time.perf_counter() - started, 2), "report_only": report_only,
                          "runs_summed": {b: round(sum(done[t.key]["wall_s"] for t in tasks
@@ -675,6 +683,8 @@ def study_markdown(results: dict) -> str:
             lines.append("")
     if "statistics" in results:
         lines += statistics_markdown(results["statistics"])
+    if results.get("grasp_choices"):
+        lines += grasp_choices_markdown(results["grasp_choices"], {c: _row_label(c, results) for c in CONDITIONS})
     if results.get("figures"):
         lines += ["## Figures", ""] + [f"- [{title}]({name})" for title, name in results["figures"].items()] + [""]
     if "wall_s" in results:

@@ -2,6 +2,7 @@
 
     python -m benchmarks.run --suite study --backend all --preset standard
     python -m benchmarks.run --suite multi-object --backend mujoco --preset smoke
+    python -m benchmarks.run --suite study --merge runs/mujoco-paper runs/pybullet-paper --out runs/both-paper
 """
 
 from __future__ import annotations
@@ -17,12 +18,11 @@ from backends import parse_backends
 from benchmarks.cli import OneLineParser, UsageError, add_run_options, executor_choice, given_options, run_main
 from benchmarks.multi_object import run_multi_object
 from benchmarks.presets import PRESET_NAMES
-from benchmarks.study import PUSH_MAGNITUDE_CHOICES, check_study_options, run_study
+from benchmarks.study import OPTIONS_FILE, PUSH_MAGNITUDE_CHOICES, check_study_options, run_study
+from benchmarks.study_merge import plan_merge, write_merge
 from objects.files import write_json
 
 SUITES = ("study", "multi-object")
-OPTIONS_FILE = "options.json"
-"""In a run folder: the options it was started with, which --resume keeps."""
 
 PROG = "python -m benchmarks.run --suite study|multi-object"
 
@@ -38,6 +38,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--push-magnitudes", default="calibrated", choices=PUSH_MAGNITUDE_CHOICES,
                         help="study only: calibrated (benchmarks.calibrate, cached; the default) or study (the "
                              "logged magnitudes)")
+    parser.add_argument("--merge", nargs="+", default=None, metavar="DIR",
+                        help="study only: put the runs of these study folders (each of other engines, the same "
+                             "preset, seed and push magnitudes) into the new folder --out and write their joint "
+                             "report, running nothing")
     return parser
 
 
@@ -52,6 +56,8 @@ def _main(argv: list[str] | None = None) -> int:
     executor = executor_choice(args)
     if args.suite not in SUITES:
         raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
+    if args.merge is not None:
+        return _merge(args, given_options(build_parser, argv), executor)
     out = Path(args.resume or args.out or Path("runs") / (
         f"{args.suite}-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")))
     options = _run_options(args, out, given_options(build_parser, argv))
@@ -69,7 +75,34 @@ def _main(argv: list[str] | None = None) -> int:
     else:
         run_multi_object(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
                          resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor)
-    print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)
+        print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)  # run_study says it itself
+    return 0
+
+
+MERGE_TAKES_FROM_FOLDERS = {"backend": "--backend", "preset": "--preset", "seed": "--seed",
+                            "push_magnitudes": "--push-magnitudes", "resume": "--resume"}
+"""Options a merge takes from the folders it merges, so that the command line may not give them."""
+
+
+def _merge(args: argparse.Namespace, given: dict, executor) -> int:
+    """--merge: the folders' runs into the new folder --out, and their joint report."""
+    if args.suite != "study":
+        raise UsageError("--merge applies to --suite study only")
+    if args.out is None:
+        raise UsageError("--merge needs --out, the new folder to put the runs in")
+    clashing = [flag for key, flag in MERGE_TAKES_FROM_FOLDERS.items() if key in given]
+    if clashing:
+        raise UsageError(f"--merge takes {', '.join(clashing)} from the folders it merges; drop them")
+    logs = resolve_logs_dir(args.human_logs)
+    out = Path(args.out)
+    plan = plan_merge([Path(f) for f in args.merge], out)
+    options = plan.options
+    backends = tuple(options["backends"])
+    check_study_options(backends, options["preset"], args.workers, options["seed"])
+    write_merge(plan)
+    run_study(backends, options["preset"], out, seed=options["seed"], human_logs=logs, report_only=True,
+              workers=args.workers, echo=lambda line: print(line, file=sys.stderr),
+              push_magnitudes=options.get("push_magnitudes", "calibrated"), executor=executor)
     return 0
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import time
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from benchmarks import study_cli
 from benchmarks.study import CONDITIONS, HUMAN_DERIVED, run_study
 from benchmarks.study_stats import analyse_counts, analyse_study, detectable_difference, statistics_markdown
 from objects.catalog import OBJECT_NAMES
@@ -73,6 +75,12 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     # Power and Holm per object.
     power = results["statistics"]["per_backend"]["mujoco"]["power"]
     assert set(power["per_object"]) == set(OBJECT_NAMES) and power["power"] == 0.8
+    # Which angles each row chose, and their holds, per engine and object.
+    choices = results["grasp_choices"]
+    assert set(choices) == set(BACKENDS) and set(choices["mujoco"]) == set(OBJECT_NAMES)
+    chosen = choices["pybullet"]["stick"]
+    assert sum(row["episodes"] for row in chosen["rows"].values()) == 2 * len(CONDITIONS)
+    assert sum(a["episodes"] for a in chosen["by_angle"].values()) == 2 * len(CONDITIONS)
     # The human-derived rows against the simulated adversary, per engine.
     against = results["statistics"]["against_simulated"]
     assert set(against) == set(BACKENDS)
@@ -86,7 +94,8 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     assert "| User 1 (replay 101/106/120/110/115) |" in markdown
     for section in ("## Push calibration", "The final checkpoint", "## Snatch rates", "| pretrained |",
                     "Power: the smallest difference from self-trained",
-                    "### mujoco: the human-derived adversaries against the simulated (learned) one"):
+                    "### mujoco: the human-derived adversaries against the simulated (learned) one",
+                    "## Which grasps each row chose"):
         assert section in markdown
     for name in results["figures"].values():
         assert (out / name).stat().st_size > 10_000
@@ -105,6 +114,42 @@ def test_resume_skips_recorded_runs(smoke_study):
     assert time.perf_counter() - started < 30  # no run repeated: 90 runs would take minutes
     assert again["conditions"]["learned"]["stick"]["pybullet"]["after"] == \
         first["conditions"]["learned"]["stick"]["pybullet"]["after"]
+
+
+@needs_logs
+def test_folders_of_one_engine_each_merge_into_the_two_engine_report(smoke_study, tmp_path):
+    """The smoke study's two engines, split into one folder each as if run apart, merge back into
+    a folder whose report equals the two-engine run's, and running nothing."""
+    out, first, _ = smoke_study
+    entries = json.loads((out / "conditions" / "results.json").read_text())["conditions"]
+    options = json.loads((out / "options.json").read_text()) if (out / "options.json").exists() else {
+        "suite": "study", "preset": "smoke", "seed": 0, "push_magnitudes": "calibrated"}
+    parts = []
+    for backend in BACKENDS:
+        part = tmp_path / backend
+        mine = {k: e for k, e in entries.items() if e["backend"] == backend}
+        for entry in mine.values():
+            shutil.copytree(out / "conditions" / entry["run_dir"], part / "conditions" / entry["run_dir"])
+        (part / "conditions" / "results.json").write_text(json.dumps({"suite": "train", "conditions": mine}))
+        pinned = json.loads((out / "pretrained.json").read_text())
+        (part / "pretrained.json").write_text(json.dumps({backend: pinned[backend]}))
+        (part / "options.json").write_text(json.dumps({**options, "backends": [backend]}))
+        parts.append(part)
+    merged = tmp_path / "both"
+    code = study_cli.main(["--suite", "study", "--merge", *map(str, reversed(parts)), "--out", str(merged),
+                           "--human-logs", str(LOGS), "--workers", "1"])
+    assert code == 0
+    logs = sorted((merged / "conditions").glob("*/episodes.jsonl"))
+    assert len(logs) == len(CONDITIONS) * len(OBJECT_NAMES) * len(BACKENDS)
+    again = json.loads((merged / "results.json").read_text())
+    assert again["backends"] == list(BACKENDS) and again["complete"]
+    assert again["wall_s"]["report_only"] is True
+    for condition in CONDITIONS:
+        for backend in BACKENDS:
+            assert again["conditions"][condition]["stick"][backend]["after"] == \
+                json.loads(json.dumps(first["conditions"][condition]["stick"][backend]["after"]))
+    assert "## Difference, mujoco minus pybullet" in (merged / "results.md").read_text()
+    assert json.loads((merged / "options.json").read_text())["backends"] == list(BACKENDS)
 
 
 def test_statistics_match_a_hand_computed_table():

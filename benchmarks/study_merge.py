@@ -8,9 +8,9 @@ cross-engine section: the difference table and where the engines disagree.
 
 The folders must be finished or partial study runs of the same preset, seed and push magnitudes,
 each of its own engines. Their run files are hard-linked where the file system allows (else
-copied). The study never changes a recorded file in place (a rerun replaces its run's folder, and
-records are written to a new file and renamed), so the sources stay as they are. The new folder is assembled under a temporary name
-beside it and renamed into place only once complete.
+copied). The study never changes a recorded file in place (a rerun replaces its run's folder,
+and records are written to a new file and renamed), so the sources stay as they are. The new
+folder is assembled under a temporary name beside it and renamed into place only once complete.
 """
 
 from __future__ import annotations

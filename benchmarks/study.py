@@ -10,7 +10,8 @@ sessions ("User 1..5", in session order). Writes under `out/`:
   (run_train_suite's entries; what --resume reads back);
 - results.json: conditions.<condition>.<object>.<backend>.{before, after} (rate, ci95, n, pooled
   over seeds), the per-seed rates and their spread, per-episode test outcomes, training curves
-  and the pushes of each training session; the statistics of benchmarks.study_stats;
+  and the pushes of each training session; the statistics of benchmarks.study_stats; the grasp
+  angles each row chose and how each holds (benchmarks.study_grasps);
 - results.md, with the figures of benchmarks.study_figures (PNG) linked from it.
 
 Sizes (STUDY_PRESETS) were chosen from measured run times; see the presets' comments.

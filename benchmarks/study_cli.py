@@ -93,9 +93,9 @@ def _merge(args: argparse.Namespace, given: dict, executor) -> int:
     clashing = [flag for key, flag in MERGE_TAKES_FROM_FOLDERS.items() if key in given]
     if clashing:
         raise UsageError(f"--merge takes {', '.join(clashing)} from the folders it merges; drop them")
-    logs = resolve_logs_dir(args.human_logs)
     out = Path(args.out)
     plan = plan_merge([Path(f) for f in args.merge], out)
+    logs = resolve_logs_dir(args.human_logs)  # checked, like the folders, before anything is written
     options = plan.options
     backends = tuple(options["backends"])
     check_study_options(backends, options["preset"], args.workers, options["seed"])

@@ -54,8 +54,10 @@ def grasp_choices(results: dict) -> dict:
                     continue
                 angles: Counter = Counter()
                 for run in cell["runs"].values():
-                    for angle_bin, lifted, held in zip(run.get("angle_bin", []), run["before"],
-                                                      run["after_expected"], strict=False):
+                    if "angle_bin" not in run:
+                        continue
+                    for angle_bin, lifted, held in zip(run["angle_bin"], run["before"], run["after_expected"],
+                                                      strict=True):
                         degrees = angle_degrees(angle_bin)
                         angles[degrees] += 1
                         held_by_angle[degrees].append(float(held))

@@ -75,5 +75,6 @@ def test_the_command_line_refuses_a_bad_merge_in_one_line(tmp_path, capsys):
                            "--out", str(tmp_path / "y")]) == 2
     errors = capsys.readouterr().err.strip().splitlines()
     assert len(errors) == 3 and all(line.startswith(study_cli.PROG + ": error: ") for line in errors)
+    assert "both" in errors[0] and "pybullet runs" in errors[0]  # the same engine twice
     assert "--preset" in errors[2] and "--out" in errors[1]
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()

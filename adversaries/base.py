@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from torch import nn
 
-from backends.pushes import PushDirection
+from backends.protocol.pushes import PushDirection
 
 
 @dataclass(frozen=True)

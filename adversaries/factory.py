@@ -5,12 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 from adversaries.base import Adversary
+from adversaries.human_logs.log_reader import read_human_logs, resolve_logs_dir
 from adversaries.learned import LearnedAdversary
-from adversaries.log_reader import read_human_logs, resolve_logs_dir
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
 from adversaries.simple import NoAdversary, RandomAdversary
-from backends.camera import TopDownCamera
-from objects.errors import HagbenchError
+from backends.world.camera import TopDownCamera
+from objects.support.errors import HagbenchError
 
 BUILT_IN_ADVERSARIES: tuple[str, ...] = ("none", "random", "learned")
 """Adversaries that need nothing but their name."""

@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from adversaries.base import Adversary, PostLiftObservation
-from backends.pushes import PUSH_DIRECTIONS, PushDirection
+from backends.protocol.pushes import PUSH_DIRECTIONS, PushDirection
 
 KEY_DIRECTIONS: dict[str, PushDirection] = {str(d.index): d for d in PUSH_DIRECTIONS}
 """The keys: the digit of each direction's index in the study's logs."""

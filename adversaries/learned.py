@@ -17,12 +17,12 @@ import numpy as np
 import torch
 
 from adversaries.base import Adversary, PostLiftObservation
-from backends.camera import TopDownCamera
-from backends.pushes import PUSH_DIRECTIONS, PushDirection
+from backends.protocol.pushes import PUSH_DIRECTIONS, PushDirection
+from backends.world.camera import TopDownCamera
 from grasp_net.model import GraspNet, NetConfig, score_patches
 from grasp_net.patches import NET_INPUT_PX, PATCH_SIZE_PX, crop_patches, table_to_patch_centre
 from grasp_net.train import LEARNING_RATE, TrainingRecord, make_optimizer, update
-from objects.seeds import derived_seed
+from objects.support.seeds import derived_seed
 
 ADVERSARY_CONFIG = NetConfig(n_outputs=len(PUSH_DIRECTIONS))
 """The learned adversary's network: a patch around the grasp to one logit per push."""
@@ -134,7 +134,7 @@ class LearnedAdversary(Adversary):
         patch = patch.clone(memory_format=torch.contiguous_format)
         offset_px = FINGER_MARK_OFFSET_M / self.camera.metres_per_px(self.grasp_z_m) * NET_INPUT_PX / PATCH_SIZE_PX
         centre = (PATCH_SIZE_PX // 2) * NET_INPUT_PX / PATCH_SIZE_PX
-        # Image columns run along world +x and rows along world -y (backends.camera).
+        # Image columns run along world +x and rows along world -y (backends.world.camera).
         along_col, along_row = math.cos(observation.grasp_theta), -math.sin(observation.grasp_theta)
         for sign in (-1.0, 1.0):
             mark_row = round(centre + sign * offset_px * along_row)

@@ -1,6 +1,6 @@
 """Adversaries driven by the study's human logs: replay one participant, or push like all of them.
 
-Both read the sessions adversaries.human_logs returns. Positions in a session are counted in
+Both read the sessions adversaries.human_logs.sessions returns. Positions in a session are counted in
 lifts (PostLiftObservation.lift_index), the only clock an adversary sees: it is asked to act
 after each successful lift and never in between. In every public study session each lift got
 exactly one push, so the person's k-th push was made at the robot's k-th lift.
@@ -13,13 +13,13 @@ from collections.abc import Iterable
 import numpy as np
 
 from adversaries.base import Adversary, PostLiftObservation
-from adversaries.human_logs import (
+from adversaries.human_logs.sessions import (
     HumanLogsError,
     SessionLog,
     find_object_sessions,
     find_session,
 )
-from backends.pushes import DIRECTION_NAMES, PUSH_DIRECTIONS, PushDirection
+from backends.protocol.pushes import DIRECTION_NAMES, PUSH_DIRECTIONS, PushDirection
 
 # Each direction's column in the count and probability arrays: its place in PUSH_DIRECTIONS.
 _COLUMN: dict[PushDirection, int] = {direction: column for column, direction in enumerate(PUSH_DIRECTIONS)}

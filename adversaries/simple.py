@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from adversaries.base import Adversary, PostLiftObservation
-from backends.pushes import PUSH_DIRECTIONS, PushDirection
+from backends.protocol.pushes import PUSH_DIRECTIONS, PushDirection
 
 
 class NoAdversary(Adversary):

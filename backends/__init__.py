@@ -12,8 +12,8 @@ import importlib.util
 from types import ModuleType
 
 from backends.base import Backend, BackendError
-from backends.scene import Scene
-from backends.settings import checked
+from backends.engines.settings import checked
+from backends.world.scene import Scene
 
 KNOWN_BACKENDS: tuple[str, ...] = ("mujoco", "pybullet", "physx")
 # The Python package that provides each engine.
@@ -46,11 +46,11 @@ def check_backend(name: str, where: str = "", alternatives: str = "") -> None:
 def _engine_module(name: str) -> ModuleType:
     check_backend(name)
     if name == "mujoco":
-        from backends import mujoco_engine as module
+        from backends.engines import mujoco_engine as module
     elif name == "pybullet":
-        from backends import pybullet_engine as module
+        from backends.engines import pybullet_engine as module
     elif name == "physx":
-        from backends import physx_engine as module
+        from backends.engines import physx_engine as module
     return module
 
 
@@ -59,7 +59,7 @@ def make_backend(name: str, scene: Scene, overrides: dict | None = None) -> Back
 
     Raises:
         BackendError: If the name is not a known backend, or an override is not a setting or not
-            a value that setting takes (backends.settings).
+            a value that setting takes (backends.engines.settings).
     """
     module = _engine_module(name)
     return module.ENGINE(scene, _settings(module, name, overrides))

@@ -2,7 +2,7 @@
 
 A backend builds a `Scene` in its engine and then only translates: step, command joints and
 fingers, push the object, save and restore, read poses and contacts, render the camera. The
-grasp-and-push protocol (backends/protocol.py) is written once against this interface.
+grasp-and-push protocol (backends/protocol/grasp_and_push.py) is written once against this interface.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from backends.scene import Scene
-from objects.errors import HagbenchError
+from backends.world.scene import Scene
+from objects.support.errors import HagbenchError
 
 
 class BackendError(HagbenchError, ValueError):
@@ -45,7 +45,7 @@ class Backend(ABC):
     Attributes:
         name: The backend's command-line name.
         timestep_s: Length of one physics step.
-        settings: The engine's settings (a frozen dataclass of backends.settings values).
+        settings: The engine's settings (a frozen dataclass of backends.engines.settings values).
     """
 
     name: str

@@ -3,7 +3,7 @@
 For each object, a seeded set of grasp candidates goes through the protocol in every chosen
 engine; each grasp that lifts the object is pushed in all six directions from its saved
 post-lift state. Writes episodes.jsonl (as episodes finish), results.json, results.md and,
-unless --no-rrd, recording.rrd (benchmarks.recording) under --out, and prints the tables.
+unless --no-rrd, recording.rrd (benchmarks.protocol_suite.recording) under --out, and prints the tables.
 """
 
 from __future__ import annotations
@@ -20,12 +20,12 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from backends import ENGINE_PACKAGES, engine_settings, parse_backends, parse_setting
-from backends.planner import Grasp
-from backends.protocol import Timing, grasp_height
-from backends.robot import ROBOTS
-from backends.scene import make_scene
-from benchmarks.candidates import Candidate, candidates_from_grasps
-from benchmarks.cli import (
+from backends.planning.candidates import Candidate, candidates_from_grasps
+from backends.planning.planner import Grasp
+from backends.protocol.grasp_and_push import Timing, grasp_height
+from backends.world.robot import ROBOTS
+from backends.world.scene import make_scene
+from benchmarks.plumbing.cli import (
     OneLineParser,
     UsageError,
     add_run_options,
@@ -34,21 +34,21 @@ from benchmarks.cli import (
     parse_object_names,
     run_main,
 )
-from benchmarks.grasps_file import GraspsFileError, read_grasps
-from benchmarks.presets import PROTOCOL_PRESETS, protocol_preset
-from benchmarks.recording import RECORDING_FILE, Recorder
-from benchmarks.records import RUN_FILE, read_episodes
-from benchmarks.report import build_results, results_markdown
-from benchmarks.suite import ObjectSource, Task, build_candidates, execute, pending_tasks, portable
+from benchmarks.plumbing.presets import PROTOCOL_PRESETS, protocol_preset
+from benchmarks.plumbing.records import RUN_FILE, read_episodes
+from benchmarks.protocol_suite.grasps_file import GraspsFileError, read_grasps
+from benchmarks.protocol_suite.recording import RECORDING_FILE, Recorder
+from benchmarks.protocol_suite.report import build_results, results_markdown
+from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, execute, pending_tasks, portable
 from objects.catalog import OBJECT_NAMES
-from objects.files import write_atomic, write_json
+from objects.support.files import write_atomic, write_json
 
 PROG = "python -m benchmarks.run"
 SUITES = ("protocol", "train", "study", "multi-object")
 # Suites other than the protocol suite have their own options; their CLI modules take over (the
 # study CLI serves two suites and is told which).
-DELEGATED_SUITES = {"train": "benchmarks.train_cli", "study": "benchmarks.study_cli",
-                    "multi-object": "benchmarks.study_cli"}
+DELEGATED_SUITES = {"train": "benchmarks.learning.cli", "study": "benchmarks.study.cli",
+                    "multi-object": "benchmarks.study.cli"}
 SUITE_FLAG_SUITES = ("study", "multi-object")
 
 

@@ -21,7 +21,7 @@ from safetensors.torch import save as save_tensors
 
 from grasp_net.model import ARCHITECTURE, GraspNet, NetConfig
 from grasp_net.patches import GraspNetError
-from objects.files import write_bytes_atomic
+from objects.support.files import write_bytes_atomic
 
 FORMAT = "hagbench-grasp-net-checkpoint/1"
 """Sidecar format tag; bump it when the sidecar's fields change meaning."""

@@ -244,7 +244,7 @@ DECISION_BUDGET_MS = 50.0
 
 
 def decision_timing(n_patches: int = N_PATCHES, threads: int = 1, repeats: int = 10) -> dict:
-    """The grasp decision's timing for benchmarks.perf: median and worst of `repeats` decisions.
+    """The grasp decision's timing for benchmarks.perf.engines: median and worst of `repeats` decisions.
 
     Args:
         n_patches: Candidates per decision.

@@ -3,7 +3,7 @@ the 18 angle bins of the grasp (Pinto & Gupta 2016).
 
 Pixel convention: a centre is an integer pixel (row, col); its continuous image coordinates are
 (u, v) = (col + 0.5, row + 0.5), the centre of that pixel, in the convention of
-`backends.camera.TopDownCamera` (the optical axis crosses u = v = size_px / 2, a pixel corner).
+`backends.world.camera.TopDownCamera` (the optical axis crosses u = v = size_px / 2, a pixel corner).
 
 Angle convention: a grasp angle is the direction of the gripper's closing axis in the world frame,
 measured from +x towards +y, in [0, pi) because a parallel gripper is symmetric under a half turn.
@@ -21,8 +21,8 @@ import torch
 import torch.nn.functional as F
 from scipy import ndimage
 
-from backends.camera import TopDownCamera
-from objects.errors import HagbenchError
+from backends.world.camera import TopDownCamera
+from objects.support.errors import HagbenchError
 
 N_PATCHES = 128
 """N_g: candidate grasp points per decision (study)."""

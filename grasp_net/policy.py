@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from torch import nn
 
-from backends.camera import TopDownCamera
+from backends.world.camera import TopDownCamera
 from grasp_net.model import score_patches
 from grasp_net.patches import (
     DILATE_PX,

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import trimesh
 
-from objects import shapes
-from objects.errors import ObjectError
+from objects.meshes import shapes
+from objects.support.errors import ObjectError
 
 
 @dataclass(frozen=True)

@@ -29,8 +29,8 @@ from objects.catalog import (
     ObjectSpec,
     get_spec,
 )
-from objects.decompose import CoacdParams, Decomposition, decompose
-from objects.errors import ObjectError
+from objects.meshes.decompose import CoacdParams, Decomposition, decompose
+from objects.support.errors import ObjectError
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply")
 

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from backends import BACKEND_NAMES, Backend, BackendError, make_backend
-from backends.planner import Grasp
-from backends.protocol import Protocol, grasp_height
-from backends.scene import GRAVITY, make_scene, resting_pose
-from backends.transforms import quat_multiply, quat_to_matrix
+from backends.planning.planner import Grasp
+from backends.protocol.grasp_and_push import Protocol, grasp_height
+from backends.world.scene import GRAVITY, make_scene, resting_pose
+from backends.world.transforms import quat_multiply, quat_to_matrix
 from objects.model import load_study_object
 
 ROBOT = "gripper"
@@ -27,7 +27,7 @@ XY, YAW = (0.03, -0.02), 0.6
 HOVER_Q = np.array([0.12, 0.1, 0.3, 0.7])
 HOVER_OPENING = 0.01
 # Every engine restores exactly: what ran before a reset or a restore leaves no trace after it
-# (PyBullet drops its contact caches; see backends/pybullet_engine.py).
+# (PyBullet drops its contact caches; see backends/engines/pybullet_engine.py).
 EXACT = 1e-12
 SURFACE_TOLERANCE_M = 0.002
 

@@ -7,10 +7,10 @@ import json
 import pytest
 
 from backends import BACKEND_NAMES, make_backend
-from backends.protocol import Protocol
-from backends.pushes import PUSH_DIRECTIONS, SIDEWAYS, VERTICAL, PushMagnitudes
-from backends.scene import make_scene
-from benchmarks.calibrate import (
+from backends.protocol.grasp_and_push import Protocol
+from backends.protocol.pushes import PUSH_DIRECTIONS, SIDEWAYS, VERTICAL, PushMagnitudes
+from backends.world.scene import make_scene
+from benchmarks.protocol_suite.calibrate import (
     MAX_FACTOR,
     TARGET_ROBUST,
     TARGET_TOLERANCE,

@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 
 from adversaries.factory import AdversaryError
-from adversaries.human_logs import HumanLogsError
+from adversaries.human_logs.sessions import HumanLogsError
 from backends import BackendError
-from benchmarks.cli import OneLineParser, run_main
-from benchmarks.presets import PresetError, train_settings
+from benchmarks.plumbing.cli import OneLineParser, run_main
+from benchmarks.plumbing.presets import PresetError, train_settings
 from grasp_net.checkpoint import CheckpointError
-from objects.errors import HagbenchError, ObjectError
+from objects.support.errors import HagbenchError, ObjectError
 
 
 @pytest.mark.parametrize("error", [AdversaryError, HumanLogsError, BackendError, PresetError, CheckpointError,

@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 
 from backends import BACKEND_NAMES
-from benchmarks.records import read_episodes
-from benchmarks.suite import ObjectSource, Task, build_candidates, execute, portable
-from objects.executors import ExecutorChoice
+from benchmarks.plumbing.records import read_episodes
+from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, execute, portable
+from objects.support.executors import ExecutorChoice
 from tests.conftest import REPO_ROOT, run_cli
 
 OBJECTS = ("stick", "bottle")

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from backends import BACKEND_NAMES
-from benchmarks.suite import ObjectSource, Task, TaskOutput, build_candidates, execute
-from benchmarks.trace import Track
+from benchmarks.plumbing.trace import Track
+from benchmarks.protocol_suite.suite import ObjectSource, Task, TaskOutput, build_candidates, execute
 
 ROBOT = "baxter"
 OBJECTS = ("half-nut", "t-shape")

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from backends import BACKEND_NAMES, make_backend
-from backends.planner import Grasp
-from backends.protocol import Protocol, grasp_height
-from backends.scene import make_scene
+from backends.planning.planner import Grasp
+from backends.protocol.grasp_and_push import Protocol, grasp_height
+from backends.world.scene import make_scene
+from objects.meshes.shapes import box_mesh
 from objects.model import make_object
-from objects.shapes import box_mesh
 
 MASS_KG = 0.05
 FRICTION = 0.8

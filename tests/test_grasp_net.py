@@ -16,7 +16,7 @@ from safetensors.torch import save as save_tensors
 from torch import nn
 
 from adversaries.learned import ADVERSARY_CONFIG, build_adversary_net
-from backends.camera import TopDownCamera
+from backends.world.camera import TopDownCamera
 from grasp_net.checkpoint import (
     CheckpointError,
     CheckpointInfo,

@@ -12,9 +12,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from backends import BACKEND_NAMES
-from benchmarks.gym_env import GraspGameEnv
-from benchmarks.gym_registration import ENV_ID, register_envs
-from objects.errors import HagbenchError
+from benchmarks.gym.env import GraspGameEnv
+from benchmarks.gym.registration import ENV_ID, register_envs
+from objects.support.errors import HagbenchError
 from tests.conftest import REPO_ROOT, run_cli
 
 
@@ -48,7 +48,7 @@ def test_the_environment_passes_gymnasiums_checker(backend):
 def test_gymnasium_finds_the_environment_without_importing_hagbench():
     script = (
         "import sys, gymnasium\n"
-        "assert 'benchmarks.gym_env' not in sys.modules, 'registration must not load the engines'\n"
+        "assert 'benchmarks.gym.env' not in sys.modules, 'registration must not load the engines'\n"
         "env = gymnasium.make('hagbench/BaxterGraspGame-v0', backend='mujoco', object='stick', adversary='random',"
         " render_mode='rgb_array')\n"
         "print(type(env.unwrapped).__module__)\n"
@@ -57,7 +57,7 @@ def test_gymnasium_finds_the_environment_without_importing_hagbench():
     done = subprocess.run([sys.executable, "-c", script], cwd=REPO_ROOT.parent, capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.strip() == "benchmarks.gym_env"
+    assert done.stdout.strip() == "benchmarks.gym.env"
 
 
 def _episode(seed: int, action: tuple[int, int] | None = None) -> tuple:

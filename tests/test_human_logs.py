@@ -18,7 +18,9 @@ import numpy as np
 import pytest
 
 from adversaries.base import PostLiftObservation
-from adversaries.human_logs import (
+from adversaries.human_logs.log_reader import LOGS_ENV_VAR, read_human_logs, resolve_logs_dir
+from adversaries.human_logs.log_summary import summarize
+from adversaries.human_logs.sessions import (
     HumanLogs,
     HumanLogsError,
     LogsNotFoundError,
@@ -26,10 +28,8 @@ from adversaries.human_logs import (
     UnknownObjectError,
     UnknownSessionError,
 )
-from adversaries.log_reader import LOGS_ENV_VAR, read_human_logs, resolve_logs_dir
-from adversaries.log_summary import summarize
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
-from backends.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
+from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
 
 REPO = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
@@ -229,7 +229,7 @@ def test_every_malformed_line_is_named_and_skipped(tmp_path: Path) -> None:
     assert by_line[("human_error_log201.txt", 5)].why == "action '9' is not a push index 1..6"
     assert by_line[("human_error_log201.txt", 5)].text == "12 0 9 nine"
     assert by_line[("human_error_log201.txt", 7)].why == (
-        "action 2 is 'outward' in backends.pushes; the line says 'left'"
+        "action 2 is 'outward' in backends.protocol.pushes; the line says 'left'"
     )
     assert str(by_line[("human_reward_log201.txt", 6)]).endswith(
         "human_reward_log201.txt:6: reward 'zz' is not a number [5 1 zz]"

@@ -23,10 +23,13 @@ import numpy as np
 import psutil
 import pytest
 
+from adversaries.human_logs.log_reader import read_human_logs
 from adversaries.keyboard import KEY_DIRECTIONS, KeyboardAdversary
-from adversaries.log_reader import read_human_logs
 from adversaries.replay import ReplayAdversary
-from adversaries.session_log import (
+from backends.protocol.pushes import DIRECTION_BY_NAME
+from benchmarks.human.logs_cli import main as human_logs_main
+from benchmarks.human.session import SessionConfig, ask_questionnaire, run_session
+from benchmarks.human.session_writer import (
     FIRST_SESSION_ID,
     Questionnaire,
     SessionInfo,
@@ -34,10 +37,7 @@ from adversaries.session_log import (
     read_questionnaires,
     summarize_questionnaires,
 )
-from backends.pushes import DIRECTION_BY_NAME
-from benchmarks.human import SessionConfig, ask_questionnaire, run_session
-from benchmarks.human_logs import main as human_logs_main
-from benchmarks.human_views import HeadlessView, live_backend
+from benchmarks.human.views import HeadlessView, live_backend
 from grasp_net.checkpoint import CheckpointInfo, save_checkpoint
 from grasp_net.model import build_grasp_net
 from objects.catalog import get_spec
@@ -189,7 +189,7 @@ def test_questionnaire_summary_and_cronbach_alpha(tmp_path, capsys):
     assert summary["cronbach_alpha"]["n_sessions"] == 4
     assert summary["items"]["robot_learned"]["mean"] == pytest.approx(4.5)
     assert summary["comments"] == {str(FIRST_SESSION_ID): "it learned", str(FIRST_SESSION_ID + 2): "much better"}
-    # benchmarks.human_logs summarises the folder's sessions and their answers.
+    # benchmarks.human.logs_cli summarises the folder's sessions and their answers.
     out = tmp_path / "summary.json"
     assert human_logs_main([str(tmp_path), "--json", str(out)]) == 0
     written = json.loads(out.read_text())

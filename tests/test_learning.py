@@ -16,17 +16,17 @@ from adversaries.learned import AdversarySchedule, LearnedAdversary
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
 from adversaries.simple import NoAdversary, RandomAdversary
 from backends import BACKEND_NAMES, make_backend
-from backends.camera import TopDownCamera
-from backends.planner import Grasp
-from backends.protocol import Protocol
-from backends.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES, PUSH_DIRECTIONS, PushMagnitudes
-from backends.scene import make_scene
-from benchmarks.outcome_store import OUTCOMES_FOLDER, OutcomeStore
-from benchmarks.presets import TRAIN_PRESETS
-from benchmarks.pretrain import ensure_pretrained
-from benchmarks.records import read_episodes
-from benchmarks.train_cli import main as train_main
-from benchmarks.train_suite import SELECTION_CRITERION, run_train_suite
+from backends.planning.planner import Grasp
+from backends.protocol.grasp_and_push import Protocol
+from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES, PUSH_DIRECTIONS, PushMagnitudes
+from backends.world.camera import TopDownCamera
+from backends.world.scene import make_scene
+from benchmarks.learning.cli import main as train_main
+from benchmarks.learning.pretrain import ensure_pretrained
+from benchmarks.learning.train_suite import SELECTION_CRITERION, run_train_suite
+from benchmarks.plumbing.outcome_store import OUTCOMES_FOLDER, OutcomeStore
+from benchmarks.plumbing.presets import TRAIN_PRESETS
+from benchmarks.plumbing.records import read_episodes
 from grasp_net.checkpoint import load_checkpoint
 from grasp_net.model import GRASP_CONFIG, decision_timing
 from objects.model import load_study_object

@@ -23,9 +23,9 @@ import psutil
 import pytest
 import rerun_cli
 
-from backends.scene import make_scene
-from benchmarks.human import build_parser, main
-from benchmarks.human_views import LIVE_VIEW_BIND, TerminalView, live_backend
+from backends.world.scene import make_scene
+from benchmarks.human.session import build_parser, main
+from benchmarks.human.views import LIVE_VIEW_BIND, TerminalView, live_backend
 from grasp_net.checkpoint import CheckpointInfo, save_checkpoint
 from grasp_net.model import build_grasp_net
 from objects.model import load_study_object

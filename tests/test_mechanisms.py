@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from backends import BACKEND_NAMES, make_backend
-from backends.diagnostics import (
+from backends.planning.candidates import Candidate
+from backends.planning.planner import Grasp
+from backends.protocol.diagnostics import (
     GRASP_MOTIONS,
     TURNED_DEG,
     GraspDiagnostics,
@@ -21,23 +23,27 @@ from backends.diagnostics import (
     grasp_diagnostics,
     push_diagnostics,
 )
-from backends.planner import Grasp
-from backends.protocol import RELEASE_DISTANCE_M, Protocol, Timing, grasp_height
-from backends.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
-from backends.scene import make_scene
-from backends.transforms import make_transform, matrix_to_quat, quat_to_matrix
-from benchmarks.candidates import Candidate
-from benchmarks.mechanisms import (
+from backends.protocol.grasp_and_push import RELEASE_DISTANCE_M, Protocol, Timing, grasp_height
+from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
+from backends.world.scene import make_scene
+from backends.world.transforms import make_transform, matrix_to_quat, quat_to_matrix
+from benchmarks.plumbing.trace import push_slot_s
+from benchmarks.protocol_suite.mechanisms import (
     MECHANISMS,
     candidate_disagreements,
     classify_grasp,
     classify_push,
     engine_pairs,
 )
-from benchmarks.recording import RECORDING_FILE, Recorder, episode_window_s
-from benchmarks.report import EVERY_CANDIDATE, LIFTED_IN_BOTH, build_results, paired_agreement, results_markdown
-from benchmarks.suite import ObjectSource, Task, TaskOutput, run_task
-from benchmarks.trace import push_slot_s
+from benchmarks.protocol_suite.recording import RECORDING_FILE, Recorder, episode_window_s
+from benchmarks.protocol_suite.report import (
+    EVERY_CANDIDATE,
+    LIFTED_IN_BOTH,
+    build_results,
+    paired_agreement,
+    results_markdown,
+)
+from benchmarks.protocol_suite.suite import ObjectSource, Task, TaskOutput, run_task
 from objects.model import load_study_object
 from tests.conftest import run_cli
 from tests.test_recording import _chunks, _seconds

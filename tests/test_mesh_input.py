@@ -7,9 +7,9 @@ import pytest
 import trimesh
 from shapely.geometry import Polygon, box
 
-from objects.decompose import CoacdParams, cache_key
-from objects.errors import ObjectError
+from objects.meshes.decompose import CoacdParams, cache_key
 from objects.model import load_mesh_object
+from objects.support.errors import ObjectError
 from tests.conftest import run_cli
 
 EXTENTS = (0.03, 0.04, 0.05)

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.multi_object import MULTI_CONDITIONS, _PerObject
-from benchmarks.presets import STUDY_PRESETS
-from benchmarks.records import read_episodes
+from benchmarks.plumbing.presets import STUDY_PRESETS
+from benchmarks.plumbing.records import read_episodes
+from benchmarks.study.multi_object import MULTI_CONDITIONS, _PerObject
 from tests.conftest import run_cli
 
 LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"

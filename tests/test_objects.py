@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from backends.robot import baxter_right_arm
+from backends.world.robot import baxter_right_arm
 from objects.catalog import OBJECT_NAMES, STUDY_OBJECTS
-from objects.errors import ObjectError
 from objects.model import load_mesh_object, load_study_object
+from objects.support.errors import ObjectError
 
 
 @pytest.mark.parametrize("name", OBJECT_NAMES)

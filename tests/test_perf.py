@@ -1,4 +1,4 @@
-"""benchmarks.perf writes the figures it promises (small settings; the real run is a benchmark)."""
+"""benchmarks.perf.engines writes the figures it promises (small settings; the real run is a benchmark)."""
 
 from __future__ import annotations
 

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from backends import BACKEND_NAMES, make_backend
-from backends.planner import Grasp
-from backends.protocol import LIFT_THRESHOLD_M, Protocol, ProtocolError, grasp_height
-from backends.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS
-from backends.scene import make_scene
-from benchmarks.suite import ObjectSource, build_candidates
+from backends.planning.planner import Grasp
+from backends.protocol.grasp_and_push import LIFT_THRESHOLD_M, Protocol, ProtocolError, grasp_height
+from backends.protocol.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS
+from backends.world.scene import make_scene
+from benchmarks.protocol_suite.suite import ObjectSource, build_candidates
 from objects.catalog import OBJECT_NAMES
 from objects.model import load_study_object
 

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from backends import BACKEND_NAMES, BackendError, make_backend
-from backends.planner import Grasp
-from backends.protocol import Protocol, grasp_height
-from backends.pushes import PUSH_DIRECTIONS
-from backends.scene import make_scene
+from backends.planning.planner import Grasp
+from backends.protocol.grasp_and_push import Protocol, grasp_height
+from backends.protocol.pushes import PUSH_DIRECTIONS
+from backends.world.scene import make_scene
 from objects.model import load_study_object
 
 # The object's final pose must equal the right-after-its-grasp push's exactly, in every engine.

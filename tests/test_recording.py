@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from backends import BACKEND_NAMES
-from backends.protocol import Timing
-from benchmarks.recording import RECORDING_FILE, Recorder, episode_window_s
+from backends.protocol.grasp_and_push import Timing
+from benchmarks.protocol_suite.recording import RECORDING_FILE, Recorder, episode_window_s
 from tests.conftest import run_cli
 
 ENGINES = BACKEND_NAMES

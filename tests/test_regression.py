@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from backends import BACKEND_NAMES
-from benchmarks.baseline import (
+from benchmarks.protocol_suite.baseline import (
     BASELINE_PATH,
     ENGINE_PACKAGES,
     baseline_failure,

@@ -7,11 +7,11 @@ import json
 import pytest
 from statsmodels.stats.proportion import proportion_confint
 
-from backends.pushes import DIRECTION_NAMES
-from benchmarks.recording import outcome_markdown
-from benchmarks.records import EpisodeLog, read_episodes
-from benchmarks.report import MIN_PAIRED_CANDIDATES, build_results, push_label, results_markdown
-from benchmarks.stats import min_discordant_to_reject
+from backends.protocol.pushes import DIRECTION_NAMES
+from benchmarks.plumbing.records import EpisodeLog, read_episodes
+from benchmarks.plumbing.stats import min_discordant_to_reject
+from benchmarks.protocol_suite.recording import outcome_markdown
+from benchmarks.protocol_suite.report import MIN_PAIRED_CANDIDATES, build_results, push_label, results_markdown
 
 ENGINES = ("mujoco", "pybullet")
 RUN = {"suite": "protocol", "backends": list(ENGINES), "robot": "baxter", "seed": 0, "preset": "smoke",

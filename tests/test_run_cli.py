@@ -13,7 +13,7 @@ import pytest
 import trimesh
 
 from backends import BACKEND_NAMES, ENGINE_PACKAGES
-from backends.pushes import DIRECTION_NAMES
+from backends.protocol.pushes import DIRECTION_NAMES
 from objects.catalog import OBJECT_NAMES
 from tests.conftest import REPO_ROOT, run_cli
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from benchmarks import study_cli
-from benchmarks.study import CONDITIONS, HUMAN_DERIVED, run_study
-from benchmarks.study_stats import analyse_counts, analyse_study, detectable_difference, statistics_markdown
+from benchmarks.study import cli as study_cli
+from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, run_study
+from benchmarks.study.statistics import analyse_counts, analyse_study, detectable_difference, statistics_markdown
 from objects.catalog import OBJECT_NAMES
 
 LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"

@@ -1,10 +1,10 @@
-"""Which grasps each study row chose, and each angle's hold: benchmarks.study_grasps."""
+"""Which grasps each study row chose, and each angle's hold: benchmarks.study.grasp_choices."""
 
 from __future__ import annotations
 
 import pytest
 
-from benchmarks.study_grasps import angle_degrees, grasp_choices, grasp_choices_markdown
+from benchmarks.study.grasp_choices import angle_degrees, grasp_choices, grasp_choices_markdown
 
 
 def _run(bins: list[int], lifted: list[bool], held: list[float]) -> dict:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import study_cli
-from benchmarks.study_merge import MergeError, merge_study_folders
+from benchmarks.study import cli as study_cli
+from benchmarks.study.merge import MergeError, merge_study_folders
 
 
 def _folder(root: Path, name: str, backend: str, preset: str = "smoke", seed: int = 0) -> Path:

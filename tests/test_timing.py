@@ -7,9 +7,9 @@ import json
 
 import numpy as np
 
-from backends.protocol import Frame, Timing
-from benchmarks.recording import episode_window_s
-from benchmarks.trace import JUDGED_PAUSE_S, pack, push_slot_s
+from backends.protocol.grasp_and_push import Frame, Timing
+from benchmarks.plumbing.trace import JUDGED_PAUSE_S, pack, push_slot_s
+from benchmarks.protocol_suite.recording import episode_window_s
 from tests.conftest import run_cli
 
 

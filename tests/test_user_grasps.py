@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.grasps_file import GraspsFileError, read_grasps
-from benchmarks.records import read_episodes
+from benchmarks.plumbing.records import read_episodes
+from benchmarks.protocol_suite.grasps_file import GraspsFileError, read_grasps
 from tests.conftest import REPO_ROOT, run_cli
 
 EXAMPLE = REPO_ROOT / "benchmarks" / "examples" / "grasps.csv"

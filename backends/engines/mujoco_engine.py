@@ -1,0 +1,406 @@
+"""MuJoCo backend: writes the scene as MJCF and translates the backend interface into MuJoCo calls.
+
+MuJoCo specifics handled here, and only here:
+- friction: MuJoCo takes the larger of two geoms' coefficients; the object's geoms get a
+  higher `priority`, so every object contact uses the object's friction, as in PyBullet, and
+  its torsional friction (the scene's: condim 4; no rolling friction, as in PyBullet);
+- the arm's servo law (the scene's: velocity (q_target - q) / T, torque-limited) is PyBullet's
+  rigid velocity motor; MuJoCo has no such constraint, so each arm joint gets a position actuator
+  with damping kv = SERVO_RIGIDITY times the joint's inertia per step, handled implicitly, and
+  kp = kv / T (kp e - kv qdot = kv (e / T - qdot)); the robot's weight is compensated through the
+  arm's actuators (actuatorgravcomp), so that it counts against their effort limit, as the weight
+  does against PyBullet's motors;
+- the finger pair is coupled by a joint equality (right = -left), as the URDF's mimic joint;
+- the headlight is off and one directional light matches the PyBullet renderer's lighting.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from backends.base import Backend, Contacts
+from backends.engines.settings import Limits, setting, timestep
+from backends.planning.planner import planner_for
+from backends.world.robot import Collision
+from backends.world.scene import BACKGROUND_RGB, FINGER_RGBA, GRAVITY, ROBOT_RGBA, Scene
+from backends.world.transforms import matrix_to_quat
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402 - MUJOCO_GL must be set before the import
+
+# The arm servo's damping kv, in units of each arm joint's inertia per step (kv = R M / dt). The
+# rule is one of stability, not of agreement: R = 1, the largest round value under 2. The
+# implicit integrator then closes half of the joint's velocity error each step, and a step in
+# which the actuator saturates (MuJoCo then integrates it explicitly) stays stable, which needs
+# kv dt / M < 2: with R = 100 the saturated arm chattered between its effort limits.
+SERVO_RIGIDITY = 1.0
+FINGER_KP = 5000.0
+# The finger coupling and the finger limits as rigid as MuJoCo's soft constraints allow: the
+# shortest time constant MuJoCo takes at the default 2 ms step (2 steps) and an impedance near
+# 1, so that they match PyBullet's gear constraint and hard limits (measured in the README).
+HARD_SOLREF = "0.004 1"
+HARD_SOLIMP = "0.99 0.999 0.0001"
+# Robot geoms collide with the table and the object but not with each other.
+ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
+WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+
+
+@dataclass(frozen=True)
+class MujocoSettings:
+    """MuJoCo's solver settings; the defaults are converged for this protocol (PROBE.md).
+
+    Attributes:
+        timestep_s: Physics step.
+        integrator: "implicitfast" handles actuator damping implicitly and stays stable.
+        cone: "elliptic" friction cones, with impratio, keep grasps from creeping.
+        impratio: Ratio of frictional to normal constraint impedance.
+        iterations: Maximum main-solver iterations per step.
+        tolerance: Solver tolerance for early termination.
+        noslip_iterations: Extra no-slip iterations (0: off; the probe found them unneeded).
+    """
+
+    timestep_s: float = timestep(0.002)
+    integrator: str = setting("implicitfast", Limits(choices=("Euler", "RK4", "implicit", "implicitfast")))
+    cone: str = setting("elliptic", Limits(choices=("pyramidal", "elliptic")))
+    impratio: float = setting(10.0, Limits(0.0, low_open=True))
+    iterations: int = setting(100, Limits(1, 100_000))
+    tolerance: float = setting(1e-8, Limits(0.0))
+    noslip_iterations: int = setting(0, Limits(0, 100_000))
+
+
+def describe_settings(settings: MujocoSettings = MujocoSettings()) -> dict:
+    """The settings as results files record them."""
+    return {"engine": "mujoco", "version": mujoco.__version__, **asdict(settings)}
+
+
+def _vec(values) -> str:
+    return " ".join(f"{float(v):.9g}" for v in values)
+
+
+def _quat(rotation: np.ndarray) -> str:
+    return _vec(matrix_to_quat(rotation))
+
+
+def _geom(shape: Collision, rgba, extra: str = "") -> str:
+    pos, quat = shape.transform[:3, 3], _quat(shape.transform[:3, :3])
+    if shape.kind == "box":
+        size = f'type="box" size="{_vec(np.asarray(shape.size) / 2.0)}"'
+    else:
+        size = f'type="cylinder" size="{shape.size[0]:.9g} {shape.size[1] / 2.0:.9g}"'
+    return f'<geom {size} pos="{_vec(pos)}" quat="{quat}" rgba="{_vec(rgba)}" {extra}/>'
+
+
+def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
+    """The whole scene as one MJCF document."""
+    robot, obj = scene.robot, scene.obj
+    children: dict[str, list] = {}
+    for joint in robot.joints:
+        children.setdefault(joint.parent, []).append(joint)
+    links = {link.name: link for link in robot.links}
+    finger_links = set(robot.finger_links)
+    fingers = {robot.left_finger, robot.right_finger}
+    robot_geom = f'contype="{ROBOT_CONTYPE}" conaffinity="{ROBOT_CONAFFINITY}" friction="1 0.005 0.0001"'
+
+    def body(name: str, pos: np.ndarray, rotation: np.ndarray, joint_xml: str) -> str:
+        link = links[name]
+        rgba = FINGER_RGBA if name in finger_links else ROBOT_RGBA
+        parts = [
+            f'<body name="{name}" pos="{_vec(pos)}" quat="{_quat(rotation)}" gravcomp="1">',
+            joint_xml,
+            f'<inertial pos="{_vec(link.com)}" mass="{link.mass:.9g}" diaginertia="{_vec(link.inertia)}"/>',
+        ]
+        parts += [_geom(c, rgba, robot_geom) for c in link.collisions]
+        for joint in children.get(name, []):
+            kind = "slide" if joint.kind == "prismatic" else "hinge"
+            # The fingers' limits are as hard as MuJoCo's constraints get (PyBullet's are hard).
+            hard = f' solreflimit="{HARD_SOLREF}" solimplimit="{HARD_SOLIMP}"' if joint.name in fingers else ""
+            # The arm's actuators carry the arm's weight within their effort limit, as PyBullet's motors do.
+            if joint.name in robot.arm_joints:
+                hard += f' actuatorgravcomp="true" actuatorfrcrange="{-joint.effort:.9g} {joint.effort:.9g}"'
+            joint_el = (
+                f'<joint name="{joint.name}" type="{kind}" axis="{_vec(joint.axis)}" limited="true" '
+                f'range="{joint.lower:.9g} {joint.upper:.9g}" damping="{joint.damping:.9g}" '
+                f'{hard}/>'
+            )
+            parts.append(body(joint.child, joint.origin[:3, 3], joint.origin[:3, :3], joint_el))
+        parts.append("</body>")
+        return "\n".join(parts)
+
+    robot_xml = body(robot.root, scene.base[:3, 3], scene.base[:3, :3], "")
+
+    assets, object_geoms = [], []
+    for i, part in enumerate(obj.parts):
+        assets.append(
+            f'<mesh name="part{i}" vertex="{_vec(np.asarray(part.vertices).ravel())}" '
+            f'face="{" ".join(str(int(v)) for v in np.asarray(part.faces).ravel())}"/>'
+        )
+        object_geoms.append(
+            f'<geom type="mesh" mesh="part{i}" rgba="{_vec(obj.rgba)}" priority="1" '
+            f'condim="4" friction="{obj.friction:.9g} {scene.torsional_friction_m:.9g} 0" '
+            f'contype="{WORLD_CONTYPE}" '
+            f'conaffinity="{WORLD_CONAFFINITY}" density="0"/>'
+        )
+
+    actuators = []
+    for name in robot.arm_joints:
+        effort = robot.joint(name).effort
+        # The gains are set once the joint inertias are known (MujocoBackend._set_servo_gains).
+        actuators.append(
+            f'<position name="{name}" joint="{name}" kp="1" kv="1" '
+            f'forcelimited="true" forcerange="{-effort:.9g} {effort:.9g}"/>'
+        )
+    force = scene.gripper_force_n
+    actuators.append(
+        f'<position name="fingers" joint="{robot.left_finger}" kp="{FINGER_KP}" '
+        f'forcelimited="true" forcerange="{-force:.9g} {force:.9g}" ctrlrange="-0.01 0.03" ctrllimited="true"/>'
+    )
+
+    cam, light, table = scene.camera, scene.lighting, scene.table
+    direction = np.asarray(light.direction) / np.linalg.norm(light.direction)
+    return f"""
+<mujoco model="hagbench">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="{settings.timestep_s:.9g}" integrator="{settings.integrator}" cone="{settings.cone}"
+          impratio="{settings.impratio:.9g}" iterations="{settings.iterations}" tolerance="{settings.tolerance:.9g}"
+          noslip_iterations="{settings.noslip_iterations}" gravity="{_vec(GRAVITY)}"/>
+  <visual>
+    <headlight active="0" ambient="0 0 0" diffuse="0 0 0" specular="0 0 0"/>
+    <rgba haze="{_vec(BACKGROUND_RGB)} 1"/>
+    <global offwidth="{cam.size_px}" offheight="{cam.size_px}"/>
+  </visual>
+  <default>
+    <geom solref="0.004 1"/>
+  </default>
+  <asset>
+    {"".join(assets)}
+  </asset>
+  <worldbody>
+    <light directional="true" dir="{_vec(direction)}" pos="0 0 2" castshadow="false"
+           ambient="{light.ambient} {light.ambient} {light.ambient}"
+           diffuse="{light.diffuse} {light.diffuse} {light.diffuse}" specular="0 0 0"/>
+    <camera name="top" pos="{_vec(cam.eye)}" xyaxes="1 0 0 0 1 0" fovy="{cam.fovy_deg:.9g}"/>
+    <geom name="table" type="box" size="{_vec(table.half_extents)}" pos="0 0 {-table.half_extents[2]:.9g}"
+          rgba="{_vec(table.rgba)}" contype="{WORLD_CONTYPE}" conaffinity="{WORLD_CONAFFINITY}"
+          friction="1 0.005 0.0001"/>
+    <body name="object" pos="{_vec(scene.object_position)}" quat="{_vec(scene.object_quaternion)}">
+      <freejoint name="object"/>
+      <inertial pos="0 0 0" mass="{obj.mass_kg:.9g}" diaginertia="{_vec(obj.inertia_diag)}"/>
+      {"".join(object_geoms)}
+    </body>
+    {robot_xml}
+  </worldbody>
+  <equality>
+    <joint joint1="{robot.right_finger}" joint2="{robot.left_finger}" polycoef="0 -1 0 0 0"
+           solref="{HARD_SOLREF}" solimp="{HARD_SOLIMP}"/>
+  </equality>
+  <actuator>
+    {"".join(actuators)}
+  </actuator>
+</mujoco>
+"""
+
+
+class MujocoBackend(Backend):
+    """The scene in MuJoCo."""
+
+    name = "mujoco"
+
+    def __init__(self, scene: Scene, settings: MujocoSettings = MujocoSettings()):
+        super().__init__(scene)
+        self.settings = settings
+        self.timestep_s = settings.timestep_s
+        self.model = mujoco.MjModel.from_xml_string(scene_to_mjcf(scene, settings))
+        self.data = mujoco.MjData(self.model)
+        robot = scene.robot
+        model = self.model
+        self._arm_qpos = np.array([model.joint(n).qposadr[0] for n in robot.arm_joints])
+        self._arm_dof = np.array([model.joint(n).dofadr[0] for n in robot.arm_joints])
+        self._finger_qpos = [model.joint(robot.left_finger).qposadr[0], model.joint(robot.right_finger).qposadr[0]]
+        self._finger_dof = [model.joint(robot.left_finger).dofadr[0], model.joint(robot.right_finger).dofadr[0]]
+        self._object_body = model.body("object").id
+        self._object_qpos = model.joint("object").qposadr[0]
+        self._object_dof = model.joint("object").dofadr[0]
+        self._left_body = model.body(robot.finger_links[0]).id
+        self._right_body = model.body(robot.finger_links[1]).id
+        self._table_geom = model.geom("table").id
+        self._n_arm = len(robot.arm_joints)
+        self._link_bodies = {link.name: model.body(link.name).id for link in robot.links}
+        self._renderer: mujoco.Renderer | None = None
+        self._view_renderer: tuple[tuple[int, int], mujoco.Renderer] | None = None
+        self._state_spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        # mj_step leaves data.xpos at the positions it started from; link_poses() runs the
+        # kinematics of the current qpos here, so that the simulation's own data stays untouched.
+        self._kinematics = mujoco.MjData(model)
+        self._set_servo_gains()
+        self.reset()
+
+    def _set_servo_gains(self) -> None:
+        """The arm actuators' kv and kp = kv / T, from each joint's inertia (the diagonal of the
+        joint-space inertia, everything outboard of the joint included) in the grasping posture
+        every plan starts from (the planner's seed)."""
+        model, data = self.model, self.data
+        mujoco.mj_resetData(model, data)
+        data.qpos[self._arm_qpos] = planner_for(self.scene).seed_q
+        mujoco.mj_forward(model, data)
+        inertia = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, inertia)
+        kv = SERVO_RIGIDITY * np.diag(inertia)[self._arm_dof] / model.opt.timestep
+        kp = kv / self.scene.arm_servo_time_constant_s
+        actuators = np.arange(self._n_arm)
+        model.actuator_gainprm[actuators, 0] = kp
+        model.actuator_biasprm[actuators, 1] = -kp
+        model.actuator_biasprm[actuators, 2] = -kv
+
+    def place_object(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        self.model.qpos0[self._object_qpos : self._object_qpos + 3] = position
+        self.model.qpos0[self._object_qpos + 3 : self._object_qpos + 7] = quaternion
+        self.object_rest_position = np.asarray(position, dtype=float).copy()
+        self.object_rest_quaternion = np.asarray(quaternion, dtype=float).copy()
+        self.reset()
+
+    def reset(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.xfrc_applied[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, n_steps: int) -> None:
+        mujoco.mj_step(self.model, self.data, nstep=n_steps)
+
+    def set_configuration(self, q_arm: np.ndarray, finger_opening: float) -> None:
+        data = self.data
+        data.qpos[self._arm_qpos] = q_arm
+        data.qpos[self._finger_qpos[0]] = finger_opening
+        data.qpos[self._finger_qpos[1]] = -finger_opening
+        data.qvel[self._arm_dof] = 0.0
+        data.qvel[self._finger_dof] = 0.0
+        self.command_arm(q_arm)
+        self.command_fingers(finger_opening)
+        mujoco.mj_forward(self.model, data)
+
+    def command_arm(self, q_arm: np.ndarray) -> None:
+        self.data.ctrl[: self._n_arm] = q_arm
+
+    def command_fingers(self, opening: float) -> None:
+        self.data.ctrl[self._n_arm] = opening
+
+    def apply_object_force(self, force_n: np.ndarray) -> None:
+        self.data.xfrc_applied[self._object_body, :3] = force_n
+        self.data.xfrc_applied[self._object_body, 3:] = 0.0
+
+    def save_state(self) -> object:
+        size = mujoco.mj_stateSize(self.model, self._state_spec)
+        state = np.empty(size)
+        mujoco.mj_getState(self.model, self.data, state, self._state_spec)
+        # The warning counters are not part of MuJoCo's state, but diverged() reads them.
+        warnings = tuple(int(w.number) for w in self.data.warning)
+        return (state, float(self.data.time), warnings)
+
+    def restore_state(self, state: object) -> None:
+        values, _, warnings = state
+        mujoco.mj_setState(self.model, self.data, values, self._state_spec)
+        # A blow-up after the snapshot must not make the restored, sane state look diverged.
+        for warning, number in zip(self.data.warning, warnings, strict=True):
+            warning.number = number
+        self.data.xfrc_applied[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
+    def diverged(self) -> bool:
+        # MuJoCo resets the data itself on a bad acceleration and counts a warning.
+        bad = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+        return bool(bad or not np.all(np.isfinite(self.data.qpos)))
+
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        qpos = self.data.qpos[self._object_qpos : self._object_qpos + 7]
+        return qpos[:3].copy(), qpos[3:].copy()
+
+    def object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
+        qvel = self.data.qvel[self._object_dof : self._object_dof + 6]
+        # A free joint's angular velocity is in the body frame; rotate it to the world.
+        rotation = self.data.xmat[self._object_body].reshape(3, 3)
+        return qvel[:3].copy(), rotation @ qvel[3:]
+
+    def arm_positions(self) -> np.ndarray:
+        return self.data.qpos[self._arm_qpos].copy()
+
+    def finger_positions(self) -> tuple[float, float]:
+        return float(self.data.qpos[self._finger_qpos[0]]), float(self.data.qpos[self._finger_qpos[1]])
+
+    def contacts(self) -> Contacts:
+        model, data = self.model, self.data
+        n = data.ncon
+        if n == 0:
+            return Contacts(False, False, False)
+        # Column access over all contacts at once: a Python loop over them dominated traced runs.
+        geoms = np.stack([data.contact.geom1[:n], data.contact.geom2[:n]], axis=1)
+        bodies = model.geom_bodyid[geoms]
+        # Touching is distance <= 0, the rule of every engine (a geom margin would report nearer ones).
+        mine = (bodies == self._object_body).any(axis=1) & (data.contact.dist[:n] <= 0.0)
+        if not mine.any():
+            return Contacts(False, False, False)
+        bodies, geoms = bodies[mine], geoms[mine]
+        on_left = (bodies == self._left_body).any(axis=1)
+        on_right = (bodies == self._right_body).any(axis=1)
+        on_finger = on_left | on_right
+        return Contacts(
+            left_finger=bool(on_left.any()),
+            right_finger=bool(on_right.any()),
+            table=bool((geoms == self._table_geom).any()),
+            points=tuple(map(tuple, data.contact.pos[:n][mine])),
+            finger_normals=tuple(map(tuple, data.contact.frame[:n, :3][mine][on_finger])),
+        )
+
+    def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        kinematics = self._kinematics
+        kinematics.qpos[:] = self.data.qpos
+        mujoco.mj_kinematics(self.model, kinematics)
+        return {
+            name: (kinematics.xpos[i].copy(), kinematics.xquat[i].copy()) for name, i in self._link_bodies.items()
+        }
+
+    def render(self) -> np.ndarray:
+        if self._renderer is None:
+            size = self.scene.camera.size_px
+            self._renderer = mujoco.Renderer(self.model, size, size)
+        self._renderer.update_scene(self.data, camera="top")
+        return self._renderer.render().copy()
+
+    def render_view(self, eye: np.ndarray, target: np.ndarray, width_px: int = 480, height_px: int = 360,
+                    fovy_deg: float = 45.0) -> np.ndarray:
+        key = (width_px, height_px)
+        if self._view_renderer is None or self._view_renderer[0] != key:
+            if self._view_renderer is not None:
+                self._view_renderer[1].close()
+            self.model.vis.global_.offwidth = max(self.model.vis.global_.offwidth, width_px)
+            self.model.vis.global_.offheight = max(self.model.vis.global_.offheight, height_px)
+            self._view_renderer = (key, mujoco.Renderer(self.model, height_px, width_px))
+        renderer = self._view_renderer[1]
+        eye, target = np.asarray(eye, dtype=float), np.asarray(target, dtype=float)
+        forward = target - eye
+        distance = float(np.linalg.norm(forward))
+        forward /= distance
+        camera = mujoco.MjvCamera()
+        camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        camera.lookat[:] = target
+        camera.distance = distance
+        camera.azimuth = math.degrees(math.atan2(forward[1], forward[0]))
+        camera.elevation = math.degrees(math.asin(forward[2]))
+        self.model.vis.global_.fovy = fovy_deg
+        renderer.update_scene(self.data, camera=camera)
+        return renderer.render().copy()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._view_renderer is not None:
+            self._view_renderer[1].close()
+            self._view_renderer = None
+
+
+ENGINE = MujocoBackend
+SETTINGS = MujocoSettings

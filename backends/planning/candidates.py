@@ -1,0 +1,106 @@
+"""Seeded grasp candidates around an object, the same for every backend in a run.
+
+Positions are points of the object's top-down silhouette (sampled on its surface) plus a little
+noise, as the study's patches sit on the object's pixels; angles cycle through the 18 bins so
+every bin gets its share. Each candidate is also classified, engine-neutrally, by whether a
+fingertip comes down on the object rather than beside it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+from shapely.geometry import MultiPoint, Point
+from shapely.geometry.base import BaseGeometry
+from shapely.ops import unary_union
+
+from backends.planning.planner import Grasp
+from backends.world.robot import RobotModel
+from backends.world.scene import Scene
+from backends.world.transforms import make_transform, quat_to_matrix
+
+ANGLE_BINS = 18
+POSITION_NOISE_M = 0.005
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One grasp candidate.
+
+    Attributes:
+        index: Position in the run's candidate list.
+        grasp: The grasp.
+        angle_bin: Its angle bin (0..17, 10 degrees each).
+        finger_on_object: Whether an open fingertip, coming straight down, lands on the object.
+    """
+
+    index: int
+    grasp: Grasp
+    angle_bin: int
+    finger_on_object: bool
+
+
+def bin_angle(angle_bin: int) -> float:
+    """Centre of an angle bin, radians in [0, pi)."""
+    return (angle_bin + 0.5) * math.pi / ANGLE_BINS
+
+
+def make_candidates(scene: Scene, count: int, seed: int, grasp_z: float) -> list[Candidate]:
+    """`count` candidates for the object in `scene`, reproducible from `seed`."""
+    rng = np.random.default_rng(seed)
+    mesh = _world_mesh(scene)
+    silhouette = footprint(scene)
+    points, _ = trimesh.sample.sample_surface(mesh, count, seed=int(rng.integers(2**31)))
+    bins = (np.arange(count) + rng.integers(ANGLE_BINS)) % ANGLE_BINS
+    rng.shuffle(bins)
+    candidates = []
+    for i in range(count):
+        x, y = points[i, :2] + rng.normal(0.0, POSITION_NOISE_M, size=2)
+        grasp = Grasp(float(x), float(y), bin_angle(int(bins[i])), grasp_z)
+        candidates.append(Candidate(i, grasp, int(bins[i]), finger_lands_on_object(silhouette, scene.robot, grasp)))
+    return candidates
+
+
+def candidates_from_grasps(scene: Scene, grasps: list[Grasp]) -> list[Candidate]:
+    """Given grasps as candidates (a user's own, benchmarks.protocol_suite.grasps_file), in their order, each with
+    its angle bin and its finger-landing class."""
+    silhouette = footprint(scene)
+    return [Candidate(i, grasp, min(ANGLE_BINS - 1, int(grasp.theta // (math.pi / ANGLE_BINS))),
+                      finger_lands_on_object(silhouette, scene.robot, grasp)) for i, grasp in enumerate(grasps)]
+
+
+def _world_mesh(scene: Scene) -> trimesh.Trimesh:
+    """The object's mesh posed as it rests in the scene."""
+    body = make_transform(quat_to_matrix(scene.object_quaternion), scene.object_position)
+    return scene.obj.mesh.copy().apply_transform(body @ scene.obj.body_from_mesh)
+
+
+def finger_lands_on_object(footprint: BaseGeometry, robot: RobotModel, grasp: Grasp) -> bool:
+    """Whether an open fingertip, seen from above, overlaps the object's silhouette."""
+    half_gap = robot.finger_gap(robot.finger_open) / 2.0
+    radius = _tip_radius(robot)
+    closing = np.array([math.cos(grasp.theta), math.sin(grasp.theta)])
+    for side in (-1.0, 1.0):
+        centre = np.array([grasp.x, grasp.y]) + side * (half_gap + radius) * closing
+        if footprint.intersects(Point(*centre).buffer(radius)):
+            return True
+    return False
+
+
+def footprint(scene: Scene) -> BaseGeometry:
+    """The object's top-down silhouette as it rests: the union of its convex parts' shadows."""
+    body = make_transform(quat_to_matrix(scene.object_quaternion), scene.object_position)
+    shadows = []
+    for part in scene.obj.parts:
+        world = trimesh.transform_points(np.asarray(part.vertices), body)
+        shadows.append(MultiPoint(world[:, :2]).convex_hull)
+    return unary_union(shadows)
+
+
+def _tip_radius(robot: RobotModel) -> float:
+    tip = next(c for link in robot.links if link.name == robot.finger_links[0] for c in link.collisions
+               if c.kind == "cylinder")
+    return float(tip.size[0])

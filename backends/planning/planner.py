@@ -1,0 +1,187 @@
+"""The engine-neutral grasp planner: top-down grasps at (x, y, theta) to joint-space plans.
+
+Inverse kinematics runs on the robot model's own forward kinematics (damped least squares over
+position and orientation, within joint limits), so both engines receive the same joint targets.
+A grasp is planned as joint-space knots: above the grasp, down to it in short straight steps,
+and back up; the protocol interpolates between knots in time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from backends.world.robot import RobotModel, get_robot
+from backends.world.scene import Scene, Workspace, park_posture, robot_base
+
+# Heights of the tool point (between the fingertip centres) above the table, metres.
+APPROACH_CLEARANCE_M = 0.10
+LIFT_HEIGHT_M = 0.15
+DESCENT_STEPS = 5
+LIFT_STEPS = 5
+
+IK_POSITION_TOL_M = 5e-4
+IK_ANGLE_TOL_RAD = 5e-3
+IK_ITERATIONS = 200
+IK_DAMPING = 0.05
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A top-down grasp.
+
+    Attributes:
+        x: World x of the point between the fingertips, metres.
+        y: World y of that point, metres.
+        theta: Angle of the closing axis (the line between the fingers) from world +x, radians
+            in [0, pi); theta and theta + pi are the same grasp.
+        z: Height of the fingertip centres above the table at the grasp, metres.
+    """
+
+    x: float
+    y: float
+    theta: float
+    z: float
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """Joint-space knots for one grasp, or why there is none.
+
+    Attributes:
+        approach: Arm joints with the tool above the grasp.
+        descent: Knots from above down to the grasp (the last one is the grasp itself).
+        lift: Knots from the grasp up to the lift height.
+        reason: Empty when the plan exists; else why not ("ik_failed", "out_of_workspace").
+    """
+
+    approach: np.ndarray | None
+    descent: tuple[np.ndarray, ...] = ()
+    lift: tuple[np.ndarray, ...] = ()
+    reason: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return not self.reason
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # numpy.cross costs ~40 us per call on 3-vectors; IK calls it thousands of times per plan.
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def top_down_rotation(theta: float) -> np.ndarray:
+    """Tool orientation for a top-down grasp: fingers pointing down, closing along theta."""
+    closing = np.array([math.cos(theta), math.sin(theta), 0.0])
+    down = np.array([0.0, 0.0, -1.0])
+    return np.column_stack([np.cross(closing, down), closing, down])
+
+
+class Planner:
+    """Plans top-down grasps for one robot standing at one base pose."""
+
+    def __init__(self, robot: RobotModel, base: np.ndarray, seed_q: np.ndarray, workspace: Workspace = Workspace()):
+        self.robot = robot
+        self.base = base
+        self.seed_q = np.asarray(seed_q, dtype=float)
+        self.workspace = workspace
+        self._lower = robot.arm_lower
+        self._upper = robot.arm_upper
+
+    def plan(self, grasp: Grasp) -> GraspPlan:
+        """Plan approach, descent and lift for `grasp` (an unreachable one gets a reason)."""
+        if not self.workspace.contains(grasp):
+            return GraspPlan(None, reason="out_of_workspace")
+        best: GraspPlan | None = None
+        best_cost = math.inf
+        # The gripper is symmetric, so theta and theta + pi are the same grasp; take whichever
+        # the wrist reaches with less travel from the seed posture.
+        for theta in (grasp.theta, grasp.theta + math.pi):
+            plan = self._plan_one(grasp, theta)
+            if plan.ok:
+                cost = float(np.abs(plan.descent[-1] - self.seed_q).sum())
+                if cost < best_cost:
+                    best, best_cost = plan, cost
+        return best if best is not None else GraspPlan(None, reason="ik_failed")
+
+    def _plan_one(self, grasp: Grasp, theta: float) -> GraspPlan:
+        rotation = top_down_rotation(theta)
+        approach_z = grasp.z + APPROACH_CLEARANCE_M
+        lift_z = grasp.z + LIFT_HEIGHT_M
+        q = self.solve(np.array([grasp.x, grasp.y, approach_z]), rotation, self.seed_q)
+        if q is None:
+            return GraspPlan(None, reason="ik_failed")
+        approach = q
+        descent = []
+        for z in np.linspace(approach_z, grasp.z, DESCENT_STEPS + 1)[1:]:
+            q = self.solve(np.array([grasp.x, grasp.y, z]), rotation, q)
+            if q is None:
+                return GraspPlan(None, reason="ik_failed")
+            descent.append(q)
+        lift = []
+        for z in np.linspace(grasp.z, lift_z, LIFT_STEPS + 1)[1:]:
+            q = self.solve(np.array([grasp.x, grasp.y, z]), rotation, q)
+            if q is None:
+                return GraspPlan(None, reason="ik_failed")
+            lift.append(q)
+        return GraspPlan(approach, tuple(descent), tuple(lift))
+
+    def solve(self, position: np.ndarray, rotation: np.ndarray, start: np.ndarray) -> np.ndarray | None:
+        """Damped least-squares IK for the tool frame; None if it does not converge in limits."""
+        q = np.clip(np.asarray(start, dtype=float).copy(), self._lower, self._upper)
+        for _ in range(IK_ITERATIONS):
+            tool, jacobian = self._tool_and_jacobian(q)
+            position_error = position - tool[:3, 3]
+            angle_error = 0.5 * sum(_cross(tool[:3, i], rotation[:, i]) for i in range(3))
+            if np.linalg.norm(position_error) < IK_POSITION_TOL_M and np.linalg.norm(angle_error) < IK_ANGLE_TOL_RAD:
+                return q
+            error = np.concatenate([position_error, angle_error])
+            jjt = jacobian @ jacobian.T + IK_DAMPING**2 * np.eye(6)
+            step = jacobian.T @ np.linalg.solve(jjt, error)
+            q = np.clip(q + step, self._lower, self._upper)
+        return None
+
+    def _tool_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        robot = self.robot
+        poses = robot.forward(q, self.base)
+        tool = poses[robot.tool_link] @ robot.tool_offset
+        point = tool[:3, 3]
+        jacobian = np.zeros((6, len(robot.arm_joints)))
+        for column, name in enumerate(robot.arm_joints):
+            joint = robot.joint(name)
+            frame = poses[joint.parent] @ joint.origin
+            axis = frame[:3, :3] @ joint.axis
+            if joint.kind == "prismatic":
+                jacobian[:3, column] = axis
+            else:
+                jacobian[:3, column] = _cross(axis, point - frame[:3, 3])
+                jacobian[3:, column] = axis
+        return tool, jacobian
+
+
+def planner_for(scene: Scene) -> Planner:
+    """The scene's robot's planner, made once per robot: every plan is seeded from the same posture."""
+    return _planner(scene.robot.name)
+
+
+@lru_cache(maxsize=4)
+def _planner(robot_name: str) -> Planner:
+    robot = get_robot(robot_name)
+    base = robot_base(robot)
+    planner = Planner(robot, base, park_posture(robot), Workspace())
+    # Seed every plan from a top-down posture over the workspace centre, found once.
+    seed = planner.solve(np.array([0.0, 0.0, 0.12]), top_down_rotation(0.0), _initial_guess(robot))
+    if seed is None:
+        raise RuntimeError(f"no top-down posture over the table for robot {robot_name}")
+    planner.seed_q = seed
+    return planner
+
+
+
+def _initial_guess(robot: RobotModel) -> np.ndarray:
+    if robot.name == "baxter":
+        return np.array([0.0, -0.55, 0.0, 1.3, 0.0, 0.8, 0.0])
+    return np.array([0.0, 0.0, 0.25, 0.0])

@@ -1,0 +1,481 @@
+"""The grasp-and-push protocol, written once against the backend interface.
+
+An episode: park the arm out of view and take the top-down picture; put the arm above the
+grasp; descend; close; lift; hold; judge. A grasp succeeds only if the object is lifted above a
+height threshold and touches both fingers. Then, from the saved post-lift state, each push acts
+for a fixed time at the object's fixed magnitude, the object settles, and the same judgement
+says held or dropped. Nothing here knows which engine runs it.
+
+Every episode also samples the object's pose and the tool's once per control interval during the
+close, the lift and hold, and each push, and reduces them to a few numbers on how the object moved
+in the hand (backends.protocol.diagnostics): the report classifies the engines' disagreements by them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from backends.base import Backend
+from backends.planning.planner import Grasp, GraspPlan, planner_for
+from backends.protocol.diagnostics import (
+    GraspDiagnostics,
+    MotionLimits,
+    MotionSamples,
+    PushDiagnostics,
+    ToolKinematics,
+    grasp_diagnostics,
+    push_diagnostics,
+)
+from backends.protocol.pushes import PUSH_DIRECTIONS, PushDirection, push_force_n
+from backends.world.robot import RobotModel
+from objects.support.errors import HagbenchError
+
+# The driven finger is commanded this far past its closed limit, so that the actuator's force
+# limit, not its position gain, sets the grip.
+FINGER_CLOSE_TARGET = -0.005
+# A grasp or a hold counts when the centre of mass is this far above where it rested.
+LIFT_THRESHOLD_M = 0.05
+# Fingertip centres this far above the table plus the tips' half-length: the tips stop 4 mm
+# short of the table.
+TIP_CLEARANCE_M = 0.004
+# When tracing, a frame is kept after every TRACE_STRIDE-th control interval (25 Hz).
+TRACE_STRIDE = 2
+# A finger contact whose normal is this close to vertical (cos 45 deg) is a finger landing on top.
+LANDING_NORMAL_Z = math.cos(math.radians(45.0))
+# A pushed object this far from where it was held has left the hand: the push stops.
+RELEASE_DISTANCE_M = 0.03
+# An object farther than this from the table centre, or faster, was flung by a numerical
+# blow-up: a snatched object released at RELEASE_DISTANCE_M cannot get there.
+SCENE_RADIUS_M = 3.0
+MAX_SPEED_M_S = 20.0
+
+
+class ProtocolError(HagbenchError, ValueError):
+    """A protocol input that cannot be used (force, duration, angle)."""
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Durations of the protocol's phases, in simulated seconds.
+
+    Attributes:
+        control_dt_s: Interval between joint-target updates along a plan.
+        settle_s: Wait after putting the arm above the grasp.
+        descend_s: From above the grasp down to it.
+        close_s: Closing the fingers.
+        lift_s: Lifting.
+        hold_s: Holding still before judging the grasp.
+        push_s: How long each push acts at most (it stops once the object has left the hand).
+        push_settle_s: Wait after a push before judging held or dropped.
+    """
+
+    control_dt_s: float = 0.02
+    settle_s: float = 0.2
+    descend_s: float = 1.0
+    close_s: float = 0.6
+    lift_s: float = 1.0
+    hold_s: float = 0.4
+    push_s: float = 0.5
+    push_settle_s: float = 0.5
+
+    @property
+    def grasp_s(self) -> float:
+        """Simulated seconds from the start of a grasp to its judgement (a grasp that goes on to the lift)."""
+        return self.settle_s + self.descend_s + self.close_s + self.lift_s + self.hold_s
+
+    def to_json(self) -> dict[str, float]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, fields: dict | None) -> Timing:
+        """The timing a run.json recorded; the default timing for a run that recorded none."""
+        return cls(**fields) if fields else cls()
+
+
+@dataclass(frozen=True)
+class PushOutcome:
+    """One push's outcome.
+
+    Attributes:
+        direction: The push direction's name.
+        force_n: Its magnitude.
+        held: Whether the object was still held at the judgement.
+        reason: Why not ("" when held), in the words of a grasp's reasons.
+        diagnostics: How the object moved in the hand from the push's start to the judgement.
+    """
+
+    direction: str
+    force_n: float
+    held: bool
+    reason: str = ""
+    diagnostics: PushDiagnostics | None = None
+
+
+@dataclass(frozen=True)
+class Frame:
+    """The scene at one instant of an episode, for recordings.
+
+    Attributes:
+        segment: "grasp", or "push:<direction>" for a push from the post-lift state.
+        t_s: Simulated time; each push starts at the time the grasp ended.
+        links: World pose (position, quaternion w x y z) of each robot link.
+        object_position: Object centre of mass, world frame.
+        object_quaternion: Object orientation (w, x, y, z).
+        force_n: The push force acting on the object, world frame.
+        contact_points: World positions of the object's contacts.
+    """
+
+    segment: str
+    t_s: float
+    links: dict[str, tuple[np.ndarray, np.ndarray]]
+    object_position: np.ndarray
+    object_quaternion: np.ndarray
+    force_n: np.ndarray
+    contact_points: tuple[tuple[float, float, float], ...]
+
+
+@dataclass
+class EpisodeResult:
+    """What one grasp candidate did in one engine.
+
+    Attributes:
+        grasp: The candidate.
+        success: Whether the grasp lifted the object with both fingers on it.
+        reason: Why it failed ("" on success): ik_failed, out_of_workspace, finger_landed
+            (a finger touched the object on the way down), not_lifted, one_finger, sim_unstable.
+        pushes: One outcome per push direction, after a successful grasp.
+        sim_steps: Physics steps taken, pushes included.
+        image: The pre-grasp camera image, when asked for.
+        lift_state: Engine snapshot after the lift (not serialised).
+        hold_q: The arm's joint targets at the end of the lift, which every push holds.
+        lifted_position: Object position after the lift.
+        lift_time_s: Simulated time at the end of the grasp; pushes start from there.
+        trace: Frames of the grasp and its pushes, when asked for.
+        diagnostics: How the object moved in the hand from the start of the close to the
+            judgement; None for a grasp that never closed (a failed plan, a finger landing).
+    """
+
+    grasp: Grasp
+    success: bool
+    reason: str
+    pushes: list[PushOutcome] = field(default_factory=list)
+    sim_steps: int = 0
+    image: np.ndarray | None = None
+    lift_state: object | None = None
+    hold_q: np.ndarray | None = None
+    lifted_position: np.ndarray | None = None
+    lift_time_s: float = 0.0
+    trace: list[Frame] | None = None
+    diagnostics: GraspDiagnostics | None = None
+
+
+def grasp_height(robot: RobotModel) -> float:
+    """Height of the fingertip centres at the grasp."""
+    return robot.tip_half_length + TIP_CLEARANCE_M
+
+
+class Protocol:
+    """Runs grasps and pushes on one backend."""
+
+    def __init__(self, backend: Backend, timing: Timing = Timing(), abort_on_landing: bool = True):
+        """
+        Args:
+            backend: The engine holding the scene.
+            timing: Phase durations.
+            abort_on_landing: Stop the descent and fail the grasp ("finger_landed") when a finger
+                comes down on top of the object before the fingers close, as a robot with contact
+                sensing would. Off, the arm keeps descending: MuJoCo's soft contact then shoves the
+                object aside and often grasps it, while PyBullet's stiff contact leaves the
+                gripper standing on it, which was the largest source of disagreement.
+        """
+        self.backend = backend
+        self.timing = timing
+        self.abort_on_landing = abort_on_landing
+        self.planner = planner_for(backend.scene)
+        self._steps_per_control = max(1, round(timing.control_dt_s / backend.timestep_s))
+        self.sim_steps = 0
+        self._trace: list[Frame] | None = None
+        self._segment = "grasp"
+        self._segment_time_s = 0.0
+        self._force = np.zeros(3)
+        self._chunks = 0
+        self._limits = MotionLimits.of(backend.scene.robot, RELEASE_DISTANCE_M)
+        self._tool = ToolKinematics(backend.scene.robot, backend.scene.base)
+        self._samples: MotionSamples | None = None
+
+    # -- stepping ---------------------------------------------------------------------------
+
+    def _advance(self, n_steps: int, drive: Callable[[float], None] | None = None) -> None:
+        """Step the engine in control intervals: while sampling, a motion sample after each (the
+        object's pose and the arm's joints); when tracing, a frame after every TRACE_STRIDE-th (a
+        recording at 25 Hz shows the motion; each frame costs many queries). Stepping in pieces is
+        the same physics.
+
+        Args:
+            n_steps: Physics steps.
+            drive: If given, called before each physics step k of a control interval with
+                k / (steps per interval), to command the motors' reference for that step.
+        """
+        remaining = n_steps
+        while remaining > 0:
+            chunk = min(self._steps_per_control, remaining)
+            if drive is None:
+                self.backend.step(chunk)
+            else:
+                for k in range(1, chunk + 1):
+                    drive(k / self._steps_per_control)
+                    self.backend.step(1)
+            self.sim_steps += chunk
+            remaining -= chunk
+            self._segment_time_s += chunk * self.backend.timestep_s
+            self._chunks += 1
+            if self._samples is not None:
+                self._sample()
+            if self._trace is not None and self._chunks % TRACE_STRIDE == 0:
+                self._trace.append(self._frame())
+
+    def _sample(self) -> None:
+        self._samples.add(self._segment_time_s, self.backend.object_pose(), self.backend.arm_positions())
+
+    def _start_sampling(self) -> MotionSamples:
+        """Sample the object's and the tool's motion from now on, with a first sample now."""
+        self._samples = MotionSamples()
+        self._sample()
+        return self._samples
+
+    def _stop_sampling(self) -> None:
+        self._samples = None
+
+    def _mark(self) -> None:
+        """A frame now, when tracing: at a push's start and end and at the end of each segment."""
+        if self._trace is not None:
+            self._trace.append(self._frame())
+
+    def _frame(self) -> Frame:
+        position, quaternion = self.backend.object_pose()
+        return Frame(
+            segment=self._segment,
+            t_s=self._segment_time_s,
+            links=self.backend.link_poses(),
+            object_position=position,
+            object_quaternion=quaternion,
+            force_n=self._force.copy(),
+            contact_points=self.backend.contacts().points,
+        )
+
+    def _set_force(self, force_n: np.ndarray) -> None:
+        self._mark()
+        self._force = np.asarray(force_n, dtype=float)
+        self.backend.apply_object_force(self._force)
+
+    # -- phases ---------------------------------------------------------------------------
+
+    def _updates(self, duration_s: float) -> int:
+        """How many control intervals (at least one) make up duration_s."""
+        return max(1, round(duration_s / (self._steps_per_control * self.backend.timestep_s)))
+
+    def _run(self, duration_s: float) -> None:
+        self._advance(max(1, round(duration_s / self.backend.timestep_s)))
+
+    def _follow(
+        self, start: np.ndarray, knots: tuple[np.ndarray, ...], duration_s: float, stop_on_touch: bool = False
+    ) -> bool:
+        """Track the piecewise-linear joint path start -> knots over duration_s.
+
+        Returns:
+            False if stop_on_touch was set and a finger touched the object on the way (the arm
+            then holds where it is), else True.
+        """
+        path = np.vstack([start, *knots])
+        updates = self._updates(duration_s)
+
+        def target(u: float) -> np.ndarray:
+            # Smoothstep timing: the arm starts and stops at rest instead of jerking into motion,
+            # which made the held object slip in PyBullet.
+            s = (3.0 * u**2 - 2.0 * u**3) * (len(path) - 1)
+            k = min(int(s), len(path) - 2)
+            return path[k] + (s - k) * (path[k + 1] - path[k])
+
+        for i in range(updates):
+            # The target moves on every physics step, as a robot's joint controller interpolates its
+            # reference: held for a whole control interval, it jumped 50 times a second, and each
+            # jump jerked the arm (the servo is stiff), which shook a held object out of the pads.
+            self._advance(self._steps_per_control,
+                          drive=lambda f, i=i: self.backend.command_arm(target((i + f) / updates)))
+            if stop_on_touch and self._finger_landed():
+                self.backend.command_arm(self.backend.arm_positions())
+                return False
+        return True
+
+    def _push_while_held(self, force_n: np.ndarray, duration_s: float) -> None:
+        """Apply the push for duration_s, or until the object has left the hand.
+
+        The adversary pushes the object out of the hand; once it is RELEASE_DISTANCE_M from where
+        it was held the force stops, so a snatched object falls instead of being carried off.
+        """
+        backend = self.backend
+        held_at, _ = backend.object_pose()
+        self._set_force(force_n)
+        updates = self._updates(duration_s)
+        for _ in range(updates):
+            self._advance(self._steps_per_control)
+            if np.linalg.norm(backend.object_pose()[0] - held_at) > RELEASE_DISTANCE_M:
+                break
+        self._set_force(np.zeros(3))
+
+    def _finger_landed(self) -> bool:
+        """A finger touches the object from above (a contact normal within 45 degrees of vertical).
+
+        Brushing the object's side on the way down is part of grasping; coming down on top of
+        it is not.
+        """
+        normals = self.backend.contacts().finger_normals
+        return any(abs(n[2]) > LANDING_NORMAL_Z for n in normals)
+
+    def _close(self, opening: float, duration_s: float) -> None:
+        updates = self._updates(duration_s)
+
+        def target(u: float) -> float:
+            fraction = min(1.0, 2.0 * u)  # close in the first half, squeeze in the second
+            return opening + fraction * (FINGER_CLOSE_TARGET - opening)
+
+        for i in range(updates):
+            # Like the arm's, the fingers' reference moves on every physics step.
+            self._advance(self._steps_per_control,
+                          drive=lambda f, i=i: self.backend.command_fingers(target((i + f) / updates)))
+
+    # -- judging --------------------------------------------------------------------------
+
+    def _judge(self) -> tuple[bool, str]:
+        position, _ = self.backend.object_pose()
+        speed = np.linalg.norm(self.backend.object_velocity()[0])
+        if self.backend.diverged() or np.linalg.norm(position) > SCENE_RADIUS_M or speed > MAX_SPEED_M_S:
+            return False, "sim_unstable"
+        if position[2] - self.backend.object_rest_position[2] < LIFT_THRESHOLD_M:
+            return False, "not_lifted"
+        contacts = self.backend.contacts()
+        if not (contacts.left_finger and contacts.right_finger):
+            return False, "one_finger"
+        return True, ""
+
+    # -- the episode ----------------------------------------------------------------------
+
+    def take_picture(self) -> np.ndarray:
+        """Park the arm out of the camera's view with the fingers open, and take the top-down picture.
+
+        Returns:
+            The (H, W, 3) uint8 image of the scene as it now is.
+        """
+        backend = self.backend
+        backend.set_configuration(backend.scene.park_q, backend.scene.robot.finger_open)
+        return backend.render()
+
+    def grasp(
+        self, grasp: Grasp, plan: GraspPlan | None = None, with_image: bool = False, trace: bool = False
+    ) -> EpisodeResult:
+        """Run one grasp from the scene's initial state; keeps the post-lift snapshot.
+
+        Args:
+            grasp: The grasp to execute.
+            plan: Its joint plan, if already planned.
+            with_image: Also take the top-down picture (arm parked out of view) first.
+            trace: Record frames (link and object poses, force, contacts) at the control rate,
+                in result.trace, for recordings.
+        """
+        _check_grasp(grasp)
+        backend, robot, timing = self.backend, self.backend.scene.robot, self.timing
+        self.sim_steps = 0
+        self._trace = [] if trace else None
+        self._segment, self._segment_time_s, self._force, self._chunks = "grasp", 0.0, np.zeros(3), 0
+        self._samples = None  # an engine error may have left an earlier phase's sampling on
+        plan = plan if plan is not None else self.planner.plan(grasp)
+        backend.reset()
+        image = self.take_picture() if with_image else None
+        if not plan.ok:
+            return EpisodeResult(grasp, False, plan.reason, image=image)
+        backend.set_configuration(plan.approach, robot.finger_open)
+        self._run(timing.settle_s)
+        if not self._follow(plan.approach, plan.descent, timing.descend_s, stop_on_touch=self.abort_on_landing):
+            self._run(timing.hold_s)
+            self._mark()
+            return EpisodeResult(grasp, False, "finger_landed", sim_steps=self.sim_steps, image=image,
+                                 trace=self._trace)
+        samples = self._start_sampling()
+        self._close(robot.finger_open, timing.close_s)
+        samples.mark("close_end")
+        self._follow(plan.descent[-1], plan.lift, timing.lift_s)
+        self._run(timing.hold_s)
+        self._stop_sampling()
+        self._mark()
+        success, reason = self._judge()
+        result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image, trace=self._trace,
+                               hold_q=np.array(plan.lift[-1], dtype=float),
+                               diagnostics=grasp_diagnostics(samples, self._tool, self._limits))
+        result.lift_time_s = self._segment_time_s
+        if success:
+            result.lift_state = backend.save_state()
+            result.lifted_position = backend.object_pose()[0]
+        return result
+
+    def push(self, result: EpisodeResult, direction: PushDirection, force_n: float | None = None) -> PushOutcome:
+        """Push the lifted object from the saved post-lift state and judge held or dropped.
+
+        Everything the push starts from (the snapshot, the hold posture) is in `result`, so any
+        earlier result can be pushed, after other grasps, with the same outcome as right after
+        its own grasp.
+
+        Args:
+            result: A successful grasp from `grasp()`.
+            direction: The push direction.
+            force_n: Magnitude; defaults to the object's study magnitude for that direction.
+
+        Raises:
+            ProtocolError: If the force is negative or not finite, or the grasp had failed.
+        """
+        if not result.success or result.lift_state is None or result.hold_q is None:
+            raise ProtocolError("a push needs a successful grasp to start from")
+        obj = self.backend.scene.obj
+        magnitude = push_force_n(direction, obj.push_force_n, obj.push_down_force_n) if force_n is None else force_n
+        _check_force(magnitude)
+        backend, timing = self.backend, self.timing
+        steps_before = self.sim_steps
+        self._trace = result.trace
+        self._segment, self._segment_time_s, self._chunks = f"push:{direction.name}", result.lift_time_s, 0
+        self._samples = None
+        backend.restore_state(result.lift_state)
+        backend.command_arm(result.hold_q)
+        backend.command_fingers(FINGER_CLOSE_TARGET)
+        samples = self._start_sampling()
+        self._push_while_held(direction.vector * magnitude, timing.push_s)
+        self._run(timing.push_settle_s)
+        self._stop_sampling()
+        self._mark()
+        held, reason = self._judge()
+        result.sim_steps += self.sim_steps - steps_before
+        return PushOutcome(direction.name, float(magnitude), held, reason,
+                           push_diagnostics(samples, self._tool, self._limits))
+
+    def episode(self, grasp: Grasp, with_image: bool = False, trace: bool = False) -> EpisodeResult:
+        """A grasp and, if it lifted the object, all six pushes."""
+        result = self.grasp(grasp, with_image=with_image, trace=trace)
+        if result.success:
+            result.pushes = [self.push(result, d) for d in PUSH_DIRECTIONS]
+        return result
+
+
+def _check_force(force_n: float) -> None:
+    if not (isinstance(force_n, int | float) and math.isfinite(force_n) and force_n >= 0):
+        raise ProtocolError(f"push force must be a finite number >= 0 N, got {force_n!r}")
+
+
+def _check_grasp(grasp: Grasp) -> None:
+    values = (grasp.x, grasp.y, grasp.theta, grasp.z)
+    if not all(isinstance(v, int | float) and math.isfinite(v) for v in values):
+        raise ProtocolError(f"grasp coordinates must be finite numbers, got {values}")
+    if not 0.0 <= grasp.theta < math.pi:
+        raise ProtocolError(f"grasp angle must be in [0, pi) radians, got {grasp.theta!r}")

@@ -1,0 +1,111 @@
+"""What every command line of the project shares: a user's mistake is one line and exit code 2.
+
+`run_main` runs a command's body and turns any `HagbenchError` (the one base of the project's
+user-facing errors, objects.support.errors) into `<prog>: error: <message>` on stderr and exit code 2; anything
+else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Callable, Sequence
+from typing import NoReturn
+
+from backends import BACKEND_NAMES
+from objects.catalog import OBJECT_NAMES, get_spec
+from objects.support.errors import HagbenchError
+from objects.support.executors import ExecutorChoice
+
+
+class UsageError(HagbenchError):
+    """A bad option or input: reported in one line with exit code 2, without a traceback."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors raise UsageError instead of printing usage and exiting."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message)
+
+
+def parse_object_names(text: str | None) -> tuple[str, ...]:
+    """An --objects value: comma-separated study objects, each once, in the order given; None is all.
+
+    Raises:
+        UsageError: If it names no object; ObjectError: if it names an unknown one.
+    """
+    names = list(OBJECT_NAMES) if text is None else [n.strip() for n in text.split(",") if n.strip()]
+    if not names:
+        raise UsageError(f"--objects names no object; choose from {', '.join(OBJECT_NAMES)}")
+    for name in names:
+        get_spec(name)
+    return tuple(dict.fromkeys(names))
+
+
+def run_main(prog: str, body: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] | None) -> int:
+    """Run a command's body; returns its exit code (0 if it returned None), or 2 after printing
+    a user's mistake as `<prog>: error: <message>` in one line on stderr."""
+    try:
+        code = body(argv)
+    except HagbenchError as error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return 2
+    return 0 if code is None else int(code)
+
+
+def add_run_options(
+    parser: argparse.ArgumentParser,
+    *,
+    out_default: str,
+    preset_help: str,
+    resumable: bool = True,
+    recording: str | None = None,
+    workers_help: str = "worker processes",
+) -> None:
+    """The options every suite shares, with one name and one meaning in all of them.
+
+    Args:
+        parser: The suite's parser.
+        out_default: What --out defaults to, for its help.
+        preset_help: What the presets are, for --preset's help.
+        resumable: Whether the suite can finish an interrupted run (--resume).
+        recording: What the suite records in Rerun, for --no-rrd's help; None if it records
+            nothing, and then --no-rrd is accepted (one command line serves every suite) and says so.
+        workers_help: What the worker processes run.
+    """
+    parser.add_argument("--backend", default="all", help=f"engine: {', '.join(BACKEND_NAMES)} or all (default all)")
+    parser.add_argument("--preset", default="standard", help=f"{preset_help} (default standard)")
+    parser.add_argument("--out", default=None, help=f"run directory (default {out_default})")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                        help=f"{workers_help} (default: the number of cores, {os.cpu_count() or 1} here)")
+    parser.add_argument("--executor", default="local", help="where the parallel work runs: local (this machine's "
+                        "process pool, default) or dask (a dask.distributed cluster: README)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="with --executor dask: the cluster's scheduler (tcp://host:8786); without it the run "
+                             "starts a LocalCluster of --workers processes")
+    if resumable:
+        parser.add_argument("--resume", default=None, metavar="DIR",
+                            help="finish an interrupted run in DIR (the run's own options are kept)")
+    parser.add_argument("--no-rrd", action="store_true",
+                        help=f"do not write {recording}" if recording is not None
+                        else "accepted for every suite; this one writes no Rerun recording")
+
+
+def given_options(build_parser: Callable[[], argparse.ArgumentParser], argv: Sequence[str]) -> dict:
+    """The options the command line itself gives (no defaults), by destination."""
+    parser = build_parser()
+    for action in parser._actions:
+        action.default = argparse.SUPPRESS
+    return vars(parser.parse_args(list(argv)))
+
+
+def executor_choice(args: argparse.Namespace) -> ExecutorChoice:
+    """The run's executor (--executor, --scheduler), checked.
+
+    Raises:
+        ExecutorError: An unknown executor, or --scheduler without dask.
+    """
+    return ExecutorChoice(args.executor, args.scheduler)

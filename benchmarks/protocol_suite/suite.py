@@ -1,0 +1,312 @@
+"""The protocol suite: the same seeded grasp candidates, in every engine, through the protocol.
+
+Work is one episode per task (an engine, an object, a candidate), spread over worker
+processes. Each finished episode is appended to episodes.jsonl at once; a resumed run skips
+what is there; a worker that dies has its episodes run again; Ctrl-C leaves a resumable log.
+"""
+
+from __future__ import annotations
+
+import signal
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from backends import make_backend
+from backends.planning.candidates import Candidate, make_candidates
+from backends.protocol.grasp_and_push import EpisodeResult, Protocol, Timing, grasp_height
+from backends.world.scene import make_scene
+from benchmarks.plumbing.records import EpisodeLog, read_episodes
+from benchmarks.plumbing.shipping import Shipped
+from benchmarks.plumbing.trace import Track, pack
+from objects.model import ObjectModel, load_mesh_object, load_study_object
+from objects.support.errors import ObjectError
+from objects.support.executors import (
+    LOCAL,
+    ExecutorChoice,
+    open_executor,
+    raise_if_scheduler_lost,
+    shutdown,
+    worker_killed,
+    worker_name,
+)
+from objects.support.seeds import derived_seed
+
+# A task whose worker died this many times is recorded as failed instead of run again.
+MAX_TASK_ATTEMPTS = 3
+
+
+@dataclass(frozen=True)
+class ObjectSource:
+    """Where an object comes from: a study object's name, or a user's mesh file.
+
+    A task carries its source to a worker that may run on another machine (benchmarks.run
+    --executor dask), so a portable source (`portable`) also carries the mesh file itself and
+    the collision parts' digest: the worker rebuilds the object from them (CoACD, cached there)
+    and refuses to run if its parts differ from the driver's.
+
+    Attributes:
+        name: The object's name.
+        mesh_path: The user's mesh file, as the driver sees it; None for a study object.
+        scale: Scale applied to the mesh.
+        mass_kg: The mesh's mass; None takes the default.
+        mesh: The mesh file, shipped: a worker loads its landed copy rather than mesh_path.
+        parts_sha256: ObjectModel.parts_digest() of the driver's object.
+    """
+
+    name: str
+    mesh_path: str | None = None
+    scale: float = 1.0
+    mass_kg: float | None = None
+    mesh: Shipped | None = None
+    parts_sha256: str | None = None
+
+    def load(self) -> ObjectModel:
+        """The object; with parts_sha256, checked against the driver's.
+
+        Raises:
+            ObjectError: If the object cannot be built, or its parts differ from the driver's.
+        """
+        obj = self._build()
+        if self.parts_sha256 is not None and obj.parts_digest() != self.parts_sha256:
+            raise ObjectError(f"object {self.name!r}: this worker's collision parts differ from the driver's "
+                              f"(digest {obj.parts_digest()[:12]}, expected {self.parts_sha256[:12]}): "
+                              "another version of hagbench, coacd or the mesh")
+        return obj
+
+    def _build(self) -> ObjectModel:
+        if self.mesh_path is None:
+            return load_study_object(self.name)
+        path = self.mesh_path if self.mesh is None else str(self.mesh.land() / Path(self.mesh_path).name)
+        if self.mass_kg is None:
+            return load_mesh_object(path, self.scale)
+        return load_mesh_object(path, self.scale, self.mass_kg)
+
+
+def portable(source: ObjectSource) -> ObjectSource:
+    """The source with what a worker on another machine needs: the mesh's bytes and the parts' digest."""
+    mesh = None if source.mesh_path is None else Shipped.file(Path(source.mesh_path))
+    plain = replace(source, mesh=mesh, parts_sha256=None)
+    return replace(plain, parts_sha256=plain.load().parts_digest())
+
+
+@dataclass(frozen=True)
+class Task:
+    """One episode to run: which engine, robot, object and candidate, and whether to trace it."""
+
+    backend: str
+    robot: str
+    source: ObjectSource
+    candidate: Candidate
+    trace: bool = False
+    overrides: tuple[tuple[str, float | int | str], ...] = ()
+    timing: Timing = Timing()
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return (self.backend, self.source.name, self.candidate.index)
+
+
+@dataclass
+class Progress:
+    """Counts for the progress bar and the summary line."""
+
+    done: int = 0
+    retried: int = 0
+    failed_workers: int = 0
+    wall_s: float = 0.0
+    extra: dict = field(default_factory=dict)
+
+
+def build_candidates(source: ObjectSource, robot: str, count: int, seed: int) -> list[Candidate]:
+    """The run's candidates for one object (engine-neutral; the same for every backend)."""
+    obj = source.load()
+    scene = make_scene(robot, obj)
+    z = grasp_height(scene.robot)
+    # One stream per object, derived from the run's seed and the object's name.
+    return make_candidates(scene, count, derived_seed(seed, source.name), z)
+
+
+# -- the worker side ------------------------------------------------------------------------
+
+_WORKER_CACHE: dict[tuple, Protocol] = {}
+
+
+def prepare(task: Task) -> Protocol:
+    """The worker's protocol for `task`'s engine, robot and object, built on first use."""
+    key = (task.backend, task.robot, task.source, task.overrides, task.timing)
+    if key not in _WORKER_CACHE:
+        scene = make_scene(task.robot, task.source.load())
+        _WORKER_CACHE[key] = Protocol(make_backend(task.backend, scene, dict(task.overrides)), task.timing)
+    return _WORKER_CACHE[key]
+
+
+@dataclass(frozen=True)
+class TaskOutput:
+    """A finished episode: its record for episodes.jsonl, and, when traced, what recordings need.
+
+    Attributes:
+        record: The JSON-ready episode record.
+        frames: The episode's frames, thinned and packed (benchmarks.plumbing.trace), when traced.
+        image: The pre-grasp camera image, when the task asked for a trace.
+    """
+
+    record: dict
+    frames: Track | None = None
+    image: np.ndarray | None = None
+
+
+def _worker_init() -> None:
+    # Ctrl-C reaches the whole process group; only the parent handles it, by stopping the pool
+    # and letting running episodes finish, so workers ignore it.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_task(task: Task) -> TaskOutput:
+    """Run one episode and return its record (an engine error is a sim_unstable episode)."""
+    started = time.perf_counter()
+    protocol = prepare(task)
+    record = _record_header(task)
+    result = None
+    try:
+        result = protocol.episode(task.candidate.grasp, with_image=task.trace, trace=task.trace)
+        record.update(
+            grasp_success=result.success,
+            reason=result.reason,
+            pushes={p.direction: {"held": p.held, "reason": p.reason, "force_n": p.force_n} for p in result.pushes},
+            sim_steps=result.sim_steps,
+            diagnostics=episode_diagnostics(result),
+        )
+    except Exception as exc:  # noqa: BLE001 - an engine failure is an outcome, not a crash
+        record.update(grasp_success=False, reason="sim_unstable", error=f"{type(exc).__name__}: {exc}",
+                      pushes={}, sim_steps=protocol.sim_steps, diagnostics=None)
+    record["wall_s"] = time.perf_counter() - started
+    record["worker"] = worker_name()
+    if result is None or result.trace is None:
+        return TaskOutput(record, image=None if result is None else result.image)
+    links = [link.name for link in protocol.backend.scene.robot.links]
+    return TaskOutput(record, pack(result.trace, links, protocol.timing), result.image)
+
+
+def episode_diagnostics(result: EpisodeResult) -> dict:
+    """The record's "diagnostics": how the object moved in the hand (backends.protocol.diagnostics).
+
+    Returns:
+        grasp: the grasp's diagnostics (None if it never closed); pushes: each push's, by direction.
+    """
+    return {"grasp": None if result.diagnostics is None else result.diagnostics.to_json(),
+            "pushes": {p.direction: p.diagnostics.to_json() for p in result.pushes if p.diagnostics is not None}}
+
+
+# -- the parent side ------------------------------------------------------------------------
+
+
+def pending_tasks(tasks: list[Task], run_dir: Path) -> list[Task]:
+    """The tasks whose episodes are not yet in the run's log."""
+    done = {(r["backend"], r["object"], r["candidate"]) for r in read_episodes(run_dir)}
+    return [t for t in tasks if t.key not in done]
+
+
+def execute(
+    tasks: list[Task],
+    run_dir: Path,
+    workers: int,
+    progress_bar=None,
+    on_output: Callable[[TaskOutput], None] | None = None,
+    executor: ExecutorChoice = LOCAL,
+) -> Progress:
+    """Run `tasks` on `workers` processes (or a dask cluster), appending each record as it arrives.
+
+    Only this process writes episodes.jsonl. `on_output`, if given, also receives every finished
+    episode (with its trace, for tasks that asked for one), here, after its record is in the log.
+
+    A local pool whose worker dies is rebuilt and its unfinished tasks are submitted again, up to
+    MAX_TASK_ATTEMPTS times each; after that the episode is recorded with reason worker_died. On
+    dask the scheduler runs a dead worker's tasks again elsewhere (and gives up, KilledWorker,
+    after its own bound: recorded as worker_died). A task that raises is recorded as failed
+    (reason task_failed, with its error) once its retries are spent.
+
+    Raises:
+        SchedulerLost: If the dask scheduler goes away; every finished episode is in the log.
+    """
+    progress = Progress()
+    attempts = {t.key: 0 for t in tasks}
+    remaining = list(tasks)
+    started = time.perf_counter()
+
+    def finish(log: EpisodeLog, task: Task, output: TaskOutput) -> None:
+        log.append(output.record)
+        if on_output is not None:
+            on_output(output)
+        remaining.remove(task)
+        progress.done += 1
+        if progress_bar is not None:
+            progress_bar.update(1)
+
+    with EpisodeLog(run_dir) as log:
+        while remaining:
+            for task in remaining:
+                attempts[task.key] += 1
+            broken = False
+            with open_executor(executor, workers, _worker_init) as pool:
+                try:
+                    futures = {pool.submit(run_task, t): t for t in remaining}
+                    unfinished = set(futures)
+                    while unfinished:
+                        finished, unfinished = wait(unfinished, return_when=FIRST_COMPLETED)
+                        for future in finished:
+                            task = futures[future]
+                            try:
+                                output = future.result()
+                            except BrokenProcessPool:
+                                broken = True
+                                continue
+                            except Exception as exc:  # noqa: BLE001 - a failed task is recorded, not fatal
+                                raise_if_scheduler_lost(exc, executor, f"{len(remaining)} episodes unfinished, the "
+                                                        f"{progress.done} finished ones are in {log.path}", run_dir)
+                                output = TaskOutput(_failed_record(task, exc))
+                            finish(log, task, output)
+                except KeyboardInterrupt:
+                    shutdown(pool)
+                    raise
+                if broken:
+                    shutdown(pool)
+            if broken:
+                progress.failed_workers += 1
+                progress.retried += len(remaining)
+                for task in [t for t in remaining if attempts[t.key] >= MAX_TASK_ATTEMPTS]:
+                    finish(log, task, TaskOutput(_worker_died_record(task)))
+    progress.wall_s = time.perf_counter() - started
+    return progress
+
+
+def _record_header(task: Task) -> dict:
+    candidate = task.candidate
+    return {
+        "backend": task.backend,
+        "robot": task.robot,
+        "object": task.source.name,
+        "candidate": candidate.index,
+        "grasp": asdict(candidate.grasp),
+        "angle_bin": candidate.angle_bin,
+        "finger_on_object": candidate.finger_on_object,
+    }
+
+
+def _worker_died_record(task: Task) -> dict:
+    return {
+        **_record_header(task), "grasp_success": False, "reason": "worker_died", "pushes": {},
+        "sim_steps": 0, "diagnostics": None, "wall_s": 0.0,
+    }
+
+
+def _failed_record(task: Task, exc: BaseException) -> dict:
+    """The record of a task that could not run: its workers kept dying, or it raised every time."""
+    if worker_killed(exc):
+        return _worker_died_record(task)
+    return {**_worker_died_record(task), "reason": "task_failed", "error": f"{type(exc).__name__}: {exc}"}

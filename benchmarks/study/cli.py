@@ -1,0 +1,152 @@
+"""The study suites' command line: `python -m benchmarks.run --suite study|multi-object ...`.
+
+    python -m benchmarks.run --suite study --backend all --preset standard
+    python -m benchmarks.run --suite multi-object --backend mujoco --preset smoke
+    python -m benchmarks.run --suite study --merge runs/mujoco-paper runs/pybullet-paper --out runs/both-paper
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+from adversaries.human_logs.log_reader import resolve_logs_dir
+from backends import parse_backends
+from benchmarks.plumbing.cli import OneLineParser, UsageError, add_run_options, executor_choice, given_options, run_main
+from benchmarks.plumbing.presets import PRESET_NAMES
+from benchmarks.study.merge import plan_merge, write_merge
+from benchmarks.study.multi_object import run_multi_object
+from benchmarks.study.runner import OPTIONS_FILE, PUSH_MAGNITUDE_CHOICES, check_study_options, run_study
+from objects.support.files import write_json
+
+SUITES = ("study", "multi-object")
+
+PROG = "python -m benchmarks.run --suite study|multi-object"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog=PROG,
+                     description="Reproduce the study in one or both engines.")
+    parser.add_argument("--suite", required=True, help=" or ".join(SUITES))
+    add_run_options(parser, out_default="runs/<suite>-<UTC time>/", preset_help=", ".join(PRESET_NAMES),
+                    workers_help="worker processes over the runs and the pretraining")
+    parser.add_argument("--human-logs", default=None, metavar="DIR",
+                        help="folder holding the study's logs/ (default $HAGBENCH_HUMAN_LOGS)")
+    parser.add_argument("--push-magnitudes", default="calibrated", choices=PUSH_MAGNITUDE_CHOICES,
+                        help="study only: calibrated (benchmarks.protocol_suite.calibrate, cached; the default) or "
+                             "study (the "
+                             "logged magnitudes)")
+    parser.add_argument("--merge", nargs="+", default=None, metavar="DIR",
+                        help="study only: put the runs of these study folders (each of other engines, the same "
+                             "preset, seed and push magnitudes) into the new folder --out and write their joint "
+                             "report, running nothing")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (2 for a user's mistake)."""
+    return run_main(PROG, _main, argv)
+
+
+def _main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(argv)
+    executor = executor_choice(args)
+    if args.suite not in SUITES:
+        raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
+    if args.merge is not None:
+        return _merge(args, given_options(build_parser, argv), executor)
+    out = Path(args.resume or args.out or Path("runs") / (
+        f"{args.suite}-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")))
+    options = _run_options(args, out, given_options(build_parser, argv))
+    backends = tuple(options["backends"])
+    # Every study suite has human-derived conditions: find the logs before anything runs.
+    logs = resolve_logs_dir(args.human_logs)
+    # Checked before the run folder is written to.
+    check_study_options(backends, options["preset"], args.workers, options["seed"])
+    write_json(out / OPTIONS_FILE, options)
+    echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
+    if args.suite == "study":
+        run_study(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
+                  resume=args.resume is not None, workers=args.workers, echo=echo,
+                  push_magnitudes=options["push_magnitudes"], executor=executor)
+    else:
+        run_multi_object(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
+                         resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor)
+        print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)  # run_study says it itself
+    return 0
+
+
+MERGE_TAKES_FROM_FOLDERS = {"backend": "--backend", "preset": "--preset", "seed": "--seed",
+                            "push_magnitudes": "--push-magnitudes", "resume": "--resume"}
+"""Options a merge takes from the folders it merges, so that the command line may not give them."""
+
+
+def _merge(args: argparse.Namespace, given: dict, executor) -> int:
+    """--merge: the folders' runs into the new folder --out, and their joint report."""
+    if args.suite != "study":
+        raise UsageError("--merge applies to --suite study only")
+    if args.out is None:
+        raise UsageError("--merge needs --out, the new folder to put the runs in")
+    clashing = [flag for key, flag in MERGE_TAKES_FROM_FOLDERS.items() if key in given]
+    if clashing:
+        raise UsageError(f"--merge takes {', '.join(clashing)} from the folders it merges; drop them")
+    out = Path(args.out)
+    plan = plan_merge([Path(f) for f in args.merge], out)
+    logs = resolve_logs_dir(args.human_logs)  # checked, like the folders, before anything is written
+    options = plan.options
+    backends = tuple(options["backends"])
+    check_study_options(backends, options["preset"], args.workers, options["seed"])
+    write_merge(plan)
+    run_study(backends, options["preset"], out, seed=options["seed"], human_logs=logs, report_only=True,
+              workers=args.workers, echo=lambda line: print(line, file=sys.stderr),
+              push_magnitudes=options.get("push_magnitudes", "calibrated"), executor=executor)
+    return 0
+
+
+def _run_options(args: argparse.Namespace, out: Path, given: dict) -> dict:
+    """The run's options: the command line's for a new run, the folder's own for --resume.
+
+    A resumed run keeps the options it was started with; one given again must be equal. A run
+    folder from before OPTIONS_FILE existed takes the command line's, as it did then.
+    """
+    options = {"suite": args.suite, "backends": list(parse_backends(args.backend)), "preset": args.preset,
+               "seed": args.seed}
+    if args.suite == "study":
+        options["push_magnitudes"] = args.push_magnitudes
+    path = out / OPTIONS_FILE
+    # What a run writes once its options are checked: the study its conditions/, multi-object its results.
+    started = (out / "conditions").is_dir() or (out / "results.json").exists()
+    if args.resume is None:
+        if path.exists() and started:
+            raise UsageError(f"{out} already holds a {args.suite} run; use --resume {out} or another --out")
+        return options
+    if not started:
+        raise UsageError(f"--resume {out} is not a study or multi-object run folder (no runs recorded)")
+    if not path.exists():
+        return options
+    try:
+        stored = json.loads(path.read_text())
+        stored["backends"], stored["preset"], stored["seed"]  # noqa: B018 - shape check
+    except (OSError, ValueError, KeyError, TypeError):
+        raise UsageError(f"--resume {out}: its {OPTIONS_FILE} is not readable") from None
+    flags = {"suite": "--suite", "backends": "--backend", "preset": "--preset", "seed": "--seed",
+             "push_magnitudes": "--push-magnitudes"}
+    given = {("backends" if key == "backend" else key) for key in given}
+    conflicts = [f"{flag} {_shown(options.get(key))} (the run has {_shown(stored.get(key))})"
+                 for key, flag in flags.items() if key in given and options.get(key) != stored.get(key)]
+    if conflicts:
+        raise UsageError(f"--resume {out} keeps the run's own options, and these differ from them: "
+                         + "; ".join(conflicts) + ". Drop them, or start a new run with another --out")
+    return stored
+
+
+def _shown(value) -> str:
+    return ",".join(value) if isinstance(value, list) else str(value)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

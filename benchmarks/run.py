@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import json
 import math
 import sys
 import uuid
@@ -36,6 +35,7 @@ from benchmarks.plumbing.cli import (
 )
 from benchmarks.plumbing.presets import PROTOCOL_PRESETS, protocol_preset
 from benchmarks.plumbing.records import RUN_FILE, read_episodes
+from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
 from benchmarks.protocol_suite.grasps_file import GraspsFileError, read_grasps
 from benchmarks.protocol_suite.recording import RECORDING_FILE, Recorder
 from benchmarks.protocol_suite.report import build_results, results_markdown
@@ -128,8 +128,7 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
     out = Path(args.out) if args.out else Path("runs") / (
         datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{args.backend}"
     )
-    if (out / RUN_FILE).exists():
-        raise UsageError(f"{out} already holds a run; use --resume {out} or another --out")
+    refuse_a_started_run(out, (out / RUN_FILE).exists())
     try:
         out.mkdir(parents=True, exist_ok=True)
         write_atomic(out / ".write-test", "")
@@ -209,11 +208,8 @@ def _candidate_json(candidate: Candidate) -> dict:
 
 def _load_run(directory: str) -> tuple[dict, Path]:
     out = Path(directory)
-    try:
-        run = json.loads((out / RUN_FILE).read_text())
-        run["candidate_sets"], run["object_sources"], run["backends"]  # noqa: B018 - shape check
-    except (OSError, ValueError, KeyError, TypeError):
-        raise UsageError(f"--resume {out} is not a hagbench run directory (no readable {RUN_FILE})") from None
+    run = read_run_options(out / RUN_FILE, ("candidate_sets", "object_sources", "backends"),
+                           f"--resume {out} is not a hagbench run directory (no readable {RUN_FILE})")
     return run, out
 
 
@@ -221,12 +217,8 @@ def _refuse_conflicts(directory: str, given: dict, run: dict) -> None:
     """Refuse options that differ from the run being resumed (equal ones are fine)."""
     sources = run["object_sources"]
     mesh = sources[0] if len(sources) == 1 and sources[0].get("mesh_path") else None
-    conflicts = []
-
-    def compare(flag: str, value, theirs, shown=None) -> None:
-        if value != theirs:
-            conflicts.append(f"{flag} {value if shown is None else shown} (the run has {theirs})")
-
+    differences = Differences()
+    compare = differences.compare
     for flag, key, theirs in (("--suite", "suite", run.get("suite", "protocol")), ("--robot", "robot", run["robot"]),
                               ("--seed", "seed", run["seed"]), ("--preset", "preset", run["preset"]),
                               ("--candidates", "candidates", run["candidates"]),
@@ -246,17 +238,15 @@ def _refuse_conflicts(directory: str, given: dict, run: dict) -> None:
         if key in given:
             compare(flag, given[key], mesh[field] if mesh else "no --object-mesh")
     if "out" in given and Path(given["out"]).resolve() != Path(directory).resolve():
-        conflicts.append(f"--out {given['out']} (the run is in {directory})")
+        differences.add(f"--out {given['out']} (the run is in {directory})")
     for text in given.get("set", []):
         engine, key, value = parse_setting(text)
         if engine not in run["backends"]:
-            conflicts.append(f"--set {text} (the run has no {engine})")
+            differences.add(f"--set {text} (the run has no {engine})")
             continue
         checked = engine_settings(engine, {key: value})[key]
         compare("--set", checked, run["settings"][engine][key], f"{engine}.{key}={checked}")
-    if conflicts:
-        raise UsageError(f"--resume {directory} keeps the run's own options, and these differ from them: "
-                         + "; ".join(conflicts) + ". Drop them, or start a new run with another --out")
+    differences.refuse(directory)
 
 
 def _tasks(run: dict, trace: bool) -> list[Task]:

@@ -82,6 +82,6 @@ def test_the_runs_lift_and_push_something(in_order):
     the episodes were traced (an episode without frames skips the frame comparison)."""
     for backend in BACKEND_NAMES:
         outputs = [o for k, o in in_order.items() if k[0] == backend]
-        assert any(o.record["grasp_success"] for o in outputs), backend
+        assert any(o.record["lifted"] for o in outputs), backend
         assert any(o.record["pushes"] for o in outputs), backend
         assert any(o.frames is not None for o in outputs), backend

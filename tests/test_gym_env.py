@@ -100,7 +100,7 @@ def test_the_environments_outcome_is_the_protocol_suites_for_the_same_grasp(tmp_
                      key=lambda r: r["candidate"])
     assert len(records) == len(outcomes)
     for record, info in zip(records, outcomes, strict=True):
-        assert record["grasp_success"] == info["lifted"]
+        assert record["lifted"] == info["lifted"]
         assert record["reason"] == info["grasp_reason"]
         if info["push"] is not None:
             assert record["pushes"][info["push"]]["held"] == info["held"]

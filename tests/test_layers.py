@@ -11,10 +11,10 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 
 import pytest
+import tomllib
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("objects", "backends", "grasp_net", "adversaries", "benchmarks")
@@ -35,7 +35,8 @@ def test_imports_only_go_down():
 
 @pytest.mark.parametrize(("module", "line", "broken"), [
     ("objects/catalog.py", "from benchmarks.plumbing import stats", "objects.catalog -> benchmarks.plumbing.stats"),
-    ("backends/world/scene.py", "from backends.protocol import pushes", "backends.world.scene -> backends.protocol.pushes"),
+    ("backends/world/scene.py", "from backends.protocol import pushes",
+     "backends.world.scene -> backends.protocol.pushes"),
     ("benchmarks/gym/env.py", "from benchmarks.study import runner", "benchmarks.gym.env -> benchmarks.study.runner"),
     ("benchmarks/learning/episodes.py", "from benchmarks.protocol_suite import report",
      "benchmarks.learning.episodes -> benchmarks.protocol_suite.report"),

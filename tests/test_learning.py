@@ -95,8 +95,9 @@ def _check_condition(out: Path, key: str, backend: str, condition: str) -> dict:
     for record in read_episodes(run_dir):
         if record["phase"] in ("validation", "test") and record["lifted"]:
             assert set(record["pushes"]) == set(DIRECTION_NAMES)
-            assert record["held"] == record["pushes"][record["push"]]
-            assert record["held_expected"] == pytest.approx(sum(record["pushes"].values()) / 6, abs=1e-6)
+            assert record["held"] == record["pushes"][record["push"]]["held"]
+            assert record["held_expected"] == pytest.approx(sum(p["held"] for p in record["pushes"].values()) / 6,
+                                                            abs=1e-6)
     return entry
 
 

@@ -75,7 +75,7 @@ def record(backend: str, candidate: int, reason: str = "", obj: str = "stick", g
                    "pushes": {d: dropped[d][1] if d in dropped else push_json() for d in pushes}}
     return {"backend": backend, "robot": ROBOT, "object": obj, "candidate": candidate,
             "grasp": {"x": 0.0, "y": 0.0, "theta": 1.0, "z": 0.0225}, "angle_bin": 5, "finger_on_object": landed,
-            "grasp_success": lifted, "reason": reason, "pushes": pushes, "sim_steps": 4000,
+            "lifted": lifted, "reason": reason, "pushes": pushes, "sim_steps": 4000,
             "diagnostics": diagnostics, "wall_s": 0.1}
 
 
@@ -347,7 +347,7 @@ def test_the_record_carries_rounded_diagnostics(gripper_scene):
     source = ObjectSource("stick")
     across = Candidate(0, Grasp(0.0, 0.0, math.pi / 2, grasp_height(gripper_scene.robot)), 9, False)
     record = json.loads(json.dumps(run_task(Task("mujoco", ROBOT, source, across)).record))
-    assert record["grasp_success"], record["reason"]
+    assert record["lifted"], record["reason"]
     diagnostics = record["diagnostics"]
     assert set(diagnostics) == {"grasp", "pushes"}
     assert set(diagnostics["grasp"]) == set(GraspDiagnostics.__dataclass_fields__)

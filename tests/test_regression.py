@@ -39,7 +39,7 @@ def test_the_engines_agree_within_tolerance(sweep):
     pairs = cross_engine(sweep)
     assert len(pairs) == len(BACKEND_NAMES) * (len(BACKEND_NAMES) - 1) // 2
     for pair, agreement in pairs.items():
-        lifted = [{(r["object"], r["candidate"]) for r in sweep if r["backend"] == b and r["grasp_success"]}
+        lifted = [{(r["object"], r["candidate"]) for r in sweep if r["backend"] == b and r["lifted"]}
                   for b in pair.split("/")]
         assert agreement["grasp"]["n"] == 40 and agreement["push"]["n"] == 6 * len(lifted[0] & lifted[1]) > 0
 

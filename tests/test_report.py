@@ -29,7 +29,7 @@ def episode(backend: str, candidate: int, reason: str = "", obj: str = "stick", 
               for d in DIRECTION_NAMES} if lifted else {}
     return {"backend": backend, "robot": "baxter", "object": obj, "candidate": candidate,
             "grasp": {"x": 0.01 * candidate, "y": 0.0, "theta": 1.0, "z": 0.0225}, "angle_bin": candidate % 18,
-            "finger_on_object": reason == "finger_landed", "grasp_success": lifted, "reason": reason,
+            "finger_on_object": reason == "finger_landed", "lifted": lifted, "reason": reason,
             "pushes": pushes, "sim_steps": 0 if reason == "worker_died" else 4000, "wall_s": 0.1}
 
 

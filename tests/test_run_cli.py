@@ -48,12 +48,12 @@ def test_a_smoke_run_writes_the_results_shape(smoke_run):
     lines = (out / "episodes.jsonl").read_text().splitlines()
     # Push agreement is over the candidates that lifted in both engines.
     records = [json.loads(line) for line in lines]
-    lifted = [{(r["object"], r["candidate"]) for r in records if r["backend"] == b and r["grasp_success"]}
+    lifted = [{(r["object"], r["candidate"]) for r in records if r["backend"] == b and r["lifted"]}
               for b in BACKEND_NAMES[:2]]
     assert results["agreement"]["overall"]["push"]["n"] == len(lifted[0] & lifted[1]) * len(DIRECTION_NAMES)
     assert len(lines) == len(BACKEND_NAMES) * 4 * len(OBJECT_NAMES)
     record = json.loads(lines[0])
-    assert {"backend", "object", "candidate", "grasp", "grasp_success", "reason", "pushes", "sim_steps",
+    assert {"backend", "object", "candidate", "grasp", "lifted", "reason", "pushes", "sim_steps",
             "wall_s"} <= set(record)
     markdown = (out / "results.md").read_text()
     assert "Do the engines agree?" in markdown

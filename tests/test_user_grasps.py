@@ -79,7 +79,7 @@ def test_grasps_written_from_a_runs_episodes_give_its_outcomes_again(tmp_path):
     rerun = sorted(read_episodes(again), key=lambda r: (r["object"], r["candidate"]))
 
     def outcome(r: dict) -> tuple:
-        return (r["object"], r["candidate"], r["grasp"], r["angle_bin"], r["finger_on_object"], r["grasp_success"],
+        return (r["object"], r["candidate"], r["grasp"], r["angle_bin"], r["finger_on_object"], r["lifted"],
                 r["reason"], {d: p["held"] for d, p in r["pushes"].items()})
 
     assert [outcome(r) for r in rerun] == [outcome(r) for r in records]

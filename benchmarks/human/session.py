@@ -49,6 +49,7 @@ from benchmarks.learning.episodes import Attempt, Game, Round, draw_world_state,
 from benchmarks.learning.pretrain import ensure_pretrained
 from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
 from benchmarks.plumbing.presets import PRESET_NAMES, TrainSettings, train_settings
+from benchmarks.plumbing.records import EpisodeRecord, PushOutcome
 from benchmarks.plumbing.stats import rate
 from benchmarks.plumbing.trace import pack
 from benchmarks.protocol_suite.recording import Recorder
@@ -373,11 +374,12 @@ def _task_output(backend: str, robot: RobotModel, played: Round, index: int, tim
     """A round as the recorder takes a protocol suite's episode: its record, frames and image."""
     attempt, push = played.attempt, played.push
     choice = attempt.choice
-    record = {"backend": backend, "object": played.object_name, "candidate": index,
-              "grasp": {"x": choice.x, "y": choice.y, "theta": choice.theta, "z": attempt.result.grasp.z},
-              "angle_bin": choice.angle_bin, "grasp_success": attempt.lifted, "reason": attempt.result.reason,
-              "pushes": {} if push is None else {push.name: {"held": bool(played.held), "reason": played.push_reason,
-                                                             "force_n": _force_of(push, attempt)}}}
+    outcome = EpisodeRecord(
+        {"x": choice.x, "y": choice.y, "theta": choice.theta, "z": attempt.result.grasp.z}, choice.angle_bin,
+        attempt.lifted, attempt.result.reason,
+        {} if push is None else {push.name: PushOutcome(bool(played.held), played.push_reason,
+                                                        _force_of(push, attempt))})
+    record = {"backend": backend, "object": played.object_name, "candidate": index, **outcome.to_json()}
     frames = attempt.result.trace
     track = pack(frames, [link.name for link in robot.links], timing) if frames else None
     return TaskOutput(record, track, attempt.image)

@@ -18,10 +18,10 @@ import numpy as np
 from adversaries.base import Adversary, PostLiftObservation
 from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import EpisodeResult, Protocol, grasp_height
-from backends.protocol.pushes import PUSH_DIRECTIONS, PushDirection, PushMagnitudes
+from backends.protocol.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS, PushDirection, PushMagnitudes
 from backends.world.scene import resting_pose
 from benchmarks.plumbing.outcome_store import OutcomeStore, StoredOutcome
-from benchmarks.plumbing.records import EpisodeLog
+from benchmarks.plumbing.records import EpisodeLog, EpisodeRecord, PushOutcome
 from grasp_net.model import GraspNet
 from grasp_net.patches import PatchSet
 from grasp_net.policy import GraspChoice, GraspPolicy
@@ -136,19 +136,15 @@ class Attempt:
 
     def record(self) -> dict:
         choice = self.choice
-        record = {
+        outcome = EpisodeRecord({"x": round(choice.x, 6), "y": round(choice.y, 6), "theta": round(choice.theta, 6)},
+                                choice.angle_bin, self.lifted, self.result.reason, error=self.error)
+        return {
             "world": self.world.to_json(),
-            "grasp": {"x": round(choice.x, 6), "y": round(choice.y, 6), "theta": round(choice.theta, 6)},
             "patch": choice.patch_index,
-            "angle_bin": choice.angle_bin,
             "explored": choice.explored,
             "predicted": round(float(choice.scores[choice.patch_index, choice.angle_bin]), 5),
-            "lifted": self.lifted,
-            "reason": self.result.reason,
+            **outcome.to_json(),
         }
-        if self.error:
-            record["error"] = self.error
-        return record
 
 
 def attempt_grasp(
@@ -505,7 +501,9 @@ def evaluate(
             record.update(push=direction.name if attempt.lifted else None, held=held if attempt.lifted else None,
                           push_reason=reason, force_n=magnitudes.of(direction) if attempt.lifted else None)
             if every_direction:
-                record["pushes"] = by_direction[-1]
+                record["pushes"] = None if not attempt.lifted else {
+                    d: PushOutcome(kept, why, magnitudes.of(DIRECTION_BY_NAME[d])).to_json()
+                    for d, (kept, why) in outcomes.items()}
                 record["held_expected"] = round(expected[-1], 6)
             if stored:
                 record["stored"] = True

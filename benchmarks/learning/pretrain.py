@@ -12,8 +12,6 @@ outcome: the runner spreads them over worker processes and hands them back in ep
 
 from __future__ import annotations
 
-import concurrent.futures
-import contextlib
 import hashlib
 import json
 import math
@@ -34,6 +32,7 @@ from benchmarks.learning.episodes import WorldState, attempt_grasp
 from benchmarks.plumbing.presets import PretrainSettings
 from benchmarks.plumbing.records import EpisodeLog, locked
 from benchmarks.plumbing.stats import rate
+from benchmarks.plumbing.tasks import TaskRunner
 from grasp_net.checkpoint import CheckpointError, CheckpointInfo, load_checkpoint, save_checkpoint
 from grasp_net.model import ARCHITECTURE, GRASP_CONFIG, GraspNet, build_grasp_net
 from grasp_net.patches import DILATE_PX, N_PATCHES, NET_INPUT_PX, PATCH_SIZE_PX
@@ -42,7 +41,7 @@ from grasp_net.train import LEARNING_RATE, TrainingRecord, grasp_record, grasp_t
 from objects.model import ObjectModel
 from objects.pretraining import build_pretrain_objects
 from objects.support.digest import source_digest
-from objects.support.executors import LOCAL, ExecutorChoice, open_executor
+from objects.support.executors import LOCAL, ExecutorChoice
 from objects.support.files import cache_dir, write_json
 from objects.support.seeds import derived_seed, stream
 
@@ -288,34 +287,23 @@ class _PretrainRunner:
     def __init__(self, backend: str, robot: str, objects: list[ObjectModel], settings: PretrainSettings,
                  workers: int, executor: ExecutorChoice = LOCAL) -> None:
         self.settings = settings
-        self.workers = workers
-        self.pool: concurrent.futures.Executor | None = None
-        self._stack = contextlib.ExitStack()
         self.init_args = (backend, robot, list(objects), settings.seed)
         self.dask = executor.is_dask  # dask workers run no initializer: each task sets itself up
-        if workers == 1 and not self.dask:
-            _pretrain_worker_init(*self.init_args)
-        else:
-            self.pool = self._stack.enter_context(open_executor(executor, workers, _pretrain_worker_init,
-                                                                self.init_args))
+        self.runner = TaskRunner(executor, workers, initializer=_pretrain_worker_init, initargs=self.init_args,
+                                 inline=True)
 
     def __enter__(self) -> _PretrainRunner:
         return self
 
     def __exit__(self, *exc_info) -> None:
-        if self.pool is None:
+        if self.runner.inline:
             _pretrain_worker_close()
-        self._stack.close()  # closes the pool (and an embedded dask cluster)
+        self.runner.__exit__(*exc_info)  # closes the pool (and an embedded dask cluster)
 
     def _map(self, run: Callable[[list[int]], list], items: list[int]) -> list:
         """`run` over chunks of `items`, here or in the pool; the results in the items' order."""
         chunks = [items[k:k + PRETRAIN_CHUNK] for k in range(0, len(items), PRETRAIN_CHUNK)]
-        if self.pool is None:
-            parts = map(run, chunks)
-        elif self.dask:
-            parts = self.pool.map(partial(_in_worker, self.init_args, run), chunks)
-        else:
-            parts = self.pool.map(run, chunks)
+        parts = self.runner.run(partial(_in_worker, self.init_args, run) if self.dask else run, chunks)
         return [item for part in parts for item in part]
 
     def episodes(self, model: GraspNet, schedule: EpsilonSchedule,

@@ -1,4 +1,10 @@
-"""Run directories on disk: atomic writes, the append-only episode log, and reading it back.
+"""Run directories on disk: the episode record, the append-only episode log, and reading it back.
+
+Every suite's episodes.jsonl line carries one `EpisodeRecord`: the grasp, its angle bin, whether
+it lifted the object (`lifted`, the protocol's judgement), why not, and each push's outcome. The
+protocol suite, the learning loop (training, validation and test episodes) and the human session
+write it the same way, and each adds its own fields beside it (the suite its engine, object and
+candidate; the learning loop its phase, world state and the policy's choice).
 
 `episodes.jsonl` gets one line per finished episode, flushed and fsynced as it finishes, so a
 run that is killed keeps everything that finished; a torn last line (a kill mid-write) is
@@ -12,10 +18,76 @@ import json
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
+
+
+LEGACY_LIFTED_KEY = "grasp_success"
+"""What the protocol suite called `lifted` in runs written before the record was shared; such a
+run's lines are read (and resumed) as if they said `lifted`."""
+
+
+@dataclass(frozen=True)
+class PushOutcome:
+    """One push of a lifted grasp.
+
+    Attributes:
+        held: Whether the object was still held after the push and the settle.
+        reason: Why it was judged dropped ("" if held).
+        force_n: The push's force magnitude, newtons (None where the writer does not know it).
+    """
+
+    held: bool
+    reason: str = ""
+    force_n: float | None = None
+
+    def to_json(self) -> dict:
+        fields = {"held": self.held, "reason": self.reason}
+        if self.force_n is not None:
+            fields["force_n"] = self.force_n
+        return fields
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """The outcome of one episode, as every writer of episodes.jsonl records it.
+
+    Attributes:
+        grasp: Where and how it grasped: x, y, theta (and z where the writer knows it), world frame.
+        angle_bin: The grasp's angle bin (backends.planning.angle_bins).
+        lifted: Whether the grasp lifted the object and both fingers touched it (the protocol's judgement).
+        reason: Why it did not ("" or "ok" when it did, as the protocol says).
+        pushes: Each push of a lifted grasp by direction name; None if the writer pushes nothing
+            (training episodes record their one push beside the record instead).
+        error: An engine's or a task's error, "" if none.
+    """
+
+    grasp: dict
+    angle_bin: int
+    lifted: bool
+    reason: str
+    pushes: dict[str, PushOutcome] | None = field(default=None)
+    error: str = ""
+
+    def to_json(self) -> dict:
+        record = {"grasp": dict(self.grasp), "angle_bin": self.angle_bin, "lifted": self.lifted, "reason": self.reason}
+        if self.pushes is not None:
+            record["pushes"] = {name: push.to_json() for name, push in self.pushes.items()}
+        if self.error:
+            record["error"] = self.error
+        return record
+
+    @classmethod
+    def from_json(cls, record: dict) -> EpisodeRecord:
+        """The record part of an episodes.jsonl line (its other fields are ignored)."""
+        pushes = record.get("pushes")
+        return cls(dict(record["grasp"]), int(record["angle_bin"]), bool(record["lifted"]), str(record["reason"]),
+                   None if pushes is None else {name: PushOutcome(bool(p["held"]), str(p.get("reason", "")),
+                                                                  p.get("force_n")) for name, p in pushes.items()},
+                   str(record.get("error", "")))
 
 
 class EpisodeLog:
@@ -73,9 +145,12 @@ def read_episodes(run_dir: Path) -> list[dict]:
             if not line:
                 continue
             try:
-                records.append(json.loads(line))
+                record = json.loads(line)
             except json.JSONDecodeError:
                 continue
+            if LEGACY_LIFTED_KEY in record and "lifted" not in record:
+                record["lifted"] = record.pop(LEGACY_LIFTED_KEY)
+            records.append(record)
     return records
 
 

@@ -78,9 +78,9 @@ def _outcomes(records: list[dict]) -> dict:
     table: dict = {}
     # In a fixed order (records arrive as workers finish them), so that a refresh diffs cleanly.
     for r in sorted(records, key=lambda r: (r["backend"], OBJECT_NAMES.index(r["object"]), r["candidate"])):
-        held = [bool(r["grasp_success"] and r["pushes"].get(d, {}).get("held")) for d in DIRECTION_NAMES]
+        held = [bool(r["lifted"] and r["pushes"].get(d, {}).get("held")) for d in DIRECTION_NAMES]
         table.setdefault(r["backend"], {}).setdefault(r["object"], {})[str(r["candidate"])] = {
-            "grasp": bool(r["grasp_success"]),
+            "grasp": bool(r["lifted"]),
             "held": held,
         }
     return table

@@ -42,11 +42,12 @@ from backends.protocol.pushes import SIDEWAYS, VERTICAL, PushDirection, PushMagn
 from backends.world.robot import ROBOTS
 from backends.world.scene import make_scene
 from benchmarks.plumbing.cli import OneLineParser, parse_object_names, run_main
+from benchmarks.plumbing.tasks import run_tasks
 from objects.catalog import OBJECT_NAMES
 from objects.model import load_study_object
 from objects.support.digest import source_digest
 from objects.support.errors import HagbenchError
-from objects.support.executors import LOCAL, ExecutorChoice, open_executor
+from objects.support.executors import LOCAL, ExecutorChoice
 from objects.support.files import cache_dir, write_json
 from objects.support.seeds import derived_seed
 
@@ -296,13 +297,7 @@ def calibrate(
                 missing.append((b, o, settings))
             else:
                 outputs.append((b, o, entry, True))
-    if not missing:
-        computed = []
-    elif workers == 1 and not executor.is_dask:
-        computed = [_compute(task) for task in missing]
-    else:
-        with open_executor(executor, min(workers, len(missing))) as pool:
-            computed = list(pool.map(_compute, missing))
+    computed = run_tasks(_compute, missing, executor=executor, workers=max(1, min(workers, len(missing))), inline=True)
     for backend, object_name, entry in computed:  # the cache is this machine's, written here only
         write_json(_cache_path(backend, object_name, settings, cache), entry)
         outputs.append((backend, object_name, entry, False))

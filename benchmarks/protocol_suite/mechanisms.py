@@ -133,10 +133,10 @@ def classify_push(failed: dict, held: dict, direction: str) -> str:
 def candidate_disagreements(a: dict, b: dict) -> list[Disagreement]:
     """Every outcome on which two engines' records of one candidate disagree, each with its mechanism."""
     where = (a["object"], a["candidate"])
-    if a["grasp_success"] != b["grasp_success"]:
-        failed, held = (b, a) if a["grasp_success"] else (a, b)
+    if a["lifted"] != b["lifted"]:
+        failed, held = (b, a) if a["lifted"] else (a, b)
         return [Disagreement(*where, None, failed["backend"], held["backend"], classify_grasp(failed, held))]
-    if not a["grasp_success"]:
+    if not a["lifted"]:
         return []
     found = []
     for direction in DIRECTION_NAMES:

@@ -77,11 +77,11 @@ def push_label(push: dict) -> str:
 
 def _held(record: dict, direction: str) -> bool:
     push = record.get("pushes", {}).get(direction)
-    return bool(record["grasp_success"] and push and push["held"])
+    return bool(record["lifted"] and push and push["held"])
 
 
 def _robust(record: dict) -> bool:
-    return bool(record["grasp_success"]) and all(_held(record, d) for d in DIRECTION_NAMES)
+    return bool(record["lifted"]) and all(_held(record, d) for d in DIRECTION_NAMES)
 
 
 def _count(reasons: list[str]) -> dict[str, int]:
@@ -90,14 +90,14 @@ def _count(reasons: list[str]) -> dict[str, int]:
 
 def object_summary(records: list[dict]) -> dict:
     """One engine's figures for one object."""
-    lifted = [r for r in records if r["grasp_success"]]
+    lifted = [r for r in records if r["lifted"]]
     walls = [r["wall_s"] for r in records if r["reason"] != "worker_died"]
     return {
         "candidates": len(records),
-        "grasp_success": rate([r["grasp_success"] for r in records]),
+        "grasp_success": rate([r["lifted"] for r in records]),
         "held_after_push": {d: rate([_held(r, d) for r in lifted]) for d in DIRECTION_NAMES},
         "robust": rate([_robust(r) for r in lifted]),
-        "failure_reasons": _count([r["reason"] for r in records if not r["grasp_success"]]),
+        "failure_reasons": _count([r["reason"] for r in records if not r["lifted"]]),
         "push_failure_reasons": _count([p["reason"] for r in lifted for p in r["pushes"].values() if not p["held"]]),
         "episode_seconds": sum(walls) / len(walls) if walls else None,
         "sim_steps": sum(r["sim_steps"] for r in records),
@@ -121,8 +121,8 @@ def paired_agreement(a: list[dict], b: list[dict], push_over: str = LIFTED_IN_BO
     if push_over not in (LIFTED_IN_BOTH, EVERY_CANDIDATE):
         raise ValueError(f"push_over must be {LIFTED_IN_BOTH!r} or {EVERY_CANDIDATE!r}, got {push_over!r}")
     pairs = paired_records(a, b)
-    pushed = [(x, y) for x, y in pairs if push_over == EVERY_CANDIDATE or (x["grasp_success"] and y["grasp_success"])]
-    grasp = agreement([x["grasp_success"] for x, _ in pairs], [y["grasp_success"] for _, y in pairs])
+    pushed = [(x, y) for x, y in pairs if push_over == EVERY_CANDIDATE or (x["lifted"] and y["lifted"])]
+    grasp = agreement([x["lifted"] for x, _ in pairs], [y["lifted"] for _, y in pairs])
     push = {**agreement(
         [_held(x, d) for x, _ in pushed for d in DIRECTION_NAMES],
         [_held(y, d) for _, y in pushed for d in DIRECTION_NAMES],
@@ -133,8 +133,8 @@ def paired_agreement(a: list[dict], b: list[dict], push_over: str = LIFTED_IN_BO
         subset = [(x, y) for x, y in pairs if x.get("finger_on_object") == on]
         split[label] = {
             "n": len(subset),
-            "grasp_agreement": agreement([x["grasp_success"] for x, _ in subset],
-                                         [y["grasp_success"] for _, y in subset])["agreement"],
+            "grasp_agreement": agreement([x["lifted"] for x, _ in subset],
+                                         [y["lifted"] for _, y in subset])["agreement"],
         }
     disagreements = paired_disagreements(pairs)
     by_outcome = {"grasp": count_mechanisms(d for d in disagreements if d.push is None),
@@ -396,7 +396,7 @@ def results_markdown(results: dict) -> str:
     summaries = _summaries(results)
     lines += _table(
         ["object", "backend", "grasp success", "s/episode"],
-        [[name, backend, _fmt_rate(s["grasp_success"]), fmt_num(s["episode_seconds"])]
+        [[name, backend, _fmt_rate(s["lifted"]), fmt_num(s["episode_seconds"])]
          for name, backend, s in summaries],
     )
     lines += ["", "Grasp success is over all candidates.", "", "## Held after a push", ""]

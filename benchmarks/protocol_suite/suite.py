@@ -10,8 +10,6 @@ from __future__ import annotations
 import signal
 import time
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -21,24 +19,19 @@ from backends import make_backend
 from backends.planning.candidates import Candidate, make_candidates
 from backends.protocol.grasp_and_push import EpisodeResult, Protocol, Timing, grasp_height
 from backends.world.scene import make_scene
-from benchmarks.plumbing.records import EpisodeLog, read_episodes
+from benchmarks.plumbing.records import EpisodeLog, EpisodeRecord, PushOutcome, read_episodes
 from benchmarks.plumbing.shipping import Shipped
+from benchmarks.plumbing.tasks import TaskRunner, WorkerDied
 from benchmarks.plumbing.trace import Track, pack
 from objects.model import ObjectModel, load_mesh_object, load_study_object
 from objects.support.errors import ObjectError
 from objects.support.executors import (
     LOCAL,
     ExecutorChoice,
-    open_executor,
-    raise_if_scheduler_lost,
-    shutdown,
     worker_killed,
     worker_name,
 )
 from objects.support.seeds import derived_seed
-
-# A task whose worker died this many times is recorded as failed instead of run again.
-MAX_TASK_ATTEMPTS = 3
 
 
 @dataclass(frozen=True)
@@ -176,15 +169,14 @@ def run_task(task: Task) -> TaskOutput:
     try:
         result = protocol.episode(task.candidate.grasp, with_image=task.trace, trace=task.trace)
         record.update(
-            grasp_success=result.success,
-            reason=result.reason,
-            pushes={p.direction: {"held": p.held, "reason": p.reason, "force_n": p.force_n} for p in result.pushes},
+            _outcome(task, result.success, result.reason,
+                     {p.direction: PushOutcome(p.held, p.reason, p.force_n) for p in result.pushes}),
             sim_steps=result.sim_steps,
             diagnostics=episode_diagnostics(result),
         )
     except Exception as exc:  # noqa: BLE001 - an engine failure is an outcome, not a crash
-        record.update(grasp_success=False, reason="sim_unstable", error=f"{type(exc).__name__}: {exc}",
-                      pushes={}, sim_steps=protocol.sim_steps, diagnostics=None)
+        record.update(_outcome(task, False, "sim_unstable", {}, error=f"{type(exc).__name__}: {exc}"),
+                      sim_steps=protocol.sim_steps, diagnostics=None)
     record["wall_s"] = time.perf_counter() - started
     record["worker"] = worker_name()
     if result is None or result.trace is None:
@@ -225,88 +217,66 @@ def execute(
     Only this process writes episodes.jsonl. `on_output`, if given, also receives every finished
     episode (with its trace, for tasks that asked for one), here, after its record is in the log.
 
-    A local pool whose worker dies is rebuilt and its unfinished tasks are submitted again, up to
-    MAX_TASK_ATTEMPTS times each; after that the episode is recorded with reason worker_died. On
-    dask the scheduler runs a dead worker's tasks again elsewhere (and gives up, KilledWorker,
-    after its own bound: recorded as worker_died). A task that raises is recorded as failed
+    The fault policy is every suite's (benchmarks.plumbing.tasks): a local pool whose worker dies
+    is rebuilt and its unfinished tasks are submitted again, up to MAX_TASK_ATTEMPTS times each;
+    after that the episode is recorded with reason worker_died. On dask the scheduler runs a dead
+    worker's tasks again elsewhere (and gives up, KilledWorker, after its own bound: recorded as
+    worker_died). A task that raises is recorded as failed
     (reason task_failed, with its error) once its retries are spent.
 
     Raises:
         SchedulerLost: If the dask scheduler goes away; every finished episode is in the log.
     """
     progress = Progress()
-    attempts = {t.key: 0 for t in tasks}
-    remaining = list(tasks)
     started = time.perf_counter()
-
-    def finish(log: EpisodeLog, task: Task, output: TaskOutput) -> None:
-        log.append(output.record)
-        if on_output is not None:
-            on_output(output)
-        remaining.remove(task)
-        progress.done += 1
-        if progress_bar is not None:
-            progress_bar.update(1)
-
     with EpisodeLog(run_dir) as log:
-        while remaining:
-            for task in remaining:
-                attempts[task.key] += 1
-            broken = False
-            with open_executor(executor, workers, _worker_init) as pool:
-                try:
-                    futures = {pool.submit(run_task, t): t for t in remaining}
-                    unfinished = set(futures)
-                    while unfinished:
-                        finished, unfinished = wait(unfinished, return_when=FIRST_COMPLETED)
-                        for future in finished:
-                            task = futures[future]
-                            try:
-                                output = future.result()
-                            except BrokenProcessPool:
-                                broken = True
-                                continue
-                            except Exception as exc:  # noqa: BLE001 - a failed task is recorded, not fatal
-                                raise_if_scheduler_lost(exc, executor, f"{len(remaining)} episodes unfinished, the "
-                                                        f"{progress.done} finished ones are in {log.path}", run_dir)
-                                output = TaskOutput(_failed_record(task, exc))
-                            finish(log, task, output)
-                except KeyboardInterrupt:
-                    shutdown(pool)
-                    raise
-                if broken:
-                    shutdown(pool)
-            if broken:
-                progress.failed_workers += 1
-                progress.retried += len(remaining)
-                for task in [t for t in remaining if attempts[t.key] >= MAX_TASK_ATTEMPTS]:
-                    finish(log, task, TaskOutput(_worker_died_record(task)))
+        def finish(task: Task, output: TaskOutput) -> None:
+            log.append(output.record)
+            if on_output is not None:
+                on_output(output)
+            progress.done += 1
+            if progress_bar is not None:
+                progress_bar.update(1)
+
+        def failed(task: Task, exc: BaseException) -> None:
+            finish(task, TaskOutput(_failed_record(task, exc)))
+
+        def kept() -> str:
+            unfinished = len(tasks) - progress.done
+            return f"{unfinished} episodes unfinished, the {progress.done} finished ones are in {log.path}"
+
+        runner = TaskRunner(executor, workers, initializer=_worker_init, resume_folder=run_dir, kept=kept)
+        with runner:
+            runner.run(run_task, tasks, on_result=finish, on_failure=failed)
+    progress.failed_workers, progress.retried = runner.broken_pools, runner.resubmitted
     progress.wall_s = time.perf_counter() - started
     return progress
 
 
 def _record_header(task: Task) -> dict:
-    candidate = task.candidate
+    """What the suite records beside an episode's EpisodeRecord: which engine, object and candidate."""
     return {
         "backend": task.backend,
         "robot": task.robot,
         "object": task.source.name,
-        "candidate": candidate.index,
-        "grasp": asdict(candidate.grasp),
-        "angle_bin": candidate.angle_bin,
-        "finger_on_object": candidate.finger_on_object,
+        "candidate": task.candidate.index,
+        "finger_on_object": task.candidate.finger_on_object,
     }
+
+
+def _outcome(task: Task, lifted: bool, reason: str, pushes: dict[str, PushOutcome], error: str = "") -> dict:
+    candidate = task.candidate
+    return EpisodeRecord(asdict(candidate.grasp), candidate.angle_bin, lifted, reason, pushes, error).to_json()
 
 
 def _worker_died_record(task: Task) -> dict:
-    return {
-        **_record_header(task), "grasp_success": False, "reason": "worker_died", "pushes": {},
-        "sim_steps": 0, "diagnostics": None, "wall_s": 0.0,
-    }
+    return {**_record_header(task), **_outcome(task, False, "worker_died", {}), "sim_steps": 0, "diagnostics": None,
+            "wall_s": 0.0}
 
 
 def _failed_record(task: Task, exc: BaseException) -> dict:
     """The record of a task that could not run: its workers kept dying, or it raised every time."""
-    if worker_killed(exc):
+    if worker_killed(exc) or isinstance(exc, WorkerDied):
         return _worker_died_record(task)
-    return {**_worker_died_record(task), "reason": "task_failed", "error": f"{type(exc).__name__}: {exc}"}
+    return {**_record_header(task), **_outcome(task, False, "task_failed", {}, error=f"{type(exc).__name__}: {exc}"),
+            "sim_steps": 0, "diagnostics": None, "wall_s": 0.0}

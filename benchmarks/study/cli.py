@@ -8,7 +8,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
@@ -17,6 +16,7 @@ from adversaries.human_logs.log_reader import resolve_logs_dir
 from backends import parse_backends
 from benchmarks.plumbing.cli import OneLineParser, UsageError, add_run_options, executor_choice, given_options, run_main
 from benchmarks.plumbing.presets import PRESET_NAMES
+from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
 from benchmarks.study.merge import plan_merge, write_merge
 from benchmarks.study.multi_object import run_multi_object
 from benchmarks.study.runner import OPTIONS_FILE, PUSH_MAGNITUDE_CHOICES, check_study_options, run_study
@@ -121,26 +121,22 @@ def _run_options(args: argparse.Namespace, out: Path, given: dict) -> dict:
     # What a run writes once its options are checked: the study its conditions/, multi-object its results.
     started = (out / "conditions").is_dir() or (out / "results.json").exists()
     if args.resume is None:
-        if path.exists() and started:
-            raise UsageError(f"{out} already holds a {args.suite} run; use --resume {out} or another --out")
+        refuse_a_started_run(out, path.exists() and started, f"a {args.suite} run")
         return options
     if not started:
         raise UsageError(f"--resume {out} is not a study or multi-object run folder (no runs recorded)")
     if not path.exists():
         return options
-    try:
-        stored = json.loads(path.read_text())
-        stored["backends"], stored["preset"], stored["seed"]  # noqa: B018 - shape check
-    except (OSError, ValueError, KeyError, TypeError):
-        raise UsageError(f"--resume {out}: its {OPTIONS_FILE} is not readable") from None
+    stored = read_run_options(path, ("backends", "preset", "seed"),
+                              f"--resume {out}: its {OPTIONS_FILE} is not readable")
     flags = {"suite": "--suite", "backends": "--backend", "preset": "--preset", "seed": "--seed",
              "push_magnitudes": "--push-magnitudes"}
     given = {("backends" if key == "backend" else key) for key in given}
-    conflicts = [f"{flag} {_shown(options.get(key))} (the run has {_shown(stored.get(key))})"
-                 for key, flag in flags.items() if key in given and options.get(key) != stored.get(key)]
-    if conflicts:
-        raise UsageError(f"--resume {out} keeps the run's own options, and these differ from them: "
-                         + "; ".join(conflicts) + ". Drop them, or start a new run with another --out")
+    differences = Differences()
+    for key, flag in flags.items():
+        if key in given and options.get(key) != stored.get(key):
+            differences.add(f"{flag} {_shown(options.get(key))} (the run has {_shown(stored.get(key))})")
+    differences.refuse(out)
     return stored
 
 

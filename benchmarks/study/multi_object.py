@@ -18,7 +18,6 @@ processes, each with its own engines; each finished condition is saved at once (
 
 from __future__ import annotations
 
-import concurrent.futures
 import dataclasses
 import json
 import tempfile
@@ -43,6 +42,7 @@ from benchmarks.plumbing.presets import train_settings
 from benchmarks.plumbing.records import EpisodeLog
 from benchmarks.plumbing.shipping import Shipped, pack, unpack
 from benchmarks.plumbing.stats import rate
+from benchmarks.plumbing.tasks import Call, TaskRunner, run_call
 from benchmarks.study.figures import figure_multi_object
 from benchmarks.study.runner import USERS, check_study_options, object_sessions
 from benchmarks.study.statistics import analyse_counts
@@ -51,9 +51,8 @@ from grasp_net.model import GRASP_CONFIG
 from grasp_net.train import make_optimizer
 from objects.catalog import OBJECT_NAMES
 from objects.model import load_study_object
-from objects.support.executors import LOCAL, ExecutorChoice, open_executor, raise_if_scheduler_lost, worker_name
+from objects.support.executors import LOCAL, ExecutorChoice, worker_name
 from objects.support.files import write_atomic, write_json
-from objects.support.processes import worker_pool
 from objects.support.seeds import derived_seed
 
 MULTI_CONDITIONS: tuple[str, ...] = ("self-trained", "learned", "random", "human-model") + tuple(
@@ -267,30 +266,25 @@ def run_multi_object(
         bar.set_postfix_str(f"{backend}/{condition}")
         say(f"{backend}/{condition}: before {entry['before']['rate']:.0%}, after {entry['after']['rate']:.0%}")
 
+    runner = TaskRunner(executor, workers, inline=True, resume_folder=out,
+                        kept=lambda: f"the finished conditions are in {path}")
     try:
-        if executor.is_dask and jobs:
-            logs = Shipped.of(resolve_logs_dir(None if human_logs is None else str(human_logs)))
-            starts = {b: Shipped.of(start.parent) for b, start in pinned.items()}
-            with open_executor(executor, workers) as pool:
-                futures = {pool.submit(_run_job_shipped, b, c, starts[b], pinned[b].name, *job[3:7], logs,
-                                       job[8].name, job[9]): (b, c) for (b, c), job in jobs.items()}
-                for future in concurrent.futures.as_completed(futures):
-                    backend, condition = futures[future]
-                    try:
-                        entry, files = future.result()
-                    except Exception as exc:
-                        raise_if_scheduler_lost(exc, executor, f"the finished conditions are in {path}", out)
-                        raise
+        with runner:
+            if executor.is_dask:
+                logs = Shipped.of(resolve_logs_dir(None if human_logs is None else str(human_logs)))
+                starts = {b: Shipped.of(start.parent) for b, start in pinned.items()}
+                calls = [Call((b, c), _run_job_shipped, (b, c, starts[b], pinned[b].name, *job[3:7], logs, job[8].name,
+                                                         job[9])) for (b, c), job in jobs.items()]
+
+                def landed(call: Call, shipped: tuple[dict, dict[str, bytes]]) -> None:
+                    entry, files = shipped
                     unpack(files, out / entry["run_dir"])
-                    finished(backend, condition, entry)
-        elif workers == 1:
-            for (backend, condition), job in jobs.items():
-                finished(backend, condition, _run_job(*job))
-        else:
-            with worker_pool(workers) as pool:
-                futures = {pool.submit(_run_job, *job): key for key, job in jobs.items()}
-                for future in concurrent.futures.as_completed(futures):
-                    finished(*futures[future], future.result())
+                    finished(*call.key, entry)
+
+                runner.run(run_call, calls, on_result=landed)
+            else:
+                calls = [Call(key, _run_job, job) for key, job in jobs.items()]
+                runner.run(run_call, calls, on_result=lambda call, entry: finished(*call.key, entry))
     finally:
         bar.close()
     results["statistics"] = {b: analyse_counts(_counts(results, b)) for b in backends}

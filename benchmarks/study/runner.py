@@ -19,7 +19,6 @@ Sizes (STUDY_PRESETS) were chosen from measured run times; see the presets' comm
 
 from __future__ import annotations
 
-import concurrent.futures
 import hashlib
 import json
 import shutil
@@ -49,15 +48,15 @@ from benchmarks.plumbing.presets import StudyPreset, study_preset, train_setting
 from benchmarks.plumbing.records import read_episodes
 from benchmarks.plumbing.shipping import Shipped, pack, unpack
 from benchmarks.plumbing.stats import mean_rate, rate
+from benchmarks.plumbing.tasks import Call, TaskRunner, run_call
 from benchmarks.protocol_suite.calibrate import CalibrationSettings, calibrate, calibration_markdown, magnitudes_of
 from benchmarks.study.figures import write_study_figures
 from benchmarks.study.grasp_choices import grasp_choices, grasp_choices_markdown
 from benchmarks.study.statistics import analyse_study, statistics_markdown
 from objects.catalog import OBJECT_NAMES, get_spec
 from objects.support.errors import HagbenchError
-from objects.support.executors import LOCAL, ExecutorChoice, open_executor, raise_if_scheduler_lost
+from objects.support.executors import LOCAL, ExecutorChoice
 from objects.support.files import cache_dir, write_atomic, write_json
-from objects.support.processes import worker_pool
 
 USERS = 5
 """Public sessions per object: the "User 1..5" rows."""
@@ -228,28 +227,46 @@ def _land_run(runs_dir: Path, entry: dict, files: dict[str, bytes], start: Pretr
     return _summarise_run(entry, runs_dir)
 
 
-def _run_on_dask(pending: list[Task], settings: StudyPreset, runs_dir: Path, human_logs: Path | None,
+def _run_pending(pending: list[Task], settings: StudyPreset, runs_dir: Path, human_logs: Path | None,
                  pretrained: dict[str, Pretrained], executor: ExecutorChoice, workers: int, done: dict,
                  failed: dict, bar) -> None:
-    """The pending runs on a dask cluster; each finished run is written here as it comes back."""
-    starts = {b: Shipped.of(p.path.parent) for b, p in pretrained.items()}
-    logs = Shipped.of(resolve_logs_dir(None if human_logs is None else str(human_logs)))
-    store = hashlib.sha256(str(runs_dir.resolve()).encode()).hexdigest()[:16]
-    with open_executor(executor, workers) as pool:
-        futures = {pool.submit(_run_shipped, task, settings, starts[task.backend], pretrained[task.backend].path.name,
-                               pretrained[task.backend].summary, logs, store): task for task in pending}
-        for future in concurrent.futures.as_completed(futures):
-            task = futures[future]
-            try:
-                key, entry, files = future.result()
-            except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the others go on
-                raise_if_scheduler_lost(exc, executor, f"the finished runs are in {runs_dir}", runs_dir.parent)
-                failed[task.key] = f"{type(exc).__name__}: {exc}"
-                bar.update()
-                continue
-            done[key] = _land_run(runs_dir, entry, files, pretrained[task.backend])
-            bar.set_postfix_str(key)
-            bar.update()
+    """The pending runs, here, on a local pool or on a dask cluster; each is recorded as it finishes.
+
+    A run that fails is recorded in `failed` and the others go on (benchmarks.plumbing.tasks'
+    fault policy). On dask a run ships its files back, and they are written here.
+    """
+    def progressed(key: str) -> None:
+        bar.set_postfix_str(key)
+        bar.update()
+
+    def fail(task: Task, exc: BaseException) -> None:
+        failed[task.key] = f"{type(exc).__name__}: {exc}"
+        bar.update()
+
+    runner = TaskRunner(executor, workers, inline=True, resume_folder=runs_dir.parent,
+                        kept=lambda: f"the finished runs are in {runs_dir}")
+    if executor.is_dask:
+        starts = {b: Shipped.of(p.path.parent) for b, p in pretrained.items()}
+        logs = Shipped.of(resolve_logs_dir(None if human_logs is None else str(human_logs)))
+        store = hashlib.sha256(str(runs_dir.resolve()).encode()).hexdigest()[:16]
+        calls = [Call(task, _run_shipped, (task, settings, starts[task.backend], pretrained[task.backend].path.name,
+                                           pretrained[task.backend].summary, logs, store)) for task in pending]
+
+        def landed(call: Call, shipped: tuple[str, dict, dict[str, bytes]]) -> None:
+            key, entry, files = shipped
+            done[key] = _land_run(runs_dir, entry, files, pretrained[call.key.backend])
+            progressed(key)
+    else:
+        calls = [Call(task, _run_task, (task, settings, runs_dir, human_logs, pretrained[task.backend]))
+                 for task in pending]
+
+        def landed(call: Call, outcome: tuple[str, dict]) -> None:
+            key, summary = outcome
+            done[key] = summary
+            progressed(key)
+
+    with runner:
+        runner.run(run_call, calls, on_result=landed, on_failure=lambda call, exc: fail(call.key, exc))
 
 
 def _pin_pretrained(out: Path, backends: tuple[str, ...], pretrain, pretrain_dir: Path | None, resume: bool,
@@ -397,23 +414,7 @@ def run_study(
                disable=not progress, dynamic_ncols=True)
     failed: dict[str, str] = {}
     try:
-        if executor.is_dask and pending:
-            _run_on_dask(pending, settings, runs_dir, human_logs, pretrained, executor, workers, done, failed, bar)
-        elif workers == 1:
-            for task in pending:
-                bar.set_postfix_str(task.key)
-                key, summary = _run_task(task, settings, runs_dir, human_logs, pretrained[task.backend])
-                done[key] = summary
-                bar.update()
-        else:
-            with worker_pool(workers) as pool:
-                futures = [pool.submit(_run_task, task, settings, runs_dir, human_logs, pretrained[task.backend])
-                           for task in pending]
-                for future in concurrent.futures.as_completed(futures):
-                    key, summary = future.result()
-                    done[key] = summary
-                    bar.set_postfix_str(key)
-                    bar.update()
+        _run_pending(pending, settings, runs_dir, human_logs, pretrained, executor, workers, done, failed, bar)
     finally:
         bar.close()
 

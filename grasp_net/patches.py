@@ -1,14 +1,15 @@
 """Grasp candidates: patch centres sampled near the object, the patches cropped around them, and
-the 18 angle bins of the grasp (Pinto & Gupta 2016).
+the 18 angle bins of the grasp (Pinto & Gupta 2016; defined once in backends.planning.angle_bins,
+shared with the planner's candidates, and re-exported here).
 
 Pixel convention: a centre is an integer pixel (row, col); its continuous image coordinates are
 (u, v) = (col + 0.5, row + 0.5), the centre of that pixel, in the convention of
 `backends.world.camera.TopDownCamera` (the optical axis crosses u = v = size_px / 2, a pixel corner).
 
-Angle convention: a grasp angle is the direction of the gripper's closing axis in the world frame,
-measured from +x towards +y, in [0, pi) because a parallel gripper is symmetric under a half turn.
-The image rows run along world -y, so in the picture that angle turns counter-clockwise from the
-column axis.
+Angle convention (backends.planning.angle_bins): a grasp angle is the direction of the gripper's
+closing axis in the world frame, measured from +x towards +y, in [0, pi) because a parallel gripper
+is symmetric under a half turn. The image rows run along world -y, so in the picture that angle
+turns counter-clockwise from the column axis.
 """
 
 from __future__ import annotations
@@ -21,16 +22,18 @@ import torch
 import torch.nn.functional as F
 from scipy import ndimage
 
+from backends.planning.angle_bins import (  # noqa: F401 - the action space, re-exported for grasp_net's users
+    ANGLE_BIN_WIDTH_RAD,
+    N_ANGLE_BINS,
+    AngleBinError,
+    angle_to_bin,
+    bin_to_angle,
+)
 from backends.world.camera import TopDownCamera
 from objects.support.errors import HagbenchError
 
 N_PATCHES = 128
 """N_g: candidate grasp points per decision (study)."""
-
-N_ANGLE_BINS = 18
-"""N_a: grasp angle bins over 180 degrees, 10 degrees each (study, after Pinto & Gupta 2016)."""
-
-ANGLE_BIN_WIDTH_RAD = math.pi / N_ANGLE_BINS
 
 PATCH_SIZE_PX = 64
 """Side of a cropped patch in image pixels: about 8.4 cm on the table with the default camera
@@ -47,10 +50,6 @@ centre just off the rim can still close on the object."""
 
 class GraspNetError(HagbenchError):
     """Base class of the errors raised by grasp_net."""
-
-
-class AngleBinError(GraspNetError, ValueError):
-    """An angle bin outside 0..17, or an angle that is not a finite number."""
 
 
 class PatchError(GraspNetError, ValueError):
@@ -71,46 +70,6 @@ class PatchSet:
 
     def __len__(self) -> int:
         return int(self.centres_rc.shape[0])
-
-
-def angle_to_bin(theta_rad: float) -> int:
-    """The angle bin of a grasp angle: bin k covers [10k, 10k + 10) degrees.
-
-    Args:
-        theta_rad: Grasp angle in radians; any finite value, taken modulo pi (the gripper is
-            symmetric under a half turn).
-
-    Returns:
-        The bin index in 0..17.
-
-    Raises:
-        AngleBinError: If `theta_rad` is NaN or infinite.
-    """
-    theta = float(theta_rad)
-    if not math.isfinite(theta):
-        raise AngleBinError(f"grasp angle must be a finite number of radians, got {theta_rad!r}")
-    wrapped = theta % math.pi
-    # Rounding can put an angle just below pi into bin 18; it belongs to the last bin.
-    return min(int(wrapped // ANGLE_BIN_WIDTH_RAD), N_ANGLE_BINS - 1)
-
-
-def bin_to_angle(angle_bin: int) -> float:
-    """The grasp angle executed for a bin: the bin's centre, 5 + 10k degrees.
-
-    Args:
-        angle_bin: Bin index, an integer in 0..17.
-
-    Returns:
-        The angle in radians, in [0, pi).
-
-    Raises:
-        AngleBinError: If `angle_bin` is not an integer in 0..17.
-    """
-    if isinstance(angle_bin, bool) or not isinstance(angle_bin, (int, np.integer)):
-        raise AngleBinError(f"angle bin must be an integer in 0..{N_ANGLE_BINS - 1}, got {angle_bin!r}")
-    if not 0 <= angle_bin < N_ANGLE_BINS:
-        raise AngleBinError(f"angle bin {angle_bin} is outside the valid range 0..{N_ANGLE_BINS - 1}")
-    return (int(angle_bin) + 0.5) * ANGLE_BIN_WIDTH_RAD
 
 
 def _check_image(image: np.ndarray) -> None:

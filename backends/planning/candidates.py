@@ -17,12 +17,12 @@ from shapely.geometry import MultiPoint, Point
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
 
+from backends.planning.angle_bins import N_ANGLE_BINS, angle_to_bin, bin_to_angle
 from backends.planning.planner import Grasp
 from backends.world.robot import RobotModel
 from backends.world.scene import Scene
 from backends.world.transforms import make_transform, quat_to_matrix
 
-ANGLE_BINS = 18
 POSITION_NOISE_M = 0.005
 
 
@@ -43,23 +43,18 @@ class Candidate:
     finger_on_object: bool
 
 
-def bin_angle(angle_bin: int) -> float:
-    """Centre of an angle bin, radians in [0, pi)."""
-    return (angle_bin + 0.5) * math.pi / ANGLE_BINS
-
-
 def make_candidates(scene: Scene, count: int, seed: int, grasp_z: float) -> list[Candidate]:
     """`count` candidates for the object in `scene`, reproducible from `seed`."""
     rng = np.random.default_rng(seed)
     mesh = _world_mesh(scene)
     silhouette = footprint(scene)
     points, _ = trimesh.sample.sample_surface(mesh, count, seed=int(rng.integers(2**31)))
-    bins = (np.arange(count) + rng.integers(ANGLE_BINS)) % ANGLE_BINS
+    bins = (np.arange(count) + rng.integers(N_ANGLE_BINS)) % N_ANGLE_BINS
     rng.shuffle(bins)
     candidates = []
     for i in range(count):
         x, y = points[i, :2] + rng.normal(0.0, POSITION_NOISE_M, size=2)
-        grasp = Grasp(float(x), float(y), bin_angle(int(bins[i])), grasp_z)
+        grasp = Grasp(float(x), float(y), bin_to_angle(int(bins[i])), grasp_z)
         candidates.append(Candidate(i, grasp, int(bins[i]), finger_lands_on_object(silhouette, scene.robot, grasp)))
     return candidates
 
@@ -68,8 +63,8 @@ def candidates_from_grasps(scene: Scene, grasps: list[Grasp]) -> list[Candidate]
     """Given grasps as candidates (a user's own, benchmarks.protocol_suite.grasps_file), in their order, each with
     its angle bin and its finger-landing class."""
     silhouette = footprint(scene)
-    return [Candidate(i, grasp, min(ANGLE_BINS - 1, int(grasp.theta // (math.pi / ANGLE_BINS))),
-                      finger_lands_on_object(silhouette, scene.robot, grasp)) for i, grasp in enumerate(grasps)]
+    return [Candidate(i, grasp, angle_to_bin(grasp.theta), finger_lands_on_object(silhouette, scene.robot, grasp))
+            for i, grasp in enumerate(grasps)]
 
 
 def _world_mesh(scene: Scene) -> trimesh.Trimesh:

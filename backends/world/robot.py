@@ -3,9 +3,10 @@
 `baxter_right_arm()` reads Baxter's URDF, keeps the right arm from its mount to the electric
 gripper, and merges every link hung on a fixed joint into its parent (summing masses and
 inertias), so both engines get exactly the same bodies: seven arm links, the wrist with hand
-and gripper base, and two fingers with their tips. Only collision geometry is kept; it is all
-primitives (boxes and cylinders) in this URDF. `floating_gripper()` hangs the same gripper and
-fingers on x, y, z and yaw joints. Each description writes itself out as a small URDF that both
+and gripper base, and two fingers with their tips. The engines get only the collision geometry;
+it is all primitives (boxes and cylinders) in this URDF. The visual meshes (file, pose, scale) are
+carried along to the same merged links, for recordings to show. `floating_gripper()` hangs the
+same gripper and fingers on x, y, z and yaw joints. Each description writes itself out as a small URDF that both
 engines load, and provides forward kinematics for the planner.
 """
 
@@ -61,14 +62,32 @@ class Collision:
 
 
 @dataclass(frozen=True)
+class Visual:
+    """A visual mesh of the URDF in its (merged) link's frame: how the robot looks, for
+    recordings; the engines see only the collision primitives.
+
+    Attributes:
+        mesh_path: The mesh file (COLLADA .DAE in Baxter's URDF), resolved from its package:// name.
+        transform: 4x4 pose of the mesh in the link frame.
+        scale: The URDF's per-axis scale of the mesh, or None where it gives none (as Baxter's do).
+    """
+
+    mesh_path: Path
+    transform: np.ndarray
+    scale: tuple[float, float, float] | None = None
+
+
+@dataclass(frozen=True)
 class Link:
-    """A rigid body: mass, centre of mass, diagonal inertia about it (link axes), and shapes."""
+    """A rigid body: mass, centre of mass, diagonal inertia about it (link axes), shapes, and the
+    visual meshes of every URDF link merged into it."""
 
     name: str
     mass: float
     com: np.ndarray
     inertia: np.ndarray
     collisions: tuple[Collision, ...] = ()
+    visuals: tuple[Visual, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -259,6 +278,17 @@ class _RawLink:
     com: np.ndarray = field(default_factory=lambda: np.zeros(3))
     inertia: np.ndarray = field(default_factory=lambda: np.zeros((3, 3)))
     collisions: list[Collision] = field(default_factory=list)
+    visuals: list[Visual] = field(default_factory=list)
+
+
+def _mesh_path(urdf: Path, filename: str) -> Path:
+    """A URDF mesh name as a file: `package://.../<package>/rest` is `rest` in the package's
+    folder (the URDF's folder's parent); any other name is taken relative to the URDF's folder."""
+    package_root = urdf.parents[1]
+    marker = f"{package_root.name}/"
+    if filename.startswith("package://") and marker in filename:
+        return package_root / filename.split(marker, 1)[1]
+    return urdf.parent / filename
 
 
 def _origin(element: ET.Element | None) -> np.ndarray:
@@ -298,6 +328,14 @@ def _read_urdf(path: Path) -> tuple[dict[str, _RawLink], list[tuple[Joint, ET.El
                 raw.collisions.append(
                     Collision("cylinder", (float(cylinder.get("radius")), float(cylinder.get("length"))), frame)
                 )
+        for visual in element.findall("visual"):
+            mesh = visual.find("geometry/mesh")
+            if mesh is not None:
+                scale = mesh.get("scale")
+                raw.visuals.append(Visual(
+                    _mesh_path(path, mesh.get("filename")), _origin(visual.find("origin")),
+                    None if scale is None else tuple(float(v) for v in scale.split()),
+                ))
         links[element.get("name")] = raw
     joints = []
     for element in root.findall("joint"):
@@ -341,6 +379,7 @@ def _merge_into(target: _RawLink, source: _RawLink, transform: np.ndarray) -> No
     target.collisions.extend(
         Collision(c.kind, c.size, transform @ c.transform) for c in source.collisions
     )
+    target.visuals.extend(replace(v, transform=transform @ v.transform) for v in source.visuals)
 
 
 def _finalise(name: str, raw: _RawLink) -> Link:
@@ -348,7 +387,7 @@ def _finalise(name: str, raw: _RawLink) -> Link:
     # axes (its off-diagonal terms here are tiny) and floored, the same for both engines.
     mass = max(raw.mass, 1e-3)
     inertia = np.clip(np.diag(raw.inertia), MIN_INERTIA, max(MIN_INERTIA, mass * MAX_RADIUS_M**2))
-    return Link(name, mass, raw.com.copy(), inertia, tuple(raw.collisions))
+    return Link(name, mass, raw.com.copy(), inertia, tuple(raw.collisions), tuple(raw.visuals))
 
 
 def _reduce_tree(
@@ -389,7 +428,7 @@ def _reduce_tree(
 
 def _copy_raw(raw: _RawLink, keep: set[str] | None, name: str) -> _RawLink:
     collisions = list(raw.collisions) if keep is None or name in keep else []
-    return _RawLink(raw.mass, raw.com.copy(), raw.inertia.copy(), collisions)
+    return _RawLink(raw.mass, raw.com.copy(), raw.inertia.copy(), collisions, list(raw.visuals))
 
 
 def _subtree(joints: list[Joint], root: str) -> list[Joint]:

@@ -22,7 +22,7 @@ from backends import ENGINE_PACKAGES, engine_settings, parse_backends, parse_set
 from backends.planning.candidates import Candidate, candidates_from_grasps
 from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import Timing, grasp_height
-from backends.world.robot import ROBOTS
+from backends.world.robot import check_robot
 from backends.world.scene import make_scene
 from benchmarks.plumbing.cli import (
     OneLineParser,
@@ -101,8 +101,7 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
     backends = parse_backends(args.backend)
     if args.suite not in SUITES:
         raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
-    if args.robot not in ROBOTS:
-        raise UsageError(f"unknown robot {args.robot!r}; choose from {', '.join(ROBOTS)}")
+    check_robot(args.robot)
     if args.grasps is not None and args.candidates is not None:
         raise UsageError("give either --grasps or --candidates: the file's rows are the candidates")
     candidates = protocol_preset(args.preset).candidates if args.candidates is None else args.candidates

@@ -7,6 +7,7 @@ import pytest
 from adversaries.factory import AdversaryError
 from adversaries.human_logs.sessions import HumanLogsError
 from backends import BackendError
+from backends.world.robot import UnknownRobotError, check_robot, get_robot
 from benchmarks.plumbing.cli import OneLineParser, run_main
 from benchmarks.plumbing.presets import PresetError, train_settings
 from grasp_net.checkpoint import CheckpointError
@@ -38,6 +39,16 @@ def test_a_bad_option_and_a_bad_preset_share_the_base(capsys):
     assert capsys.readouterr().err.startswith("prog: error: argument --n: invalid int value")
     with pytest.raises(HagbenchError, match="unknown preset 'huge'; choose from smoke, standard, paper"):
         train_settings("huge")
+
+
+def test_an_unknown_robot_is_refused_in_one_place_naming_the_valid_ones(capsys):
+    for call in (check_robot, get_robot):
+        with pytest.raises(UnknownRobotError) as raised:
+            call("ur5")
+        assert str(raised.value) == "unknown robot 'ur5'; choose from baxter, gripper"
+    assert issubclass(UnknownRobotError, ValueError)  # what get_robot raised before
+    assert run_main("prog", lambda argv: get_robot("ur5"), []) == 2
+    assert capsys.readouterr().err == "prog: error: unknown robot 'ur5'; choose from baxter, gripper\n"
 
 
 def test_the_body_s_exit_code_passes_through():

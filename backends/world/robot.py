@@ -575,13 +575,26 @@ def floating_gripper() -> RobotModel:
 ROBOTS = {"baxter": baxter_right_arm, "gripper": floating_gripper}
 
 
+class UnknownRobotError(HagbenchError, ValueError):
+    """A robot name that is not one of ROBOTS; the message names the valid ones."""
+
+
+def check_robot(name: str) -> str:
+    """`name` if it is a robot's command-line name, checked without building the robot, so that
+    a command can refuse it before it writes anything.
+
+    Raises:
+        UnknownRobotError: If the name is unknown, naming the valid ones.
+    """
+    if name not in ROBOTS:
+        raise UnknownRobotError(f"unknown robot {name!r}; choose from {', '.join(ROBOTS)}")
+    return name
+
+
 def get_robot(name: str) -> RobotModel:
     """Look up a robot by its command-line name.
 
     Raises:
-        ValueError: If the name is unknown, naming the valid ones.
+        UnknownRobotError: If the name is unknown, naming the valid ones.
     """
-    try:
-        return ROBOTS[name]()
-    except KeyError:
-        raise ValueError(f"unknown robot {name!r}; choose from {', '.join(ROBOTS)}") from None
+    return ROBOTS[check_robot(name)]()

@@ -6,12 +6,15 @@ MuJoCo specifics handled here, and only here:
   its torsional friction (the scene's: condim 4; no rolling friction, as in PyBullet);
 - the arm's servo law (the scene's: velocity (q_target - q) / T, torque-limited) is PyBullet's
   rigid velocity motor; MuJoCo has no such constraint, so each arm joint gets a position actuator
-  with damping kv = SERVO_RIGIDITY times the joint's inertia per step, handled implicitly, and
+  with damping kv = servo_rigidity times the joint's inertia per step, handled implicitly, and
   kp = kv / T (kp e - kv qdot = kv (e / T - qdot)); the robot's weight is compensated through the
   arm's actuators (actuatorgravcomp), so that it counts against their effort limit, as the weight
   does against PyBullet's motors;
 - the finger pair is coupled by a joint equality (right = -left), as the URDF's mimic joint;
 - the headlight is off and one directional light matches the PyBullet renderer's lighting.
+
+Every number MuJoCo's physics takes here is a `MujocoSettings` field or a fact of the scene
+(docs/engine-settings.md lists them); the MJCF text holds no physics literal of its own.
 """
 
 from __future__ import annotations
@@ -33,26 +36,19 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import mujoco  # noqa: E402 - MUJOCO_GL must be set before the import
 
-# The arm servo's damping kv, in units of each arm joint's inertia per step (kv = R M / dt). The
-# rule is one of stability, not of agreement: R = 1, the largest round value under 2. The
-# implicit integrator then closes half of the joint's velocity error each step, and a step in
-# which the actuator saturates (MuJoCo then integrates it explicitly) stays stable, which needs
-# kv dt / M < 2: with R = 100 the saturated arm chattered between its effort limits.
-SERVO_RIGIDITY = 1.0
-FINGER_KP = 5000.0
-# The finger coupling and the finger limits as rigid as MuJoCo's soft constraints allow: the
-# shortest time constant MuJoCo takes at the default 2 ms step (2 steps) and an impedance near
-# 1, so that they match PyBullet's gear constraint and hard limits (measured in the README).
-HARD_SOLREF = "0.004 1"
-HARD_SOLIMP = "0.99 0.999 0.0001"
-# Robot geoms collide with the table and the object but not with each other.
+# Robot geoms collide with the table and the object but not with each other (contype and
+# conaffinity bits: which geoms meet, not how they push).
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
 WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+# What the MJCF writes for the arm actuators' gains, which MujocoBackend._set_servo_gains then
+# replaces with kp and kv from the joints' inertias: a placeholder, never simulated with.
+_UNSET_GAIN = 1
 
 
 @dataclass(frozen=True)
 class MujocoSettings:
-    """MuJoCo's solver settings; the defaults are converged for this protocol (PROBE.md).
+    """MuJoCo's settings: its solver's, converged for this protocol (PROBE.md), and the contact,
+    finger and arm-servo values the module docstring's rules give.
 
     Attributes:
         timestep_s: Physics step.
@@ -62,6 +58,50 @@ class MujocoSettings:
         iterations: Maximum main-solver iterations per step.
         tolerance: Solver tolerance for early termination.
         noslip_iterations: Extra no-slip iterations (0: off; the probe found them unneeded).
+        contact_timeconst_s: Time constant of every contact (the geoms' default solref): 4 ms,
+            the shortest MuJoCo takes at the default 2 ms step (2 steps), so that contacts are
+            as hard as its soft constraints allow.
+        contact_dampratio: Damping ratio of every contact (the geoms' default solref): 1,
+            critical, so that a contact does not bounce.
+        hard_timeconst_s: Time constant of the finger coupling and the finger limits (their
+            solref): the shortest MuJoCo takes at the default 2 ms step (2 steps), so that they
+            are as rigid as its soft constraints allow and match PyBullet's gear constraint and
+            hard limits (measured in the README).
+        hard_dampratio: Damping ratio of the finger coupling and limits (their solref): 1,
+            critical.
+        hard_impedance_min: Impedance of the finger coupling and limits at no violation
+            (solimp's dmin): near 1, so that they take nearly their whole force at once.
+        hard_impedance_max: Impedance of the finger coupling and limits once violated by the
+            width (solimp's dmax): nearer 1 still.
+        hard_impedance_width_m: Violation over which the finger coupling's and limits'
+            impedance goes from dmin to dmax (solimp's width): 0.1 mm.
+        sliding_friction_robot: Sliding friction of the robot's and the table's geoms, MuJoCo's
+            default: the object's geoms have the higher priority, so every object contact has
+            the object's friction, and this one acts only where the robot touches the table.
+        torsional_friction_robot_m: Torsional friction of the robot's and the table's geoms,
+            MuJoCo's default, unused: their contacts with each other have condim 3, and object
+            contacts take the object's.
+        rolling_friction_robot_m: Rolling friction of the robot's and the table's geoms, MuJoCo's
+            default, unused likewise.
+        object_condim: Contact dimensionality of the object's geoms: 4, sliding and torsional
+            friction (the scene's torsional_friction_m) and no rolling friction, as in PyBullet.
+        servo_rigidity: The arm servo's damping kv, in units of each arm joint's inertia per
+            step (kv = R M / dt): 1, the largest round value under 2, a rule of stability, not
+            of agreement. The implicit integrator then closes half of the joint's velocity
+            error each step, and a step in which the actuator saturates (MuJoCo then integrates
+            it explicitly) stays stable, which needs kv dt / M < 2: with R = 100 the saturated
+            arm chattered between its effort limits.
+        robot_gravcomp: Gravity compensation of every robot body (gravcomp): 1, its whole
+            weight, which the arm joints' actuators carry (actuatorgravcomp), so that it counts
+            against their effort limit as the weight does against PyBullet's motors (the finger
+            joints, which have no such flag, take their share as a passive force).
+        finger_kp_n_per_m: Position gain of the finger actuator, stiff: commanded past the
+            closed limit, the fingers squeeze with the actuator's force limit (the scene's
+            gripper_force_n), not with this gain.
+        finger_target_min_m: Smallest finger position target the actuator takes (ctrlrange):
+            below the protocol's closing target, so that it clamps none of its commands.
+        finger_target_max_m: Largest finger position target the actuator takes (ctrlrange):
+            above the fingers' open limit, so that it clamps none of the protocol's commands.
     """
 
     timestep_s: float = timestep(0.002)
@@ -71,6 +111,22 @@ class MujocoSettings:
     iterations: int = setting(100, Limits(1, 100_000))
     tolerance: float = setting(1e-8, Limits(0.0))
     noslip_iterations: int = setting(0, Limits(0, 100_000))
+    contact_timeconst_s: float = setting(0.004, Limits(0.0, low_open=True))
+    contact_dampratio: float = setting(1.0, Limits(0.0, low_open=True))
+    hard_timeconst_s: float = setting(0.004, Limits(0.0, low_open=True))
+    hard_dampratio: float = setting(1.0, Limits(0.0, low_open=True))
+    hard_impedance_min: float = setting(0.99, Limits(0.0, 1.0, low_open=True, high_open=True))
+    hard_impedance_max: float = setting(0.999, Limits(0.0, 1.0, low_open=True, high_open=True))
+    hard_impedance_width_m: float = setting(0.0001, Limits(0.0, low_open=True))
+    sliding_friction_robot: float = setting(1.0, Limits(0.0))
+    torsional_friction_robot_m: float = setting(0.005, Limits(0.0))
+    rolling_friction_robot_m: float = setting(0.0001, Limits(0.0))
+    object_condim: int = setting(4, Limits(choices=(1, 3, 4, 6)))
+    servo_rigidity: float = setting(1.0, Limits(0.0, low_open=True))
+    robot_gravcomp: float = setting(1.0, Limits(0.0))
+    finger_kp_n_per_m: float = setting(5000.0, Limits(0.0, low_open=True))
+    finger_target_min_m: float = setting(-0.01)
+    finger_target_max_m: float = setting(0.03)
 
 
 def describe_settings(settings: MujocoSettings = MujocoSettings()) -> dict:
@@ -104,13 +160,19 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
     links = {link.name: link for link in robot.links}
     finger_links = set(robot.finger_links)
     fingers = {robot.left_finger, robot.right_finger}
-    robot_geom = f'contype="{ROBOT_CONTYPE}" conaffinity="{ROBOT_CONAFFINITY}" friction="1 0.005 0.0001"'
+    # The robot's and the table's friction, and the finger coupling's and limits' softness.
+    robot_friction = _vec((settings.sliding_friction_robot, settings.torsional_friction_robot_m,
+                           settings.rolling_friction_robot_m))
+    hard_solref = _vec((settings.hard_timeconst_s, settings.hard_dampratio))
+    hard_solimp = _vec((settings.hard_impedance_min, settings.hard_impedance_max, settings.hard_impedance_width_m))
+    robot_geom = f'contype="{ROBOT_CONTYPE}" conaffinity="{ROBOT_CONAFFINITY}" friction="{robot_friction}"'
 
     def body(name: str, pos: np.ndarray, rotation: np.ndarray, joint_xml: str) -> str:
         link = links[name]
         rgba = FINGER_RGBA if name in finger_links else ROBOT_RGBA
         parts = [
-            f'<body name="{name}" pos="{_vec(pos)}" quat="{_quat(rotation)}" gravcomp="1">',
+            f'<body name="{name}" pos="{_vec(pos)}" quat="{_quat(rotation)}" '
+            f'gravcomp="{settings.robot_gravcomp:.9g}">',
             joint_xml,
             f'<inertial pos="{_vec(link.com)}" mass="{link.mass:.9g}" diaginertia="{_vec(link.inertia)}"/>',
         ]
@@ -118,7 +180,7 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
         for joint in children.get(name, []):
             kind = "slide" if joint.kind == "prismatic" else "hinge"
             # The fingers' limits are as hard as MuJoCo's constraints get (PyBullet's are hard).
-            hard = f' solreflimit="{HARD_SOLREF}" solimplimit="{HARD_SOLIMP}"' if joint.name in fingers else ""
+            hard = f' solreflimit="{hard_solref}" solimplimit="{hard_solimp}"' if joint.name in fingers else ""
             # The arm's actuators carry the arm's weight within their effort limit, as PyBullet's motors do.
             if joint.name in robot.arm_joints:
                 hard += f' actuatorgravcomp="true" actuatorfrcrange="{-joint.effort:.9g} {joint.effort:.9g}"'
@@ -141,7 +203,8 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
         )
         object_geoms.append(
             f'<geom type="mesh" mesh="part{i}" rgba="{_vec(obj.rgba)}" priority="1" '
-            f'condim="4" friction="{obj.friction:.9g} {scene.torsional_friction_m:.9g} 0" '
+            f'condim="{settings.object_condim}" '
+            f'friction="{obj.friction:.9g} {scene.torsional_friction_m:.9g} {scene.rolling_friction_m:.9g}" '
             f'contype="{WORLD_CONTYPE}" '
             f'conaffinity="{WORLD_CONAFFINITY}" density="0"/>'
         )
@@ -151,13 +214,14 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
         effort = robot.joint(name).effort
         # The gains are set once the joint inertias are known (MujocoBackend._set_servo_gains).
         actuators.append(
-            f'<position name="{name}" joint="{name}" kp="1" kv="1" '
+            f'<position name="{name}" joint="{name}" kp="{_UNSET_GAIN}" kv="{_UNSET_GAIN}" '
             f'forcelimited="true" forcerange="{-effort:.9g} {effort:.9g}"/>'
         )
     force = scene.gripper_force_n
     actuators.append(
-        f'<position name="fingers" joint="{robot.left_finger}" kp="{FINGER_KP}" '
-        f'forcelimited="true" forcerange="{-force:.9g} {force:.9g}" ctrlrange="-0.01 0.03" ctrllimited="true"/>'
+        f'<position name="fingers" joint="{robot.left_finger}" kp="{settings.finger_kp_n_per_m}" '
+        f'forcelimited="true" forcerange="{-force:.9g} {force:.9g}" '
+        f'ctrlrange="{_vec((settings.finger_target_min_m, settings.finger_target_max_m))}" ctrllimited="true"/>'
     )
 
     cam, light, table = scene.camera, scene.lighting, scene.table
@@ -174,7 +238,7 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
     <global offwidth="{cam.size_px}" offheight="{cam.size_px}"/>
   </visual>
   <default>
-    <geom solref="0.004 1"/>
+    <geom solref="{_vec((settings.contact_timeconst_s, settings.contact_dampratio))}"/>
   </default>
   <asset>
     {"".join(assets)}
@@ -186,7 +250,7 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
     <camera name="top" pos="{_vec(cam.eye)}" xyaxes="1 0 0 0 1 0" fovy="{cam.fovy_deg:.9g}"/>
     <geom name="table" type="box" size="{_vec(table.half_extents)}" pos="0 0 {-table.half_extents[2]:.9g}"
           rgba="{_vec(table.rgba)}" contype="{WORLD_CONTYPE}" conaffinity="{WORLD_CONAFFINITY}"
-          friction="1 0.005 0.0001"/>
+          friction="{robot_friction}"/>
     <body name="object" pos="{_vec(scene.object_position)}" quat="{_vec(scene.object_quaternion)}">
       <freejoint name="object"/>
       <inertial pos="0 0 0" mass="{obj.mass_kg:.9g}" diaginertia="{_vec(obj.inertia_diag)}"/>
@@ -196,7 +260,7 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
   </worldbody>
   <equality>
     <joint joint1="{robot.right_finger}" joint2="{robot.left_finger}" polycoef="0 -1 0 0 0"
-           solref="{HARD_SOLREF}" solimp="{HARD_SOLIMP}"/>
+           solref="{hard_solref}" solimp="{hard_solimp}"/>
   </equality>
   <actuator>
     {"".join(actuators)}
@@ -249,7 +313,7 @@ class MujocoBackend(Backend):
         mujoco.mj_forward(model, data)
         inertia = np.zeros((model.nv, model.nv))
         mujoco.mj_fullM(model, data, inertia)
-        kv = SERVO_RIGIDITY * np.diag(inertia)[self._arm_dof] / model.opt.timestep
+        kv = self.settings.servo_rigidity * np.diag(inertia)[self._arm_dof] / model.opt.timestep
         kp = kv / self.scene.arm_servo_time_constant_s
         actuators = np.arange(self._n_arm)
         model.actuator_gainprm[actuators, 0] = kp

@@ -21,7 +21,7 @@ PhysX specifics handled here, and only here:
   collide with the table and the object, which collide with everything, as MuJoCo's contype and
   conaffinity;
 - the arm's servo law (the scene's: velocity (q_target - q) / T, torque-limited) is each joint's
-  PhysX drive, an implicit spring-damper: damping kd = SERVO_RIGIDITY times the joint's inertia
+  PhysX drive, an implicit spring-damper: damping kd = servo_rigidity times the joint's inertia
   per step, plus the URDF's joint damping, and stiffness kd / T, so that kp e - kd qdot =
   kd (e / T - qdot); the drive's force limit is the joint's effort, and it carries the arm's
   weight, as PyBullet's motors do;
@@ -36,6 +36,9 @@ PhysX specifics handled here, and only here:
   contact caches and warm starts outside it, so every reset and restore builds the world again
   and unpacks the state into it (see `_rebuilt`), and an episode's outcome depends only on its
   inputs; the commands are set again after a restore, as the interface asks.
+
+Every number PhysX's physics takes here is a `PhysxSettings` field or a fact of the scene
+(docs/engine-settings.md lists them).
 """
 
 from __future__ import annotations
@@ -65,17 +68,10 @@ def _import_sapien():
 sapien = _import_sapien()
 physx = sapien.physx
 
-# The arm drive's damping kd, in units of each arm joint's inertia per step (kd = R M / dt), the
-# rule MuJoCo's arm servo follows (backends/engines/mujoco_engine.py): R = 1.
-SERVO_RIGIDITY = 1.0
-FINGER_STIFFNESS = 5000.0
-# The finger coupling: a stiff tendon, its error at the grip force 12 N / 1e5 N/m = 0.1 mm.
-COUPLING_STIFFNESS = 1e5
-COUPLING_DAMPING = 100.0
-# SAPIEN's collision groups: [collides-as, collides-with, ignore-if-shared, scene].
+# SAPIEN's collision groups: [collides-as, collides-with, ignore-if-shared, scene] (which shapes
+# meet, not how they push).
 ROBOT_GROUPS = [2, 1, 1, 0]
 WORLD_GROUPS = [1, 3, 0, 0]
-MAX_SPEED = 1e4
 
 
 @dataclass(frozen=True)
@@ -99,6 +95,44 @@ class PhysxSettings:
         contact_offset_m: Distance at which PhysX starts generating contacts for a shape.
         rest_offset_m: Distance at which shapes come to rest (0: touching surfaces, as in the
             other engines).
+        enable_pcm: PhysX's persistent contact manifolds (SAPIEN's default).
+        enable_ccd: Continuous collision detection: off (SAPIEN's default), as in the other
+            engines; nothing in the protocol moves fast enough to tunnel at the step.
+        enable_friction_every_iteration: Friction solved in every solver iteration, not only in
+            the last ones (SAPIEN's default).
+        bounce_threshold_m_s: Relative normal speed below which contacts do not bounce: PhysX's
+            default (restitution is 0, so nothing bounces anyway).
+        restitution: Restitution of every material: 0, contacts do not bounce, as PyBullet's
+            default and MuJoCo's critically damped contacts.
+        torsional_patch_radius_m: PhysX's penetration-dependent torsional patch radius of the
+            object's shapes: 0, so that their torsional friction is the scene's coefficient alone
+            (through the minimum patch radius torsional_friction_m / mu).
+        linear_damping: Object linear damping (SAPIEN's default is 0; the other engines have none).
+        angular_damping: Object angular damping (SAPIEN's default is 0.05; the other engines have
+            none).
+        max_linear_velocity_m_s: Largest linear speed PhysX lets the object reach: far above any
+            the protocol sees (it calls a run diverged past 20 m/s), so that it caps nothing, as
+            the other engines cap nothing.
+        max_angular_velocity_rad_s: Largest angular speed PhysX lets the object reach: raised
+            from PhysX's default, 100 rad/s, which could cap a spinning object; the other engines
+            cap none.
+        max_depenetration_velocity_m_s: Largest speed at which PhysX pushes the object out of a
+            penetration: in effect uncapped, as in the other engines.
+        sleep_threshold: Kinetic energy per unit mass, (m/s)^2, below which a body may sleep: 0,
+            nothing sleeps, since a sleeping body would wake on a force in a way that depends on
+            its history.
+        joint_friction: Friction of the robot's joints: 0, as the URDF has none (its joints have
+            damping only) and the other engines' joints have none.
+        servo_rigidity: The arm drive's damping kd, in units of each arm joint's inertia per step
+            (kd = R M / dt): 1, the rule MuJoCo's arm servo follows (its servo_rigidity).
+        finger_stiffness_n_per_m: Stiffness of the driven finger's drive, stiff as MuJoCo's
+            finger_kp_n_per_m: commanded past the closed limit, the fingers squeeze with the
+            drive's force limit (the scene's gripper_force_n), not with this stiffness.
+        coupling_stiffness_n_per_m: Stiffness of the fixed tendon that couples the fingers
+            (left + right = 0): its error at the 12 N grip force is 12 N / 1e5 N/m, about 0.1 mm.
+        coupling_damping_n_s_per_m: Damping of the finger tendon: of the order of its critical
+            damping for the 0.03 kg fingers (sqrt(2 k m) = 77 to 2 sqrt(k m) = 110 N s/m), so
+            that the stiff tendon does not ring.
     """
 
     timestep_s: float = timestep(0.002)
@@ -107,6 +141,23 @@ class PhysxSettings:
     velocity_iterations: int = setting(4, Limits(0, 255))
     contact_offset_m: float = setting(0.002, Limits(0.0, low_open=True))
     rest_offset_m: float = setting(0.0, Limits(0.0))
+    enable_pcm: bool = True
+    enable_ccd: bool = False
+    enable_friction_every_iteration: bool = True
+    bounce_threshold_m_s: float = setting(2.0, Limits(0.0))
+    restitution: float = setting(0.0, Limits(0.0, 1.0))
+    torsional_patch_radius_m: float = setting(0.0, Limits(0.0))
+    linear_damping: float = setting(0.0, Limits(0.0))
+    angular_damping: float = setting(0.0, Limits(0.0))
+    max_linear_velocity_m_s: float = setting(1e4, Limits(0.0, low_open=True))
+    max_angular_velocity_rad_s: float = setting(1e4, Limits(0.0, low_open=True))
+    max_depenetration_velocity_m_s: float = setting(1e4, Limits(0.0, low_open=True))
+    sleep_threshold: float = setting(0.0, Limits(0.0))
+    joint_friction: float = setting(0.0, Limits(0.0))
+    servo_rigidity: float = setting(1.0, Limits(0.0, low_open=True))
+    finger_stiffness_n_per_m: float = setting(5000.0, Limits(0.0, low_open=True))
+    coupling_stiffness_n_per_m: float = setting(1e5, Limits(0.0, low_open=True))
+    coupling_damping_n_s_per_m: float = setting(100.0, Limits(0.0))
 
 
 def describe_settings(settings: PhysxSettings = PhysxSettings()) -> dict:
@@ -155,18 +206,22 @@ class PhysxBackend(Backend):
 
     def _build(self) -> None:
         scene, settings = self.scene, self.settings
-        physx.set_scene_config(gravity=np.array(GRAVITY, dtype=np.float32), bounce_threshold=2.0, enable_pcm=True,
-                               enable_tgs=settings.solver == "TGS", enable_ccd=False,
-                               enable_enhanced_determinism=True, enable_friction_every_iteration=True,
+        # Enhanced determinism on one thread (cpu_workers 0): an episode's outcome depends only on its inputs.
+        physx.set_scene_config(gravity=np.array(GRAVITY, dtype=np.float32),
+                               bounce_threshold=settings.bounce_threshold_m_s, enable_pcm=settings.enable_pcm,
+                               enable_tgs=settings.solver == "TGS", enable_ccd=settings.enable_ccd,
+                               enable_enhanced_determinism=True,
+                               enable_friction_every_iteration=settings.enable_friction_every_iteration,
                                cpu_workers=0)
         physx.set_shape_config(contact_offset=settings.contact_offset_m, rest_offset=settings.rest_offset_m)
         physx.set_body_config(solver_position_iterations=settings.position_iterations,
-                              solver_velocity_iterations=settings.velocity_iterations, sleep_threshold=0.0)
+                              solver_velocity_iterations=settings.velocity_iterations,
+                              sleep_threshold=settings.sleep_threshold)
         self.system = physx.PhysxCpuSystem()
         self.system.timestep = settings.timestep_s
         self.world = sapien.Scene([self.system])
         obj = scene.obj
-        material = physx.PhysxMaterial(obj.friction, obj.friction, 0.0)
+        material = physx.PhysxMaterial(obj.friction, obj.friction, settings.restitution)
 
         table = physx.PhysxRigidStaticComponent()
         box = physx.PhysxCollisionShapeBox(half_size=np.array(scene.table.half_extents), material=material)
@@ -181,16 +236,16 @@ class PhysxBackend(Backend):
                 vertices=np.asarray(part.vertices, dtype=np.float32), scale=np.ones(3), material=material)
             shape.set_collision_groups(WORLD_GROUPS)
             shape.set_min_patch_radius(patch_radius)
-            shape.set_patch_radius(0.0)
+            shape.set_patch_radius(settings.torsional_patch_radius_m)
             body.attach(shape)
         body.mass = obj.mass_kg
         body.cmass_local_pose = sapien.Pose()
         body.inertia = np.array(obj.inertia_diag, dtype=np.float32)
-        body.linear_damping = 0.0
-        body.angular_damping = 0.0
-        body.max_linear_velocity = MAX_SPEED
-        body.max_angular_velocity = MAX_SPEED
-        body.max_depenetration_velocity = MAX_SPEED
+        body.linear_damping = settings.linear_damping
+        body.angular_damping = settings.angular_damping
+        body.max_linear_velocity = settings.max_linear_velocity_m_s
+        body.max_angular_velocity = settings.max_angular_velocity_rad_s
+        body.max_depenetration_velocity = settings.max_depenetration_velocity_m_s
         self._object = body
         self._add(body, make_transform(quat_to_matrix(scene.object_quaternion), scene.object_position), "object")
         self._build_robot(material)
@@ -239,7 +294,7 @@ class PhysxBackend(Backend):
                 component.joint.pose_in_parent = _pose(joint.origin @ frame)
                 component.joint.pose_in_child = _pose(frame)
                 component.joint.limit = np.array([[joint.lower, joint.upper]], dtype=np.float32)
-                component.joint.friction = 0.0
+                component.joint.friction = self.settings.joint_friction
             components[link.name] = component
             entity = sapien.Entity()
             entity.name = link.name
@@ -252,7 +307,7 @@ class PhysxBackend(Backend):
         self.articulation = components[robot.root].articulation
         self.articulation.set_solver_position_iterations(self.settings.position_iterations)
         self.articulation.set_solver_velocity_iterations(self.settings.velocity_iterations)
-        self.articulation.set_sleep_threshold(0.0)
+        self.articulation.set_sleep_threshold(self.settings.sleep_threshold)
         joints = {joint.name: joint for joint in self.articulation.get_active_joints()}
         order = [joint.name for joint in self.articulation.get_active_joints()]
         self._index = {name: i for i, name in enumerate(order)}
@@ -267,14 +322,17 @@ class PhysxBackend(Backend):
             joint = robot.joint(name)
             joints[name].set_drive_properties(kp, kd + joint.damping, joint.effort, "force")
         finger = robot.joint(robot.left_finger)
-        self._finger_joint.set_drive_properties(FINGER_STIFFNESS, finger.damping, self.scene.gripper_force_n, "force")
+        self._finger_joint.set_drive_properties(self.settings.finger_stiffness_n_per_m, finger.damping,
+                                                self.scene.gripper_force_n, "force")
+        # The mimic finger has no drive (no stiffness, no force), only its joint damping.
         other = joints[robot.right_finger]
         other.set_drive_properties(0.0, robot.joint(robot.right_finger).damping, 0.0, "force")
         left_link, right_link = components[robot.finger_links[0]], components[robot.finger_links[1]]
         common = left_link.parent
+        # Coefficients 1 and 1, rest length 0: left + right = 0, the URDF's mimic joint (kinematics, not a setting).
         self.articulation.create_fixed_tendon([common, left_link, right_link], [0.0, 1.0, 1.0], [0.0, 1.0, 1.0],
-                                              rest_length=0.0, stiffness=COUPLING_STIFFNESS,
-                                              damping=COUPLING_DAMPING)
+                                              rest_length=0.0, stiffness=self.settings.coupling_stiffness_n_per_m,
+                                              damping=self.settings.coupling_damping_n_s_per_m)
         self._left_link, self._right_link = left_link, right_link
 
     def _servo_gains_at_seed(self) -> dict[str, tuple[float, float]]:
@@ -287,7 +345,7 @@ class PhysxBackend(Backend):
         inertia = np.asarray(self.articulation.create_pinocchio_model().compute_generalized_mass_matrix(qpos))
         gains = {}
         for name, index in zip(self.scene.robot.arm_joints, self._arm, strict=True):
-            kd = SERVO_RIGIDITY * inertia[index, index] / self.timestep_s
+            kd = self.settings.servo_rigidity * inertia[index, index] / self.timestep_s
             gains[name] = (kd / self.scene.arm_servo_time_constant_s, kd)
         return gains
 

@@ -30,6 +30,9 @@ PyBullet specifics handled here, and only here:
 - torsional friction (the scene's, as in MuJoCo) is the object's spinning friction: PyBullet
   combines it as spin_object * friction_robot + friction_object * spin_robot, and the robot's
   friction is 1 and its spinning friction 0.
+
+Every number PyBullet's physics takes here is a `PybulletSettings` field or a fact of the scene
+(docs/engine-settings.md lists them).
 """
 
 from __future__ import annotations
@@ -69,7 +72,6 @@ def _import_pybullet():
 
 pybullet = _import_pybullet()
 
-COUPLING_FORCE_N = 1000.0
 # Bullet's broadphase filter groups (btBroadphaseProxy): what PyBullet gives a body by default,
 # a dynamic one colliding with all and a fixed one with all but the other fixed ones.
 _DYNAMIC_FILTER = (1, -1)
@@ -93,10 +95,25 @@ class PybulletSettings:
         solver_iterations: Constraint-solver iterations (PyBullet's default is 50).
         lateral_friction_robot: Friction of robot and table, multiplied with the object's.
         linear_damping: Object linear damping (PyBullet's default is 0.04; MuJoCo has none).
-        angular_damping: Object angular damping (likewise).
+        angular_damping: Object angular damping (PyBullet's default is 0.04; MuJoCo has none).
         friction_anchor: Positional friction correction on the object and the robot. Without it,
             a held object creeps down between the pads under loads far below 2 mu N, and creeps
             more the smaller the step (3.5 cm over a lift at 1/480 s).
+        spinning_friction_robot_m: Spinning friction of robot and table: 0, since PyBullet
+            combines spinning friction as spin_object * friction_robot + friction_object *
+            spin_robot, so that the object's contacts have the scene's torsional friction exactly.
+        rolling_friction_robot_m: Rolling friction of robot and table: 0, since PyBullet combines
+            rolling friction as it does spinning friction, so that the object's contacts have the
+            scene's rolling friction (none).
+        object_collision_margin_m: Collision margin of the object's convex parts: 0, since
+            PyBullet's default 1 mm lies outside a hull (the object rested 1 mm high and was 2 mm
+            wider than in the other engines).
+        coupling_force_n: Largest force of the gear constraint that couples the two fingers
+            (right = -left): far above the grip force (the scene's gripper_force_n), so that the
+            coupling holds as the URDF's mimic joint does.
+        arm_velocity_gain: Velocity gain of the arm's joint motors: 1, so that the motor drives
+            each joint at position_gain * (target - q) / step (btMultiBodyJointMotor), the
+            scene's servo law with the position gain step / T.
     """
 
     timestep_s: float = timestep(1.0 / 240.0)
@@ -105,6 +122,11 @@ class PybulletSettings:
     linear_damping: float = setting(0.0, Limits(0.0))
     angular_damping: float = setting(0.0, Limits(0.0))
     friction_anchor: bool = True
+    spinning_friction_robot_m: float = setting(0.0, Limits(0.0))
+    rolling_friction_robot_m: float = setting(0.0, Limits(0.0))
+    object_collision_margin_m: float = setting(0.0, Limits(0.0))
+    coupling_force_n: float = setting(1000.0, Limits(0.0, low_open=True))
+    arm_velocity_gain: float = setting(1.0, Limits(0.0))
 
 
 def describe_settings(settings: PybulletSettings = PybulletSettings()) -> dict:
@@ -193,12 +215,15 @@ class PybulletBackend(Backend):
         call, scene, settings = self._call, self.scene, self.settings
         call(pybullet.resetSimulation)
         call(pybullet.setGravity, *GRAVITY)
+        # No substeps (numSubSteps 0): PyBullet's step is timestep_s, which the arm's position gain
+        # (step / T) and the protocol's step counts read; overlapping pairs in a fixed order.
         call(pybullet.setPhysicsEngineParameter, fixedTimeStep=settings.timestep_s,
              numSolverIterations=settings.solver_iterations, numSubSteps=0, deterministicOverlappingPairs=1)
 
         half = scene.table.half_extents
         table_shape = call(pybullet.createCollisionShape, pybullet.GEOM_BOX, halfExtents=half)
         table_visual = call(pybullet.createVisualShape, pybullet.GEOM_BOX, halfExtents=half, rgbaColor=scene.table.rgba)
+        # Mass 0: a static body.
         self.table = call(pybullet.createMultiBody, 0.0, table_shape, table_visual, [0.0, 0.0, -half[2]])
 
         obj = scene.obj
@@ -214,10 +239,11 @@ class PybulletBackend(Backend):
         call(pybullet.changeVisualShape, self.object, -1, rgbaColor=obj.rgba)
         call(pybullet.changeDynamics, self.object, -1, mass=obj.mass_kg, localInertiaDiagonal=list(obj.inertia_diag),
              lateralFriction=obj.friction, spinningFriction=scene.torsional_friction_m,
-             rollingFriction=0.0, linearDamping=settings.linear_damping, angularDamping=settings.angular_damping,
-             frictionAnchor=int(settings.friction_anchor), collisionMargin=0.0)
+             rollingFriction=scene.rolling_friction_m, linearDamping=settings.linear_damping,
+             angularDamping=settings.angular_damping, frictionAnchor=int(settings.friction_anchor),
+             collisionMargin=settings.object_collision_margin_m)
         call(pybullet.changeDynamics, self.table, -1, lateralFriction=settings.lateral_friction_robot,
-             spinningFriction=0.0, rollingFriction=0.0)
+             spinningFriction=settings.spinning_friction_robot_m, rollingFriction=settings.rolling_friction_robot_m)
 
         robot = scene.robot
         urdf = _generated(robot.to_urdf(ROBOT_RGBA, FINGER_RGBA), ".urdf")
@@ -235,7 +261,8 @@ class PybulletBackend(Backend):
         # drop the whole call, friction included, without a word. The robot's base is fixed.
         for index in self._link_index.values():
             call(pybullet.changeDynamics, self.robot, index, lateralFriction=settings.lateral_friction_robot,
-                 spinningFriction=0.0, rollingFriction=0.0, frictionAnchor=int(settings.friction_anchor))
+                 spinningFriction=settings.spinning_friction_robot_m, rollingFriction=settings.rolling_friction_robot_m,
+                 frictionAnchor=int(settings.friction_anchor))
         for index in self._link_index.values():
             if call(pybullet.getDynamicsInfo, self.robot, index)[1] != settings.lateral_friction_robot:
                 raise RuntimeError("PyBullet did not take the robot's friction")
@@ -247,9 +274,10 @@ class PybulletBackend(Backend):
         self._arm_effort = [robot.joint(n).effort for n in robot.arm_joints]
         self._left = self._joint_index[robot.left_finger]
         self._right = self._joint_index[robot.right_finger]
+        # Gear ratio 1 about the fingers' axes: the URDF's mimic joint (right = -left), kinematics, not a setting.
         gear = call(pybullet.createConstraint, self.robot, self._left, self.robot, self._right,
                     pybullet.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0])
-        call(pybullet.changeConstraint, gear, gearRatio=1.0, maxForce=COUPLING_FORCE_N)
+        call(pybullet.changeConstraint, gear, gearRatio=1.0, maxForce=settings.coupling_force_n)
         # Every collision object and its default filter, for _forget_contacts (the robot's base is fixed).
         self._colliders = [(self.object, -1, _DYNAMIC_FILTER)] + [
             (self.robot, index, _STATIC_FILTER if index < 0 else _DYNAMIC_FILTER) for index in self._link_index.values()
@@ -335,7 +363,7 @@ class PybulletBackend(Backend):
         gain = self.timestep_s / self.scene.arm_servo_time_constant_s
         self._call(pybullet.setJointMotorControlArray, self.robot, self._arm, pybullet.POSITION_CONTROL,
                    targetPositions=[float(v) for v in q_arm], forces=self._arm_effort,
-                   positionGains=[gain] * n, velocityGains=[1.0] * n)
+                   positionGains=[gain] * n, velocityGains=[self.settings.arm_velocity_gain] * n)
 
     def command_fingers(self, opening: float) -> None:
         self._call(pybullet.setJointMotorControl2, self.robot, self._left, pybullet.POSITION_CONTROL,

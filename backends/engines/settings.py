@@ -3,7 +3,12 @@
 
 A field's metadata holds a `Limits`: a numeric range (either end open or closed) or a set of
 choices. The field's type says the rest: a float takes any finite number, an int a whole
-number, a bool true/false (or 1/0), a str one of its choices.
+number (one of its choices, if it has any), a bool true/false (or 1/0), a str one of its choices.
+
+Every number an engine's physics uses is a field of that engine's settings dataclass, documented
+in the class's "Attributes:" section (what it is, and why that value); the facts every engine
+shares are the scene's (backends/world/scene.py). docs/engine-settings.md is generated from both
+(backends/engines/settings_table.py), and tests/test_engine_settings.py fails if it is stale.
 """
 
 from __future__ import annotations
@@ -28,18 +33,19 @@ class Limits:
     Attributes:
         low: Smallest value (None: no bound); excluded when low_open.
         high: Largest value (None: no bound); excluded when high_open.
-        choices: For a text setting, the values it takes.
+        choices: For a text setting, the values it takes; for a whole-number setting, the
+            numbers it takes (MuJoCo's condim: 1, 3, 4 or 6).
     """
 
     low: float | None = None
     high: float | None = None
     low_open: bool = False
     high_open: bool = False
-    choices: tuple[str, ...] = ()
+    choices: tuple[str | int, ...] = ()
 
     def describe(self) -> str:
         if self.choices:
-            return "one of " + ", ".join(self.choices)
+            return "one of " + ", ".join(str(choice) for choice in self.choices)
         if self.low is not None and self.high is not None:
             return f"in {'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
         if self.low is not None:
@@ -49,6 +55,8 @@ class Limits:
         return "finite"
 
     def admits(self, value: float) -> bool:
+        if self.choices and value not in self.choices:
+            return False
         if self.low is not None and (value < self.low or (self.low_open and value == self.low)):
             return False
         return not (self.high is not None and (value > self.high or (self.high_open and value == self.high)))

@@ -17,6 +17,7 @@ from objects.model import ObjectModel
 from objects.support.errors import HagbenchError
 
 GRAVITY = (0.0, 0.0, -9.81)
+"""Gravity, m/s^2, in the world frame (z up): standard gravity, the same in every engine."""
 
 
 class SceneError(HagbenchError, ValueError):
@@ -84,6 +85,10 @@ class Scene:
             had at its position gain 0.3 and its default 1/240 s step, so PyBullet's arm moves
             as before; MuJoCo's arm, which was a PD servo (damping ratio 1, gravity compensated),
             now follows the same law.
+        rolling_friction_m: The object's rolling friction coefficient, metres: none, in every
+            engine. PhysX has no rolling friction, so the others get none either (MuJoCo's third
+            friction coefficient, which its condim 4 leaves unused, and PyBullet's
+            rollingFriction).
     """
 
     robot: RobotModel
@@ -97,6 +102,7 @@ class Scene:
     lighting: Lighting = field(default_factory=Lighting)
     gripper_force_n: float = 12.0
     arm_servo_time_constant_s: float = 1.0 / 72.0
+    rolling_friction_m: float = 0.0
 
     @property
     def torsional_friction_m(self) -> float:

@@ -504,9 +504,30 @@ def test_render_view_shows_the_scene_from_where_it_is_asked(backend):
     assert on_table[0] > 0.3 and on_table[1] < 0.05
 
 
+def _held_resources(backend: Backend) -> list[tuple[str, object]]:
+    """What the engine holds once it has rendered, as (what, still_held) pairs: MuJoCo's two
+    renderers (their GL and MuJoCo rendering contexts); PyBullet's physics client; PhysX's
+    picture painter, a PyBullet client of its own (PhysX draws through PyBullet's TinyRenderer)."""
+    import pybullet
+
+    if backend.name == "mujoco":
+        renderers = {"top-down": backend._renderer, "view": backend._view_renderer[1]}
+        return [(f"MuJoCo's {name} renderer", lambda r=r: r._gl_context is not None or r._mjr_context is not None)
+                for name, r in renderers.items()]
+    if backend.name in ("pybullet", "physx"):
+        client = backend.client if backend.name == "pybullet" else backend._renderer._backend.client
+        return [(f"{backend.name}'s PyBullet client {client}", lambda: bool(pybullet.isConnected(client)))]
+    pytest.fail(f"say here what {backend.name} holds once it has rendered, so that its close() is checked")
+
+
 def test_close_releases_the_engine(engine, scene):
     """close: releases the engine's resources (also after rendering; a second close is harmless)."""
     backend = make_backend(engine, scene)
     backend.render()
+    backend.render_view(np.array([0.8, -0.8, 0.65]), np.array([0.0, 0.0, 0.05]), 64, 48)
+    held = _held_resources(backend)
+    assert [what for what, still_held in held if not still_held()] == [], "rendering holds them"
     backend.close()
+    assert [what for what, still_held in held if still_held()] == [], "close() let go of everything"
     backend.close()
+    assert [what for what, still_held in held if still_held()] == []

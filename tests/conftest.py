@@ -1,4 +1,5 @@
-"""Shared test settings: headless MuJoCo, and the repository root for CLI subprocesses."""
+"""Shared test settings: headless MuJoCo, the repository root for CLI subprocesses, and the study's
+human logs (HAGBENCH_HUMAN_LOGS)."""
 
 from __future__ import annotations
 
@@ -20,6 +21,23 @@ def run_cli(*args: str, timeout: float = 600, env: dict | None = None) -> subpro
         [sys.executable, "-m", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout,
         env={**os.environ, **(env or {})},
     )
+
+
+@pytest.fixture(scope="session")
+def human_logs_dir() -> Path:
+    """The folder that holds the study's public logs/ (Duan et al., IROS 2019), named by
+    HAGBENCH_HUMAN_LOGS as for the commands (.ci/run sets it); the tests that need the logs fail,
+    in one line, where it is unset or names a folder without logs/."""
+    # Imported here: the project's imports wait for MUJOCO_GL above.
+    from adversaries.human_logs.log_reader import LOGS_ENV_VAR
+
+    value = os.environ.get(LOGS_ENV_VAR)
+    root = Path(value) if value else None
+    if root is None or not (root / "logs").is_dir():
+        where = "is not set" if root is None else f"is {value!r}, which has no logs/ folder"
+        pytest.fail(f"{LOGS_ENV_VAR} {where}: set it to the folder that holds the study's public logs/ "
+                    "(logs/config, logs/human)", pytrace=False)
+    return root
 
 
 @pytest.fixture

@@ -162,14 +162,11 @@ def test_a_lost_scheduler_stops_the_run_in_one_line_and_resume_finishes_it(clust
     assert all(r in records for r in kept), "a resumed run keeps what it had"
 
 
-LOGS = REPO_ROOT.parent / "shared" / "human_adversarial_grasping_data"
-
-
-@pytest.mark.skipif(not (LOGS / "logs" / "human").is_dir(), reason="the study's public logs are not beside the repo")
-def test_a_smoke_study_runs_on_the_cluster_and_only_the_driver_writes(cluster, tmp_path):
+def test_a_smoke_study_runs_on_the_cluster_and_only_the_driver_writes(cluster, tmp_path, human_logs_dir):
     out = tmp_path / "study"
     done = run_cli("benchmarks.run", "--suite", "study", "--backend", "mujoco", "--preset", "smoke", "--out", str(out),
-                   "--executor", "dask", "--scheduler", cluster.address, "--human-logs", str(LOGS), "--no-rrd")
+                   "--executor", "dask", "--scheduler", cluster.address, "--human-logs", str(human_logs_dir),
+                   "--no-rrd")
     assert done.returncode == 0, done.stderr
     results = json.loads((out / "results.json").read_text())
     assert results["complete"] and results["failed_runs"] == {}

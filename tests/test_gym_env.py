@@ -15,7 +15,7 @@ from backends import BACKEND_NAMES
 from benchmarks.gym.env import GraspGameEnv
 from benchmarks.gym.registration import ENV_ID, register_envs
 from objects.support.errors import HagbenchError
-from tests.conftest import REPO_ROOT, run_cli
+from tests.conftest import run_cli
 
 
 def _central_patch(observation: dict) -> int:
@@ -45,7 +45,7 @@ def test_the_environment_passes_gymnasiums_checker(backend):
         env.close()
 
 
-def test_gymnasium_finds_the_environment_without_importing_hagbench():
+def test_gymnasium_finds_the_environment_without_importing_hagbench(tmp_path):
     script = (
         "import sys, gymnasium\n"
         "assert 'benchmarks.gym.env' not in sys.modules, 'registration must not load the engines'\n"
@@ -54,7 +54,8 @@ def test_gymnasium_finds_the_environment_without_importing_hagbench():
         "print(type(env.unwrapped).__module__)\n"
         "env.close()\n"
     )
-    done = subprocess.run([sys.executable, "-c", script], cwd=REPO_ROOT.parent, capture_output=True, text=True,
+    # Run from a folder outside the repository, so that only the installed package is importable.
+    done = subprocess.run([sys.executable, "-c", script], cwd=tmp_path, capture_output=True, text=True,
                           timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "benchmarks.gym.env"

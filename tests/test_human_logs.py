@@ -32,12 +32,6 @@ from adversaries.replay import HumanModelAdversary, ReplayAdversary
 from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
 
 REPO = Path(__file__).resolve().parents[1]
-DATA = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
-
-needs_data = pytest.mark.skipif(
-    not (DATA / "logs" / "human").is_dir(),
-    reason=f"the study's public logs are not at {DATA} (shared/ beside the repository)",
-)
 
 # Written out again here, on purpose: the test states the mapping it expects.
 OBJECT_OF_XML = {
@@ -50,23 +44,24 @@ OBJECT_OF_XML = {
 PILOT_IDS = {4, 6, 16, 20, 21, 24, 26, 41, 43, 47, 51, 53, 56}
 
 
-def raw_sessions() -> dict[int, dict]:
-    """Each study session's object and pushes (episode, kept, name), by plain splitting."""
+def raw_sessions(data: Path) -> dict[int, dict]:
+    """Each study session's object and pushes (episode, kept, name) in the logs folder `data`, by
+    plain splitting."""
     sessions = {}
-    for config in (DATA / "logs" / "config").glob("config_log*.txt"):
+    for config in (data / "logs" / "config").glob("config_log*.txt"):
         session_id = int(config.stem.removeprefix("config_log"))
         xml = next(
             line.split(":", 1)[1].strip()
             for line in config.read_text().splitlines()
             if line.startswith("object_xml:")
         )
-        error_log = DATA / "logs" / "human" / f"human_error_log{session_id}.txt"
+        error_log = data / "logs" / "human" / f"human_error_log{session_id}.txt"
         pushes = [
             (int(fields[0]), float(fields[1]) == 1.0, fields[3])
             for fields in (line.split() for line in error_log.read_text().splitlines())
             if fields
         ]
-        reward_log = DATA / "logs" / "human" / f"human_reward_log{session_id}.txt"
+        reward_log = data / "logs" / "human" / f"human_reward_log{session_id}.txt"
         episodes = [line for line in reward_log.read_text().splitlines() if line.strip()]
         sessions[session_id] = {"object": OBJECT_OF_XML[xml], "pushes": pushes, "episodes": len(episodes)}
     return sessions
@@ -93,16 +88,15 @@ def frequency_tolerance(samples: int) -> float:
 
 
 @pytest.fixture(scope="module")
-def logs() -> HumanLogs:
-    return read_human_logs(DATA)
+def logs(human_logs_dir) -> HumanLogs:
+    return read_human_logs(human_logs_dir)
 
 
 @pytest.fixture(scope="module")
-def raw() -> dict[int, dict]:
-    return raw_sessions()
+def raw(human_logs_dir) -> dict[int, dict]:
+    return raw_sessions(human_logs_dir)
 
 
-@needs_data
 def test_totals_match_an_independent_count_of_the_raw_files(logs: HumanLogs, raw: dict[int, dict]) -> None:
     summary = summarize(logs)
     all_pushes = [push for session in raw.values() for push in session["pushes"]]
@@ -134,7 +128,6 @@ def test_totals_match_an_independent_count_of_the_raw_files(logs: HumanLogs, raw
     }
 
 
-@needs_data
 def test_config_values_read_from_int_and_float_force_tables(logs: HumanLogs) -> None:
     round_nut = logs.session(110)  # Its force table is written in ints ("-6 0 0 0 0 0").
     assert (round_nut.object_name, round_nut.alpha, round_nut.force_n, round_nut.down_force_n) == (
@@ -147,7 +140,6 @@ def test_config_values_read_from_int_and_float_force_tables(logs: HumanLogs) -> 
     assert t_shape.force_table[2] == (0.0, -3.5, 0.0, 0.0, 0.0, 0.0)
 
 
-@needs_data
 def test_the_fifty_episode_session_is_read_whole(logs: HumanLogs, raw: dict[int, dict]) -> None:
     session = logs.session(125)
     assert raw[125]["episodes"] == 50
@@ -275,7 +267,6 @@ def test_ints_and_floats_are_both_accepted(tmp_path: Path) -> None:
     assert (session.force_n, session.down_force_n) == (3.0, 1.0)
 
 
-@needs_data
 def test_replay_reproduces_a_session_push_by_push(logs: HumanLogs, raw: dict[int, dict]) -> None:
     adversary = ReplayAdversary(logs.sessions, 113)
     rng = np.random.default_rng(0)
@@ -288,7 +279,6 @@ def test_replay_reproduces_a_session_push_by_push(logs: HumanLogs, raw: dict[int
     assert played[len(logged):] == [None, None, None]
 
 
-@needs_data
 def test_unknown_session_and_object_name_the_valid_ones(logs: HumanLogs) -> None:
     valid_ids = ", ".join(str(i) for i in range(101, 126))
     with pytest.raises(UnknownSessionError) as raised:
@@ -304,7 +294,6 @@ def test_unknown_session_and_object_name_the_valid_ones(logs: HumanLogs) -> None
         HumanModelAdversary(logs.sessions, "stick", phases=0)
 
 
-@needs_data
 def test_human_model_samples_approach_the_empirical_distribution(
     logs: HumanLogs, raw: dict[int, dict]
 ) -> None:
@@ -325,7 +314,6 @@ def test_human_model_samples_approach_the_empirical_distribution(
     assert max(abs(p - 1 / 6) for p in empirical.values()) > 3 * tolerance
 
 
-@needs_data
 def test_human_model_phases_split_each_session_and_follow_the_lift(
     logs: HumanLogs, raw: dict[int, dict]
 ) -> None:
@@ -379,12 +367,11 @@ def run_cli(*args: str, env_logs: str | None = None) -> subprocess.CompletedProc
     )
 
 
-@needs_data
-def test_cli_writes_the_json_and_one_plot_per_session(tmp_path: Path, raw: dict[int, dict]) -> None:
+def test_cli_writes_the_json_and_one_plot_per_session(tmp_path: Path, raw: dict[int, dict], human_logs_dir) -> None:
     out = tmp_path / "out" / "human_logs.json"
     plots = tmp_path / "plots"
 
-    result = run_cli(str(DATA), "--json", str(out), "--plots", str(plots))
+    result = run_cli(str(human_logs_dir), "--json", str(out), "--plots", str(plots))
 
     assert result.returncode == 0, result.stderr
     assert "Per object" in result.stdout and "Read issues: none" in result.stdout
@@ -403,10 +390,9 @@ def test_cli_writes_the_json_and_one_plot_per_session(tmp_path: Path, raw: dict[
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000 for p in pngs)
 
 
-@needs_data
-def test_cli_reads_the_folder_from_the_environment(tmp_path: Path) -> None:
+def test_cli_reads_the_folder_from_the_environment(tmp_path: Path, human_logs_dir) -> None:
     out = tmp_path / "summary.json"
-    result = run_cli("--json", str(out), env_logs=str(DATA))
+    result = run_cli("--json", str(out), env_logs=str(human_logs_dir))
     assert result.returncode == 0, result.stderr
     assert json.loads(out.read_text())["total"]["sessions"] == 25
 

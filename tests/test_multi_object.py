@@ -13,24 +13,18 @@ from benchmarks.plumbing.records import read_episodes
 from benchmarks.study.multi_object import MULTI_CONDITIONS, _PerObject
 from tests.conftest import run_cli
 
-LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
-needs_logs = pytest.mark.skipif(
-    not (LOGS / "logs" / "human").is_dir(),
-    reason=f"the study's public logs are not at {LOGS} (shared/ beside the repository)",
-)
 SMOKE = STUDY_PRESETS["smoke"]
 
 
 @pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory) -> Path:
+def smoke_run(tmp_path_factory, human_logs_dir) -> Path:
     out = tmp_path_factory.mktemp("multi") / "run"
     done = run_cli("benchmarks.run", "--suite", "multi-object", "--backend", "mujoco", "--preset", "smoke",
-                   "--out", str(out), "--human-logs", str(LOGS), "--workers", "2")
+                   "--out", str(out), "--human-logs", str(human_logs_dir), "--workers", "2")
     assert done.returncode == 0, done.stderr
     return out
 
 
-@needs_logs
 def test_smoke_run_trains_and_tests_every_condition(smoke_run):
     results = json.loads((smoke_run / "results.json").read_text())
     assert list(results["conditions"]) == list(MULTI_CONDITIONS)
@@ -52,8 +46,7 @@ def test_smoke_run_trains_and_tests_every_condition(smoke_run):
     assert set(results["statistics"]["mujoco"]["overall"]) == set(MULTI_CONDITIONS) - {"self-trained"}
 
 
-@needs_logs
-def test_resume_keeps_finished_conditions(smoke_run):
+def test_resume_keeps_finished_conditions(smoke_run, human_logs_dir):
     results = json.loads((smoke_run / "results.json").read_text())
     del results["conditions"]["random"]["mujoco"]
     (smoke_run / "results.json").write_text(json.dumps(results))
@@ -61,7 +54,7 @@ def test_resume_keeps_finished_conditions(smoke_run):
     # otherwise run the default engines (27 runs) at the default preset.
     assert json.loads((smoke_run / "options.json").read_text())["backends"] == ["mujoco"]
     done = run_cli("benchmarks.run", "--suite", "multi-object", "--resume", str(smoke_run),
-                   "--human-logs", str(LOGS), "--workers", "1")
+                   "--human-logs", str(human_logs_dir), "--workers", "1")
     assert done.returncode == 0, done.stderr
     assert "9 runs, 8 already recorded" in done.stderr
     again = json.loads((smoke_run / "results.json").read_text())
@@ -71,8 +64,7 @@ def test_resume_keeps_finished_conditions(smoke_run):
     assert again["conditions"]["random"]["mujoco"]["before"]["n"] == SMOKE.multi_test_episodes
 
 
-@needs_logs
-def test_a_resume_with_other_options_or_a_new_run_in_the_folder_is_refused_in_one_line(smoke_run):
+def test_a_resume_with_other_options_or_a_new_run_in_the_folder_is_refused_in_one_line(smoke_run, human_logs_dir):
     before = {path: path.stat().st_mtime_ns for path in smoke_run.rglob("*")}
     for args, expected in ((("--resume", str(smoke_run), "--preset", "standard", "--backend", "pybullet"),
                             "these differ from them: --backend pybullet (the run has mujoco); --preset standard "
@@ -80,7 +72,7 @@ def test_a_resume_with_other_options_or_a_new_run_in_the_folder_is_refused_in_on
                            (("--out", str(smoke_run), "--backend", "mujoco"), "already holds a multi-object run"),
                            (("--resume", str(smoke_run.parent / "nothing-here"),),
                             "is not a study or multi-object run folder")):
-        done = run_cli("benchmarks.run", "--suite", "multi-object", *args, "--human-logs", str(LOGS))
+        done = run_cli("benchmarks.run", "--suite", "multi-object", *args, "--human-logs", str(human_logs_dir))
         assert done.returncode == 2, done.stderr
         assert expected in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert {path: path.stat().st_mtime_ns for path in smoke_run.rglob("*")} == before

@@ -73,8 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--candidates", type=int, default=None,
                         help="grasp candidates per object (default: the preset's)")
     parser.add_argument("--grasps", default=None, metavar="FILE",
-                        help="your own grasps (CSV or JSON Lines: object, x, y, theta[, z]; README) in place of "
-                             "the seeded candidates; the run's objects are the ones the file names")
+                        help="your own grasps (CSV or JSON Lines: object, x, y, theta[, z]; docs/your-grasps.md) "
+                             "in place of the seeded candidates; the run's objects are the ones the file names")
     parser.add_argument("--set", action="append", default=[], metavar="ENGINE.KEY=VALUE",
                         help="override an engine setting, e.g. --set mujoco.timestep_s=0.001 (repeatable; "
                              "each value is checked for type and range)")
@@ -107,8 +107,6 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
     candidates = protocol_preset(args.preset).candidates if args.candidates is None else args.candidates
     if candidates < 1:
         raise UsageError(f"--candidates must be at least 1, got {candidates}")
-    if args.workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {args.workers}")
     executor_choice(args)
     sources = _object_sources(args)
     overrides = _overrides(args.set, backends)
@@ -244,7 +242,7 @@ def _refuse_conflicts(directory: str, given: dict, run: dict) -> None:
             differences.add(f"--set {text} (the run has no {engine})")
             continue
         checked = engine_settings(engine, {key: value})[key]
-        compare("--set", checked, run["settings"][engine][key], f"{engine}.{key}={checked}")
+        compare("--set", checked, run["settings"][engine].get(key), f"{engine}.{key}={checked}")
     differences.refuse(directory)
 
 

@@ -1,11 +1,11 @@
 """The five study objects and their physical and study parameters, in one table.
 
 Push magnitudes (sideways and up, and the gentler down push) and alphas are the study's (its
-public logs' force tables and PROTOCOL.md);
+public logs' force tables, docs/protocol.md);
 masses and friction are this project's choices for a light plastic or wooden part.
 
 `study_model_file` is the one table from the logs' model files to these objects. bottle,
-half-nut and round-nut name themselves. PROTOCOL.md reads cube.xml as most likely the T-shape
+half-nut and round-nut name themselves. docs/protocol.md reads cube.xml as most likely the T-shape
 and new_cube.xml as the stick, and the logs agree: cube.xml sessions use alpha 0.25, the
 study's value for the T-shape only, and new_cube.xml sessions the stick's 3.0 N push.
 """
@@ -19,6 +19,34 @@ import trimesh
 
 from objects.meshes import shapes
 from objects.support.errors import ObjectError
+
+
+@dataclass(frozen=True)
+class PushMagnitudes:
+    """The force of each push for one object, newtons: the four sideways pushes share one, up and
+    down have their own (the study's own tables: down gentler, up as sideways; a calibration,
+    benchmarks.protocol_suite.calibrate: one vertical magnitude for both). It is owned by the
+    object: `ObjectSpec.study_magnitudes` and `ObjectModel.study_magnitudes` give the study's."""
+
+    sideways_n: float
+    up_n: float
+    down_n: float
+
+    @classmethod
+    def study(cls, magnitude_n: float, down_n: float) -> PushMagnitudes:
+        """The study's magnitudes for an object: `magnitude_n` sideways and up, `down_n` down."""
+        return cls(float(magnitude_n), float(magnitude_n), float(down_n))
+
+    def of(self, direction) -> float:
+        """The magnitude of the push in `direction` (a push direction, backends.protocol.pushes)."""
+        if direction.name == "up":
+            return self.up_n
+        if direction.name == "down":
+            return self.down_n
+        return self.sideways_n
+
+    def to_json(self) -> dict[str, float]:
+        return {"sideways_n": self.sideways_n, "up_n": self.up_n, "down_n": self.down_n}
 
 
 @dataclass(frozen=True)
@@ -46,6 +74,11 @@ class ObjectSpec:
     alpha: float
     study_model_file: str | None = None
     rgba: tuple[float, float, float, float] = (0.85, 0.35, 0.15, 1.0)
+
+    @property
+    def study_magnitudes(self) -> PushMagnitudes:
+        """The study's push magnitudes for this object: push_force_n sideways and up, the down push's own."""
+        return PushMagnitudes.study(self.push_force_n, self.push_down_force_n)
 
 
 STUDY_OBJECTS: dict[str, ObjectSpec] = {

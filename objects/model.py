@@ -27,6 +27,7 @@ from objects.catalog import (
     DEFAULT_USER_MASS_KG,
     DEFAULT_USER_PUSH_N,
     ObjectSpec,
+    PushMagnitudes,
     get_spec,
 )
 from objects.meshes.decompose import CoacdParams, Decomposition, decompose
@@ -70,6 +71,11 @@ class ObjectModel:
     alpha: float
     rgba: tuple[float, float, float, float]
     decomposition: Decomposition
+
+    @property
+    def study_magnitudes(self) -> PushMagnitudes:
+        """The study's push magnitudes for this object (the catalog's, or a mesh's defaults)."""
+        return PushMagnitudes.study(self.push_force_n, self.push_down_force_n)
 
     @property
     def com_in_mesh(self) -> np.ndarray:

@@ -8,7 +8,7 @@ import pytest
 
 from backends import BACKEND_NAMES, make_backend
 from backends.protocol.grasp_and_push import Protocol
-from backends.protocol.pushes import PUSH_DIRECTIONS, SIDEWAYS, VERTICAL, PushMagnitudes
+from backends.protocol.pushes import PUSH_DIRECTIONS, SIDEWAYS, VERTICAL
 from backends.world.scene import make_scene
 from benchmarks.protocol_suite.calibrate import (
     MAX_FACTOR,
@@ -20,6 +20,7 @@ from benchmarks.protocol_suite.calibrate import (
     reference_set,
     robust_fraction,
 )
+from objects.catalog import PushMagnitudes
 from objects.model import load_study_object
 from tests.conftest import run_cli
 

@@ -18,22 +18,22 @@ from adversaries.simple import NoAdversary, RandomAdversary
 from backends import BACKEND_NAMES, make_backend
 from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import Protocol
-from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES, PUSH_DIRECTIONS, PushMagnitudes
+from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES, PUSH_DIRECTIONS
 from backends.world.camera import TopDownCamera
 from backends.world.scene import make_scene
 from benchmarks.learning.cli import main as train_main
 from benchmarks.learning.pretrain import ensure_pretrained
-from benchmarks.learning.train_suite import SELECTION_CRITERION, run_train_suite
+from benchmarks.learning.train_suite import SELECTION_CRITERION, TrainRequest, run_train_suite
 from benchmarks.plumbing.outcome_store import OUTCOMES_FOLDER, OutcomeStore
 from benchmarks.plumbing.presets import TRAIN_PRESETS
 from benchmarks.plumbing.records import read_episodes
 from grasp_net.checkpoint import load_checkpoint
 from grasp_net.model import GRASP_CONFIG, decision_timing
+from objects.catalog import PushMagnitudes
 from objects.model import load_study_object
 from tests.conftest import run_cli
 
 SMOKE = TRAIN_PRESETS["smoke"]
-LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
 TRAIN_PROG = "python -m benchmarks.train_cli"
 UNKNOWN_ADVERSARY = (
     f"{TRAIN_PROG}: error: unknown adversary 'sneaky'; choose from none, random, learned, replay:<session> or "
@@ -114,7 +114,8 @@ def test_a_smoke_loop_runs_end_to_end_in_mujoco_from_the_cli(mujoco_cli_run, pre
 
 
 def test_a_smoke_loop_runs_end_to_end_in_pybullet(tmp_path, pretrain_dir):
-    entry = run_train_suite("pybullet", "stick", "random", preset="smoke", out=tmp_path, pretrain_dir=pretrain_dir)
+    entry = run_train_suite(TrainRequest("pybullet", "stick", "random", preset="smoke", out=tmp_path),
+                            pretrain_dir=pretrain_dir)
     assert entry == _check_condition(tmp_path, "pybullet/stick/random/seed0", "pybullet", "random")
     train = [r for r in read_episodes(tmp_path / entry["run_dir"]) if r["phase"] == "train"]
     for record in train:
@@ -133,7 +134,7 @@ def test_seeds_repeat_and_differ(tmp_path, pretrain_dir, mujoco_cli_run):
     runs = {}
     for name, adversary, seed in (("a", "random", 0), ("b", "random", 0), ("c", "random", 1), ("d", "none", 0)):
         out = tmp_path / name
-        entry = run_train_suite("mujoco", "bottle", adversary, seed=seed, preset="smoke", out=out,
+        entry = run_train_suite(TrainRequest("mujoco", "bottle", adversary, seed=seed, preset="smoke", out=out),
                                 pretrain_dir=pretrain_dir)
         assert entry["pretrained"]["from_cache"], "every condition starts from the one cached pretraining"
         runs[name] = (_episodes(out, entry), entry)
@@ -152,13 +153,15 @@ def _outcomes(records: list[dict]) -> list[dict]:
 
 def test_stored_outcomes_give_the_episodes_a_fresh_simulation_gives(tmp_path, pretrain_dir, mujoco_cli_run):
     """The outcome store changes how often an episode is simulated, never what it gives."""
-    fresh = run_train_suite("mujoco", "stick", "random", preset="smoke", out=tmp_path / "fresh",
-                            pretrain_dir=pretrain_dir, store_outcomes=False)
+    fresh = run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=tmp_path / "fresh",
+                                         store_outcomes=False), pretrain_dir=pretrain_dir)
     assert not (tmp_path / "fresh" / OUTCOMES_FOLDER).exists()
     shared = tmp_path / "shared"
-    first = run_train_suite("mujoco", "stick", "random", preset="smoke", out=shared, pretrain_dir=pretrain_dir)
+    first = run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=shared),
+                            pretrain_dir=pretrain_dir)
     first_records = read_episodes(shared / first["run_dir"])
-    again = run_train_suite("mujoco", "stick", "random", preset="smoke", out=shared, pretrain_dir=pretrain_dir)
+    again = run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=shared),
+                            pretrain_dir=pretrain_dir)
     again_records = read_episodes(shared / again["run_dir"])
     baseline = _outcomes(read_episodes(tmp_path / "fresh" / fresh["run_dir"]))
     assert _outcomes(first_records) == baseline and _outcomes(again_records) == baseline
@@ -171,7 +174,8 @@ def test_stored_outcomes_give_the_episodes_a_fresh_simulation_gives(tmp_path, pr
     assert entries
     for entry in entries:
         entry.write_text("{")
-    third = run_train_suite("mujoco", "stick", "random", preset="smoke", out=shared, pretrain_dir=pretrain_dir)
+    third = run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=shared),
+                            pretrain_dir=pretrain_dir)
     third_records = read_episodes(shared / third["run_dir"])
     assert _outcomes(third_records) == baseline
     assert not any(r.get("stored") for r in third_records if r["phase"] == "test" and r["checkpoint"] == 1)
@@ -235,7 +239,7 @@ def test_simple_adversaries():
     assert min(counts) > 70, counts
 
 
-def test_make_adversary_builds_each_kind_and_refuses_unknown_names():
+def test_make_adversary_builds_each_kind_and_refuses_unknown_names(tmp_path):
     camera = TopDownCamera()
     assert isinstance(make_adversary("none", camera, 0.02, 0), NoAdversary)
     assert isinstance(make_adversary("random", camera, 0.02, 0), RandomAdversary)
@@ -243,16 +247,15 @@ def test_make_adversary_builds_each_kind_and_refuses_unknown_names():
     with pytest.raises(AdversaryError) as caught:
         make_adversary("sneaky", camera, 0.02, 0)
     assert f"{TRAIN_PROG}: error: {caught.value}" == UNKNOWN_ADVERSARY
-    with pytest.raises(AdversaryError, match="the session must be a number"):
-        make_adversary("replay:first", camera, 0.02, 0, logs_dir=LOGS)
+    with pytest.raises(AdversaryError, match="the session must be a number"):  # before any logs are read
+        make_adversary("replay:first", camera, 0.02, 0, logs_dir=tmp_path)
 
 
-@pytest.mark.skipif(not LOGS.is_dir(), reason=f"the study's public logs are not at {LOGS}")
-def test_make_adversary_reads_the_human_logs():
+def test_make_adversary_reads_the_human_logs(human_logs_dir):
     camera = TopDownCamera()
-    replay = make_adversary("replay:101", camera, 0.02, 0, logs_dir=LOGS)
+    replay = make_adversary("replay:101", camera, 0.02, 0, logs_dir=human_logs_dir)
     assert isinstance(replay, ReplayAdversary) and replay.name == "replay:101"
-    model = make_adversary("human-model:bottle", camera, 0.02, 0, logs_dir=LOGS)
+    model = make_adversary("human-model:bottle", camera, 0.02, 0, logs_dir=human_logs_dir)
     assert isinstance(model, HumanModelAdversary) and model.name == "human-model:bottle"
 
 

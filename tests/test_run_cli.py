@@ -151,6 +151,8 @@ def _write(path, data: bytes):
         (lambda d: ["--robot", "ur5"], "unknown robot 'ur5'; choose from baxter, gripper"),
         (lambda d: ["--resume", str(d)], "is not a hagbench run directory"),
         (lambda d: ["--candidates", "many"], "invalid int value: 'many'"),
+        (lambda d: ["--workers", "0"], "argument --workers: must be at least 1, got 0"),
+        (lambda d: ["--seed", "-1"], "argument --seed: must be a whole number >= 0, got -1"),
         # Engine settings are checked for type and range before anything is written.
         (lambda d: ["--set", "pybullet.timestep_s=0"], "setting pybullet.timestep_s must be in (0, 0.02], got 0"),
         (lambda d: ["--set", "mujoco.timestep_s=nan"], "setting mujoco.timestep_s must be a finite number"),
@@ -171,6 +173,21 @@ def test_bad_input_gets_one_clear_line_and_exit_code_2(tmp_path, make_args, mess
     assert done.returncode == 2, done.stderr
     assert message in done.stderr
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("suite", ["study", "multi-object", "train"])
+@pytest.mark.parametrize(
+    ("option", "line"),
+    [(["--workers", "0"], "argument --workers: must be at least 1, got 0"),
+     (["--seed", "-2"], "argument --seed: must be a whole number >= 0, got -2")],
+)
+def test_every_suite_checks_workers_and_seed_where_they_are_parsed(tmp_path, suite, option, line):
+    out = tmp_path / "out"
+    done = run_cli("benchmarks.run", "--suite", suite, *option, "--out", str(out), timeout=120)
+    assert done.returncode == 2, done.stderr
+    # One line, `<the suite's prog>: error: <line>`.
+    assert len(done.stderr.splitlines()) == 1 and done.stderr.endswith(f": error: {line}\n"), done.stderr
     assert not out.exists()
 
 

@@ -13,28 +13,23 @@ import pytest
 from scipy import stats
 
 from benchmarks.study import cli as study_cli
-from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, run_study
+from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, StudyRequest, run_study
 from benchmarks.study.statistics import analyse_counts, analyse_study, detectable_difference, statistics_markdown
 from objects.catalog import OBJECT_NAMES
 
-LOGS = Path(__file__).resolve().parents[2] / "shared" / "human_adversarial_grasping_data"
-needs_logs = pytest.mark.skipif(
-    not (LOGS / "logs" / "human").is_dir(),
-    reason=f"the study's public logs are not at {LOGS} (shared/ beside the repository)",
-)
 BACKENDS = ("mujoco", "pybullet")
 
 
 @pytest.fixture(scope="module")
-def smoke_study(tmp_path_factory) -> tuple[Path, dict, float]:
+def smoke_study(tmp_path_factory, human_logs_dir) -> tuple[Path, dict, float]:
     """One smoke study in both engines, two worker processes (the whole table, tiny counts)."""
     out = tmp_path_factory.mktemp("study")
     started = time.perf_counter()
-    results = run_study(BACKENDS, "smoke", out, seed=0, human_logs=LOGS, resume=False, progress=False, workers=2)
+    results = run_study(StudyRequest(BACKENDS, "smoke", out, seed=0, human_logs=human_logs_dir, progress=False,
+                                     workers=2))
     return out, results, time.perf_counter() - started
 
 
-@needs_logs
 def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     out, _, _ = smoke_study
     results = json.loads((out / "results.json").read_text())
@@ -102,22 +97,21 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
         assert f"]({name})" in markdown
 
 
-@needs_logs
-def test_resume_skips_recorded_runs(smoke_study):
+def test_resume_skips_recorded_runs(smoke_study, human_logs_dir):
     out, first, _ = smoke_study
     logs = sorted((out / "conditions").glob("*/episodes.jsonl"))
     assert len(logs) == len(CONDITIONS) * len(OBJECT_NAMES) * len(BACKENDS)  # the pretrained rows too
     written = {path: path.stat().st_mtime_ns for path in logs}
     started = time.perf_counter()
-    again = run_study(BACKENDS, "smoke", out, seed=0, human_logs=LOGS, resume=True, progress=False)
+    again = run_study(StudyRequest(BACKENDS, "smoke", out, seed=0, human_logs=human_logs_dir, resume=True,
+                                   progress=False))
     assert {path: path.stat().st_mtime_ns for path in logs} == written, "a recorded run ran again"
     assert time.perf_counter() - started < 30  # no run repeated: 90 runs would take minutes
     assert again["conditions"]["learned"]["stick"]["pybullet"]["after"] == \
         first["conditions"]["learned"]["stick"]["pybullet"]["after"]
 
 
-@needs_logs
-def test_folders_of_one_engine_each_merge_into_the_two_engine_report(smoke_study, tmp_path):
+def test_folders_of_one_engine_each_merge_into_the_two_engine_report(smoke_study, tmp_path, human_logs_dir):
     """The smoke study's two engines, split into one folder each as if run apart, merge back into
     a folder whose report equals the two-engine run's, and running nothing."""
     out, first, _ = smoke_study
@@ -137,7 +131,7 @@ def test_folders_of_one_engine_each_merge_into_the_two_engine_report(smoke_study
         parts.append(part)
     merged = tmp_path / "both"
     code = study_cli.main(["--suite", "study", "--merge", *map(str, reversed(parts)), "--out", str(merged),
-                           "--human-logs", str(LOGS), "--workers", "1"])
+                           "--human-logs", str(human_logs_dir), "--workers", "1"])
     assert code == 0
     logs = sorted((merged / "conditions").glob("*/episodes.jsonl"))
     assert len(logs) == len(CONDITIONS) * len(OBJECT_NAMES) * len(BACKENDS)

@@ -1,6 +1,6 @@
 """The public human logs' format: file names, line patterns, force-table shape, object names.
 
-One session N of the study (see PROTOCOL.md) is `logs/config/config_logN.txt` (settings, force
+One session N of the study (docs/human-sessions.md) is `logs/config/config_logN.txt` (settings, force
 table and action legend), `logs/human/human_error_logN.txt` (one line per push) and
 `logs/human/human_reward_logN.txt` (one line per episode). The reader (adversaries.human_logs.log_reader)
 and the writer of this project's own sessions (benchmarks.human.session_writer) both take the format

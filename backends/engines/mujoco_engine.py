@@ -47,7 +47,7 @@ _UNSET_GAIN = 1
 
 @dataclass(frozen=True)
 class MujocoSettings:
-    """MuJoCo's settings: its solver's, converged for this protocol (PROBE.md), and the contact,
+    """MuJoCo's settings: its solver's, converged for this protocol (docs/feasibility-probe.md), and the contact,
     finger and arm-servo values the module docstring's rules give.
 
     Attributes:
@@ -66,7 +66,7 @@ class MujocoSettings:
         hard_timeconst_s: Time constant of the finger coupling and the finger limits (their
             solref): the shortest MuJoCo takes at the default 2 ms step (2 steps), so that they
             are as rigid as its soft constraints allow and match PyBullet's gear constraint and
-            hard limits (measured in the README).
+            hard limits (measured: docs/results/2026-12-15-one-physical-system.md, step 4).
         hard_dampratio: Damping ratio of the finger coupling and limits (their solref): 1,
             critical.
         hard_impedance_min: Impedance of the finger coupling and limits at no violation

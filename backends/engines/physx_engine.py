@@ -76,7 +76,7 @@ WORLD_GROUPS = [1, 3, 0, 0]
 
 @dataclass(frozen=True)
 class PhysxSettings:
-    """PhysX's solver settings, chosen by convergence (README, "PhysX's settings").
+    """PhysX's solver settings, chosen by convergence (docs/results/2026-12-17-physx-settings.md).
 
     The rule: of the settings tried, the cheapest whose grasp and push outcomes agree with a finer
     reference on at least 0.97 of candidates and 0.96 of (candidate, push) pairs (the other

@@ -31,7 +31,7 @@ from backends.protocol.diagnostics import (
     grasp_diagnostics,
     push_diagnostics,
 )
-from backends.protocol.pushes import PUSH_DIRECTIONS, PushDirection, push_force_n
+from backends.protocol.pushes import PUSH_DIRECTIONS, PushDirection
 from backends.world.robot import RobotModel
 from objects.support.errors import HagbenchError
 
@@ -440,7 +440,7 @@ class Protocol:
         if not result.success or result.lift_state is None or result.hold_q is None:
             raise ProtocolError("a push needs a successful grasp to start from")
         obj = self.backend.scene.obj
-        magnitude = push_force_n(direction, obj.push_force_n, obj.push_down_force_n) if force_n is None else force_n
+        magnitude = obj.study_magnitudes.of(direction) if force_n is None else force_n
         _check_force(magnitude)
         backend, timing = self.backend, self.timing
         steps_before = self.sim_steps

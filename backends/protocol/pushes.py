@@ -49,36 +49,3 @@ SIDEWAYS: tuple[PushDirection, ...] = PUSH_DIRECTIONS[:4]
 """The four pushes in the table's plane."""
 VERTICAL: tuple[PushDirection, ...] = PUSH_DIRECTIONS[4:]
 """Up and down."""
-
-
-def push_force_n(direction: PushDirection, magnitude_n: float, down_n: float) -> float:
-    """The force magnitude for `direction`: the study pushed down more gently than the other
-    five directions (its force tables give each object its own down magnitude)."""
-    return down_n if direction.name == "down" else magnitude_n
-
-
-@dataclass(frozen=True)
-class PushMagnitudes:
-    """The force of each push for one object, newtons: the four sideways pushes share one, up and
-    down have their own (the study's own tables: down gentler, up as sideways; a calibration,
-    benchmarks.protocol_suite.calibrate: one vertical magnitude for both)."""
-
-    sideways_n: float
-    up_n: float
-    down_n: float
-
-    @classmethod
-    def study(cls, magnitude_n: float, down_n: float) -> PushMagnitudes:
-        """The study's magnitudes for an object: `magnitude_n` sideways and up, `down_n` down."""
-        return cls(float(magnitude_n), float(magnitude_n), float(down_n))
-
-    def of(self, direction: PushDirection) -> float:
-        """The magnitude of the push in `direction`."""
-        if direction.name == "up":
-            return self.up_n
-        if direction.name == "down":
-            return self.down_n
-        return self.sideways_n
-
-    def to_json(self) -> dict[str, float]:
-        return {"sideways_n": self.sideways_n, "up_n": self.up_n, "down_n": self.down_n}

@@ -30,7 +30,7 @@ from backends.planning.candidates import Candidate
 from backends.planning.planner import Grasp
 from benchmarks.gym.env import GraspGameEnv
 from benchmarks.learning.pretrain import ensure_pretrained
-from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
+from benchmarks.plumbing.cli import OneLineParser, non_negative_int, positive_int, run_main
 from benchmarks.plumbing.presets import TRAIN_PRESETS
 from benchmarks.protocol_suite.suite import ObjectSource, Task, run_task
 from grasp_net.checkpoint import load_checkpoint
@@ -103,17 +103,13 @@ def speed(backend: str, object_name: str, model: torch.nn.Module, episodes: int,
 def _main(argv: list[str]) -> int:
     parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0].split(": ", 1)[1])
     parser.add_argument("--backend", default="all", help="mujoco, pybullet or all (default all)")
-    parser.add_argument("--episodes", type=int, default=20, help="episodes per agent and object (default 20)")
-    parser.add_argument("--speed-episodes", type=int, default=10, help="grasps in the speed test (default 10)")
-    parser.add_argument("--repeats", type=int, default=3, help="times the speed test runs (default 3)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--episodes", type=positive_int, default=20, help="episodes per agent and object (default 20)")
+    parser.add_argument("--speed-episodes", type=positive_int, default=10, help="grasps in the speed test (default 10)")
+    parser.add_argument("--repeats", type=positive_int, default=3, help="times the speed test runs (default 3)")
+    parser.add_argument("--seed", type=non_negative_int, default=0)
     parser.add_argument("--json", required=True, metavar="FILE", help="where to write the figures")
     args = parser.parse_args(argv)
     backends = parse_backends(args.backend)
-    for flag, value in (("--episodes", args.episodes), ("--speed-episodes", args.speed_episodes),
-                        ("--repeats", args.repeats)):
-        if value < 1:
-            raise UsageError(f"{flag} must be at least 1, got {value}")
     torch.set_num_threads(1)
     figures: dict = {"episodes": args.episodes, "adversary": "random", "pose": "study", "backends": {}}
     for backend in backends:

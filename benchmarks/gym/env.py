@@ -30,14 +30,13 @@ from gymnasium import spaces
 from adversaries.factory import make_adversary
 from backends import BACKEND_NAMES, BackendError, make_backend
 from backends.protocol.grasp_and_push import Protocol, grasp_height
-from backends.protocol.pushes import PushMagnitudes
-from backends.world.robot import ROBOTS
+from backends.world.robot import check_robot
 from backends.world.scene import make_scene
 from benchmarks.learning.episodes import ChosenGrasp, View, WorldState, draw_world_state, look, play_chosen
-from benchmarks.protocol_suite.calibrate import CalibrationSettings, calibrate, magnitudes_of
+from benchmarks.protocol_suite.calibrate import PUSH_MAGNITUDE_CHOICES, CalibrationSettings, resolve_push_magnitudes
 from grasp_net.patches import N_ANGLE_BINS, N_PATCHES
 from grasp_net.policy import GraspPolicy
-from objects.catalog import OBJECT_NAMES
+from objects.catalog import OBJECT_NAMES, PushMagnitudes
 from objects.model import ObjectModel, load_study_object
 from objects.support.errors import HagbenchError
 from objects.support.seeds import stream
@@ -67,11 +66,8 @@ def _magnitudes(option: str | dict | PushMagnitudes, backend: str, obj: ObjectMo
             return PushMagnitudes(float(option["sideways_n"]), float(option["up_n"]), float(option["down_n"]))
         except (KeyError, TypeError, ValueError):
             raise GraspGameError("push_magnitudes as a dict takes sideways_n, up_n and down_n, in newtons") from None
-    if option == "study":
-        return PushMagnitudes.study(obj.push_force_n, obj.push_down_force_n)
-    if option == "calibrated":
-        calibration = calibrate((backend,), (obj.name,), CalibrationSettings(robot=robot))
-        return magnitudes_of(calibration, obj.name, backend)
+    if option in PUSH_MAGNITUDE_CHOICES:
+        return resolve_push_magnitudes(option, obj, backend, settings=CalibrationSettings(robot=robot))
     raise GraspGameError(f"push_magnitudes must be 'study', 'calibrated' or a dict of newtons, got {option!r}")
 
 
@@ -124,8 +120,7 @@ class GraspGameEnv(gymnasium.Env):
             raise BackendError(f"unknown backend {backend!r}; choose from {', '.join(BACKEND_NAMES)}")
         if object not in OBJECT_NAMES:
             raise GraspGameError(f"unknown object {object!r}; choose from {', '.join(OBJECT_NAMES)}")
-        if robot not in ROBOTS:
-            raise GraspGameError(f"unknown robot {robot!r}; choose from {', '.join(ROBOTS)}")
+        check_robot(robot)
         if pose not in POSES:
             raise GraspGameError(f"unknown pose {pose!r}; choose from {', '.join(POSES)}")
         if render_mode not in (None, *self.metadata["render_modes"]):

@@ -47,7 +47,7 @@ from benchmarks.human.views import (
 from benchmarks.learning.algorithm import Algorithm1, Batch, LoopHooks, Streams, batch_update_seed
 from benchmarks.learning.episodes import Attempt, Game, Round, draw_world_state, play_round
 from benchmarks.learning.pretrain import ensure_pretrained
-from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
+from benchmarks.plumbing.cli import OneLineParser, UsageError, non_negative_int, run_main
 from benchmarks.plumbing.presets import PRESET_NAMES, TrainSettings, train_settings
 from benchmarks.plumbing.records import EpisodeRecord, PushOutcome
 from benchmarks.plumbing.stats import rate
@@ -428,7 +428,7 @@ def build_parser() -> argparse.ArgumentParser:
                         help=f"simulated seconds per second, 0: as fast as it goes (default {default['speed']:g})")
     parser.add_argument("--out", type=Path, default=default["out"],
                         help=f"folder of the session logs (default {default['out']})")
-    parser.add_argument("--seed", type=int, default=default["seed"],
+    parser.add_argument("--seed", type=non_negative_int, default=default["seed"],
                         help=f"seed of the world states, the robot's exploration and its updates "
                              f"(default {default['seed']})")
     parser.add_argument("--preset", default=default["preset"],

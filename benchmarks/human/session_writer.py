@@ -1,7 +1,7 @@
 """Writes a keyboard session in the public logs' format, so the log reader and `replay:` accept it.
 
 A session folder holds `logs/config/config_logN.txt`, `logs/human/human_error_logN.txt` and
-`logs/human/human_reward_logN.txt`, laid out as the study's files are (see PROTOCOL.md), plus a
+`logs/human/human_reward_logN.txt`, laid out as the study's files are (docs/human-sessions.md), plus a
 JSON sidecar `sessions/session_N.json` with what those formats have no room for: the engine, the
 practice attempts, every episode's grasp, the answers to the end-of-session questions. Several
 sessions can share one folder (each gets the next free N), and then `benchmarks.human.logs_cli`

@@ -13,8 +13,8 @@ from pathlib import Path
 
 from adversaries.factory import ADVERSARY_CHOICES
 from backends import parse_backends
-from benchmarks.learning.train_suite import run_train_suite
-from benchmarks.plumbing.cli import OneLineParser, UsageError, add_run_options, executor_choice, run_main
+from benchmarks.learning.train_suite import TrainRequest, run_train_suite
+from benchmarks.plumbing.cli import OneLineParser, add_run_options, executor_choice, run_main
 from benchmarks.plumbing.presets import PRESET_NAMES
 from objects.catalog import OBJECT_NAMES
 
@@ -57,35 +57,22 @@ def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     executor = executor_choice(args)
     backends = parse_backends(args.backend)
-    if args.workers < 1:
-        raise UsageError(f"--workers must be at least 1, got {args.workers}")
     root = Path(args.out) if args.out else Path("runs") / (
         "train-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     )
     for backend in backends:
         # One condition trains in one engine; with several, each has its own folder under --out.
         out = root if len(backends) == 1 else root / backend
-        run_train_suite(
-            backend=backend,
-            object_name=args.object,
-            adversary=args.adversary,
-            batches=args.batches,
-            episodes_per_batch=args.episodes_per_batch,
-            alpha=args.alpha,
-            seed=args.seed,
-            preset=args.preset,
-            out=out,
-            random_pose=args.random_pose,
-            robot=args.robot,
-            validation_episodes=args.validation_episodes,
-            test_episodes=args.test_episodes,
-            pretrain_episodes=args.pretrain_episodes,
-            logs_dir=args.human_logs,
-            pretrain_dir=None if args.pretrain_cache is None else Path(args.pretrain_cache),
-            echo=lambda line: print(line, file=sys.stderr),
-            pretrain_workers=args.workers,
-            pretrain_executor=executor,
+        request = TrainRequest(
+            backend=backend, object_name=args.object, adversary=args.adversary, seed=args.seed, preset=args.preset,
+            out=out, batches=args.batches, episodes_per_batch=args.episodes_per_batch,
+            validation_episodes=args.validation_episodes, test_episodes=args.test_episodes,
+            pretrain_episodes=args.pretrain_episodes, alpha=args.alpha, random_pose=args.random_pose,
+            robot=args.robot, logs_dir=args.human_logs,
         )
+        run_train_suite(request, pretrain_dir=None if args.pretrain_cache is None else Path(args.pretrain_cache),
+                        pretrain_workers=args.workers, pretrain_executor=executor,
+                        echo=lambda line: print(line, file=sys.stderr))
         print(f"wrote {out / 'results.json'}", file=sys.stderr)
     return 0
 

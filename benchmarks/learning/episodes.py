@@ -18,7 +18,7 @@ import numpy as np
 from adversaries.base import Adversary, PostLiftObservation
 from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import EpisodeResult, Protocol, grasp_height
-from backends.protocol.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS, PushDirection, PushMagnitudes
+from backends.protocol.pushes import DIRECTION_BY_NAME, PUSH_DIRECTIONS, PushDirection
 from backends.world.scene import resting_pose
 from benchmarks.plumbing.outcome_store import OutcomeStore, StoredOutcome
 from benchmarks.plumbing.records import EpisodeLog, EpisodeRecord, PushOutcome
@@ -26,6 +26,7 @@ from grasp_net.model import GraspNet
 from grasp_net.patches import PatchSet
 from grasp_net.policy import GraspChoice, GraspPolicy
 from grasp_net.train import grasp_target
+from objects.catalog import PushMagnitudes
 from objects.support.seeds import stream
 
 POSE_NOISE_M = 0.01
@@ -101,7 +102,7 @@ class Game:
         if name in self.magnitudes:
             return self.magnitudes[name]
         obj = self.protocols[name].backend.scene.obj
-        return PushMagnitudes.study(obj.push_force_n, obj.push_down_force_n)
+        return obj.study_magnitudes
 
     @property
     def backend_name(self) -> str:

@@ -29,7 +29,7 @@ from backends.world.scene import make_scene
 from benchmarks.learning.algorithm import Algorithm1, Streams, batch_update_seed
 from benchmarks.learning.episodes import Game, evaluate
 from benchmarks.learning.pretrain import ensure_pretrained
-from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
+from benchmarks.plumbing.cli import OneLineParser, UsageError, positive_int, run_main
 from benchmarks.plumbing.presets import train_settings
 from benchmarks.plumbing.stats import rate
 from grasp_net.checkpoint import load_checkpoint
@@ -103,7 +103,7 @@ def _main(argv) -> None:
     parser = OneLineParser(prog=PROG, description=__doc__.split("\n\n")[0])
     parser.add_argument("--backend", default="mujoco", help="the engine to measure in (default mujoco)")
     parser.add_argument("--preset", default="standard", help="training preset: session size and pretraining")
-    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    parser.add_argument("--workers", type=positive_int, default=1, help="processes (default 1)")
     parser.add_argument("--out", type=Path, default=Path("learning_rate.json"), help="where to write the figures")
     args = parser.parse_args(argv)
     backends = parse_backends(args.backend)

@@ -30,7 +30,7 @@ import math
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import torch
@@ -39,8 +39,7 @@ from adversaries.base import Adversary
 from adversaries.factory import make_adversary
 from backends import check_backend, make_backend
 from backends.protocol.grasp_and_push import Protocol, grasp_height
-from backends.protocol.pushes import PushMagnitudes
-from backends.world.robot import ROBOTS
+from backends.world.robot import check_robot
 from backends.world.scene import make_scene
 from benchmarks.learning.algorithm import Algorithm1, Batch, LoopHooks, Streams, batch_update_seed
 from benchmarks.learning.episodes import Game, Round, TestOutcome, evaluate
@@ -52,7 +51,7 @@ from benchmarks.plumbing.stats import mean_rate, rate
 from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
 from grasp_net.model import GRASP_CONFIG
 from grasp_net.train import make_optimizer
-from objects.catalog import get_spec
+from objects.catalog import PushMagnitudes, get_spec
 from objects.model import load_study_object
 from objects.support.errors import HagbenchError
 from objects.support.executors import LOCAL, ExecutorChoice, worker_name
@@ -81,37 +80,74 @@ def condition_key(backend: str, object_name: str, adversary: str, seed: int, ran
 def _check_inputs(backend: str, object_name: str, robot: str, alpha: float | None, seed: int) -> None:
     check_backend(backend)
     get_spec(object_name)
-    if robot not in ROBOTS:
-        raise TrainSuiteError(f"unknown robot {robot!r}; choose from {', '.join(ROBOTS)}")
+    check_robot(robot)
     if alpha is not None and not (math.isfinite(alpha) and 0.0 <= alpha <= 1.0):
         raise TrainSuiteError(f"--alpha must lie in [0, 1], got {alpha}")
     if seed < 0:
         raise TrainSuiteError(f"--seed must be a whole number >= 0, got {seed}")
 
 
+@dataclass(frozen=True)
+class TrainRequest:
+    """One condition of the train suite: what trains, against whom, how much, and where it goes.
+
+    Attributes:
+        backend: An engine of backends.BACKEND_NAMES.
+        object_name: A study object.
+        adversary: "none", "random", "learned", "replay:<session>" or "human-model:<object>"
+            (run_pretrained_test ignores it: its row is PRETRAINED).
+        seed: Seed of the condition.
+        preset: "smoke", "standard" or "paper".
+        out: Output folder.
+        batches: B; None takes the preset's.
+        episodes_per_batch: M; None takes the preset's.
+        validation_episodes: Validation episodes per checkpoint; None takes the preset's.
+        test_episodes: Test episodes; None takes the preset's (study: 50).
+        pretrain_episodes: Pretraining episodes; None takes the preset's. Another number is
+            another pretraining (and cache entry).
+        alpha: Weight of the adversary's reward; None takes the object's study value.
+        random_pose: Draw a random pose each episode instead of the fixed pose plus noise.
+        robot: "baxter" or "gripper".
+        logs_dir: Folder holding the study's logs/, for replay and human-model adversaries.
+        push_magnitudes: The pushes' forces in training, validation and test; None takes the
+            object's study magnitudes.
+        store_outcomes: Keep the validation and test episodes' outcomes in out/outcomes/ (or in
+            the folder given) and reuse those already there (benchmarks.plumbing.outcome_store: the
+            results are the same); False keeps none.
+    """
+
+    backend: str
+    object_name: str
+    adversary: str = "none"
+    seed: int = 0
+    preset: str = "standard"
+    out: Path = Path("runs/train")
+    batches: int | None = None
+    episodes_per_batch: int | None = None
+    validation_episodes: int | None = None
+    test_episodes: int | None = None
+    pretrain_episodes: int | None = None
+    alpha: float | None = None
+    random_pose: bool = False
+    robot: str = "baxter"
+    logs_dir: str | Path | None = None
+    push_magnitudes: PushMagnitudes | None = None
+    store_outcomes: bool | Path = True
+
+    def settings(self) -> TrainSettings:
+        """The preset's counts with this request's own in their place."""
+        return train_settings(self.preset, self.batches, self.episodes_per_batch, self.validation_episodes,
+                              self.test_episodes, self.pretrain_episodes)
+
+
 def run_train_suite(
-    backend: str,
-    object_name: str,
-    adversary: str,
-    batches: int | None = None,
-    episodes_per_batch: int | None = None,
-    alpha: float | None = None,
-    seed: int = 0,
-    preset: str = "standard",
-    out: Path = Path("runs/train"),
-    random_pose: bool = False,
-    robot: str = "baxter",
-    validation_episodes: int | None = None,
-    test_episodes: int | None = None,
-    pretrain_episodes: int | None = None,
-    logs_dir: str | Path | None = None,
-    pretrain_dir: Path | None = None,
-    echo: Callable[[str], None] | None = None,
+    request: TrainRequest,
+    *,
     pretrained: Pretrained | None = None,
+    pretrain_dir: Path | None = None,
     pretrain_workers: int = 1,
-    push_magnitudes: PushMagnitudes | None = None,
-    store_outcomes: bool | Path = True,
     pretrain_executor: ExecutorChoice = LOCAL,
+    echo: Callable[[str], None] | None = None,
 ) -> dict:
     """Run one condition: pretraining (cached), Algorithm 1, early stopping, and the test protocol.
 
@@ -122,55 +158,36 @@ def run_train_suite(
     condition replaces that folder. The condition's entry is merged into out/results.json.
 
     Args:
-        backend: An engine of backends.BACKEND_NAMES.
-        object_name: A study object.
-        adversary: "none", "random", "learned", "replay:<session>" or "human-model:<object>".
-        batches: B; None takes the preset's.
-        episodes_per_batch: M; None takes the preset's.
-        alpha: Weight of the adversary's reward; None takes the object's study value.
-        seed: Seed of the condition.
-        preset: "smoke", "standard" or "paper".
-        out: Output folder.
-        random_pose: Draw a random pose each episode instead of the fixed pose plus noise.
-        robot: "baxter" or "gripper".
-        validation_episodes: Validation episodes per checkpoint; None takes the preset's.
-        test_episodes: Test episodes; None takes the preset's (study: 50).
-        pretrain_episodes: Pretraining episodes; None takes the preset's. Another number is
-            another pretraining (and cache entry).
-        logs_dir: Folder holding the study's logs/, for replay and human-model adversaries.
-        pretrain_dir: Cache folder of pretrained networks; default pretrain_cache_dir().
-        echo: Receives progress lines.
+        request: The condition.
         pretrained: Start from this network instead of the cache's for these settings (a study
             pins one start for all its runs, even if the code, and so the cache key, changes
             while it runs).
+        pretrain_dir: Cache folder of pretrained networks; default pretrain_cache_dir().
         pretrain_workers: Processes for the pretraining, if it has to run.
         pretrain_executor: Where those processes run (the local pool or a dask cluster); the
             condition itself runs in this process.
-        push_magnitudes: The pushes' forces in training, validation and test; None takes the
-            object's study magnitudes.
-        store_outcomes: Keep the validation and test episodes' outcomes in out/outcomes/ (or in
-            the folder given) and reuse those already there (benchmarks.plumbing.outcome_store: the
-            results are the same); False keeps none.
+        echo: Receives progress lines.
 
     Returns:
         The condition's results entry (as written to results.json).
 
     Raises:
         HagbenchError: For bad input (TrainSuiteError, PresetError, BackendError, ObjectError,
-            AdversaryError, HumanLogsError), before any episode runs.
+            UnknownRobotError, AdversaryError, HumanLogsError), before any episode runs.
     """
+    backend, object_name, adversary, seed = request.backend, request.object_name, request.adversary, request.seed
+    out, robot, random_pose, preset = request.out, request.robot, request.random_pose, request.preset
     started = time.perf_counter()
     # One thread: the run shares the machine's cores with the engine, and results do not depend
     # on the core count.
     torch.set_num_threads(1)
     # 1. Resolve.
-    settings = train_settings(preset, batches, episodes_per_batch, validation_episodes, test_episodes,
-                              pretrain_episodes)
-    _check_inputs(backend, object_name, robot, alpha, seed)
+    settings = request.settings()
+    _check_inputs(backend, object_name, robot, request.alpha, seed)
     obj = load_study_object(object_name)
-    alpha = obj.alpha if alpha is None else float(alpha)
+    alpha = obj.alpha if request.alpha is None else float(request.alpha)
     scene = make_scene(robot, obj)
-    opponent = make_adversary(adversary, scene.camera, grasp_height(scene.robot), seed, logs_dir)
+    opponent = make_adversary(adversary, scene.camera, grasp_height(scene.robot), seed, request.logs_dir)
     key = condition_key(backend, object_name, adversary, seed, random_pose)
     run_dir = Path(out) / key.replace("/", "-").replace(":", "-")
     say = echo or (lambda line: None)
@@ -189,8 +206,8 @@ def run_train_suite(
     if run_dir.exists():
         shutil.rmtree(run_dir)
     (run_dir / "checkpoints").mkdir(parents=True)
-    game = Game.single(Protocol(make_backend(backend, scene)), alpha, push_magnitudes,
-                       _outcome_store(out, store_outcomes))
+    game = Game.single(Protocol(make_backend(backend, scene)), alpha, request.push_magnitudes,
+                       _outcome_store(out, request.store_outcomes))
     wall: dict[str, float] = {"pretrain": pretrain_s}
     try:
         with EpisodeLog(run_dir, worker_name()) as log:
@@ -254,36 +271,25 @@ PRETRAINED = "pretrained"
 """The adversary name of a pretrained row: no training, the pretrained network tested as it is."""
 
 
-def run_pretrained_test(
-    backend: str,
-    object_name: str,
-    seed: int = 0,
-    preset: str = "standard",
-    out: Path = Path("runs/train"),
-    robot: str = "baxter",
-    test_episodes: int | None = None,
-    pretrained: Pretrained | None = None,
-    push_magnitudes: PushMagnitudes | None = None,
-    pretrain_dir: Path | None = None,
-    batches: int | None = None,
-    episodes_per_batch: int | None = None,
-    validation_episodes: int | None = None,
-    store_outcomes: bool | Path = True,
-) -> dict:
+def run_pretrained_test(request: TrainRequest, *, pretrained: Pretrained | None = None,
+                        pretrain_dir: Path | None = None) -> dict:
     """The test protocol on the pretrained network itself, with no fine-tuning: the study's
     "pretrained" row, on the same test episodes as every condition run with this seed.
 
-    batches, episodes_per_batch and validation_episodes do not change what runs; they are recorded
+    The request's adversary, alpha, random pose and pretraining count are not used; its batches,
+    episodes_per_batch and validation_episodes do not change what runs either, but are recorded
     in the entry's settings, as run_train_suite records them, so that a study recognises the run.
-    store_outcomes as in run_train_suite.
 
     Returns:
         An entry shaped like run_train_suite's (chosen batch 0, no training), merged into
         out/results.json under condition_key(backend, object_name, "pretrained", seed, False).
     """
+    backend, object_name, seed, out, robot = (request.backend, request.object_name, request.seed, request.out,
+                                              request.robot)
     started = time.perf_counter()
     torch.set_num_threads(1)
-    settings = train_settings(preset, batches, episodes_per_batch, validation_episodes, test_episodes)
+    settings = train_settings(request.preset, request.batches, request.episodes_per_batch,
+                              request.validation_episodes, request.test_episodes)
     _check_inputs(backend, object_name, robot, None, seed)
     obj = load_study_object(object_name)
     scene = make_scene(robot, obj)
@@ -294,8 +300,8 @@ def run_pretrained_test(
     if run_dir.exists():
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True)
-    game = Game.single(Protocol(make_backend(backend, scene)), obj.alpha, push_magnitudes,
-                       _outcome_store(out, store_outcomes))
+    game = Game.single(Protocol(make_backend(backend, scene)), obj.alpha, request.push_magnitudes,
+                       _outcome_store(out, request.store_outcomes))
     try:
         with EpisodeLog(run_dir, worker_name()) as log:
             test = run_test(game, pretrained.path, seed, settings, False, log, 0)
@@ -304,7 +310,7 @@ def run_pretrained_test(
     entry = {
         "condition": key, "worker": worker_name(), "backend": backend, "object": object_name,
         "adversary": PRETRAINED, "seed": seed,
-        "robot": robot, "preset": preset, "settings": asdict(settings),
+        "robot": robot, "preset": request.preset, "settings": asdict(settings),
         "pretrained": {"checkpoint": str(pretrained.path), "from_cache": pretrained.from_cache},
         "push_magnitudes": game.magnitudes_of(object_name).to_json(),
         "training_curve": [], "training": {"episodes": 0, "pushes": 0, "snatches": 0, "snatch_rate": None,

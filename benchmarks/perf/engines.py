@@ -28,7 +28,7 @@ from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import Protocol, grasp_height
 from backends.protocol.pushes import PUSH_DIRECTIONS
 from backends.world.scene import make_scene
-from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
+from benchmarks.plumbing.cli import OneLineParser, UsageError, positive_int, run_main
 from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, prepare, run_task
 from objects.model import load_study_object
 from objects.support.files import write_json
@@ -221,16 +221,16 @@ def _main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--backend", default="all", help=f"{', '.join(BACKEND_NAMES)} or all (default all)")
     parser.add_argument("--json", required=True, metavar="FILE", help="where to write the figures")
-    parser.add_argument("--episodes", type=int, default=12, help="timed episodes per engine and robot (default 12)")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="processes for the scaling test")
-    parser.add_argument("--scaling-candidates", type=int, default=16,
+    parser.add_argument("--episodes", type=positive_int, default=12,
+                        help="timed episodes per engine and robot (default 12)")
+    parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,
+                        help="processes for the scaling test")
+    parser.add_argument("--scaling-candidates", type=positive_int, default=16,
                         help="candidates per engine in the scaling test (default 16)")
-    parser.add_argument("--scaling-repeats", type=int, default=3,
+    parser.add_argument("--scaling-repeats", type=positive_int, default=3,
                         help="times the scaling test runs; it reports the median (default 3)")
     args = parser.parse_args(argv)
     backends = parse_backends(args.backend)
-    if args.episodes < 1 or args.workers < 1 or args.scaling_candidates < 1 or args.scaling_repeats < 1:
-        raise UsageError("--episodes, --workers, --scaling-candidates and --scaling-repeats must be at least 1")
     out = Path(args.json)
     if not out.parent.exists():
         raise UsageError(f"the folder of --json {out} does not exist")

@@ -20,7 +20,7 @@ import time
 from concurrent.futures import wait
 from pathlib import Path
 
-from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
+from benchmarks.plumbing.cli import OneLineParser, positive_int, run_main
 from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, portable, prepare, run_task
 from objects.support.executors import ExecutorChoice, open_executor
 from objects.support.files import write_json
@@ -91,16 +91,13 @@ def measure(workers: int, tasks: int, episodes: int, repeats: int) -> dict:
 
 def _main(argv: list[str]) -> int:
     parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0].split(": ", 1)[1])
-    parser.add_argument("--workers", type=int, default=2, help="processes of each executor (default 2)")
-    parser.add_argument("--tasks", type=int, default=400, help="empty tasks for the overhead (default 400)")
-    parser.add_argument("--episodes", type=int, default=24, help="protocol episodes for the speedup (default 24)")
-    parser.add_argument("--repeats", type=int, default=3, help="repeats of each figure (default 3)")
+    parser.add_argument("--workers", type=positive_int, default=2, help="processes of each executor (default 2)")
+    parser.add_argument("--tasks", type=positive_int, default=400, help="empty tasks for the overhead (default 400)")
+    parser.add_argument("--episodes", type=positive_int, default=24,
+                        help="protocol episodes for the speedup (default 24)")
+    parser.add_argument("--repeats", type=positive_int, default=3, help="repeats of each figure (default 3)")
     parser.add_argument("--json", required=True, metavar="FILE", help="where to write the figures")
     args = parser.parse_args(argv)
-    for flag, value in (("--workers", args.workers), ("--tasks", args.tasks), ("--episodes", args.episodes),
-                        ("--repeats", args.repeats)):
-        if value < 1:
-            raise UsageError(f"{flag} must be at least 1, got {value}")
     figures = measure(args.workers, args.tasks, args.episodes, args.repeats)
     write_json(Path(args.json), figures)
     print(f"dask start-up {figures['dask_startup_s']:.2f} s; overhead per task: local "

@@ -2,7 +2,8 @@
 
 `run_main` runs a command's body and turns any `HagbenchError` (the one base of the project's
 user-facing errors, objects.support.errors) into `<prog>: error: <message>` on stderr and exit code 2; anything
-else is a bug and keeps its traceback.
+else is a bug and keeps its traceback. `positive_int` and `non_negative_int` are the argparse types of
+the options every command counts with (--workers, --seed, ...), so each is checked where it is parsed.
 """
 
 from __future__ import annotations
@@ -28,6 +29,36 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         raise UsageError(message)
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: a whole number of at least 1 (--workers, counts of episodes or repeats).
+
+    Its refusal is argparse's one line, e.g. `argument --workers: must be at least 1, got 0`.
+    """
+    value = _whole_number(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """An argparse type: a whole number of at least 0 (--seed).
+
+    Its refusal is argparse's one line, e.g. `argument --seed: must be a whole number >= 0, got -1`.
+    """
+    value = _whole_number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {value}")
+    return value
+
+
+def _whole_number(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        # The words argparse itself uses for type=int.
+        raise argparse.ArgumentTypeError(f"invalid int value: {text!r}") from None
 
 
 def parse_object_names(text: str | None) -> tuple[str, ...]:
@@ -78,11 +109,11 @@ def add_run_options(
     parser.add_argument("--backend", default="all", help=f"engine: {', '.join(BACKEND_NAMES)} or all (default all)")
     parser.add_argument("--preset", default="standard", help=f"{preset_help} (default standard)")
     parser.add_argument("--out", default=None, help=f"run directory (default {out_default})")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed of the run (default 0)")
+    parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,
                         help=f"{workers_help} (default: the number of cores, {os.cpu_count() or 1} here)")
     parser.add_argument("--executor", default="local", help="where the parallel work runs: local (this machine's "
-                        "process pool, default) or dask (a dask.distributed cluster: README)")
+                        "process pool, default) or dask (a dask.distributed cluster: docs/distributed.md)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="with --executor dask: the cluster's scheduler (tcp://host:8786); without it the run "
                              "starts a LocalCluster of --workers processes")

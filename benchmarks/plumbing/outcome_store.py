@@ -30,7 +30,8 @@ import numpy as np
 
 from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import Protocol
-from backends.protocol.pushes import PUSH_DIRECTIONS, PushMagnitudes
+from backends.protocol.pushes import PUSH_DIRECTIONS
+from objects.catalog import PushMagnitudes
 from objects.support.digest import source_digest
 from objects.support.files import write_json
 

@@ -202,6 +202,11 @@ class StudyPreset:
     purpose: str
     calibration_lifts: int = 30
 
+    def train_settings(self) -> TrainSettings:
+        """What every training run of the study uses: its training preset with this study's counts."""
+        return train_settings(self.train_preset, self.batches, self.episodes_per_batch, self.validation_episodes,
+                              self.test_episodes)
+
 
 STUDY_PRESETS: dict[str, StudyPreset] = {
     # Every row and field with tiny episode counts (B=1, M=2, 2 validation and 2 test episodes, a

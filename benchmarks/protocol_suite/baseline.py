@@ -41,7 +41,7 @@ from pathlib import Path
 from backends import BACKEND_NAMES
 from backends import ENGINE_PACKAGES as PACKAGE_OF
 from backends.protocol.pushes import DIRECTION_NAMES
-from benchmarks.plumbing.cli import OneLineParser, run_main
+from benchmarks.plumbing.cli import OneLineParser, positive_int, run_main
 from benchmarks.plumbing.records import read_episodes
 from benchmarks.protocol_suite.mechanisms import engine_pairs
 from benchmarks.protocol_suite.report import pair_name, paired_agreement, pool_candidates
@@ -187,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
 def _main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--refresh", action="store_true", help=f"rerun the sweep and rewrite {BASELINE_PATH.name}")
-    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--workers", type=positive_int, default=2)
     args = parser.parse_args(argv)
     records = run_sweep(args.workers)
     problems = cross_engine_violations(records)

@@ -38,12 +38,12 @@ from pathlib import Path
 from backends import BACKEND_NAMES, engine_settings, make_backend, parse_backends
 from backends.planning.candidates import make_candidates
 from backends.protocol.grasp_and_push import EpisodeResult, Protocol, grasp_height
-from backends.protocol.pushes import SIDEWAYS, VERTICAL, PushDirection, PushMagnitudes
-from backends.world.robot import ROBOTS
+from backends.protocol.pushes import SIDEWAYS, VERTICAL, PushDirection
+from backends.world.robot import ROBOTS, check_robot
 from backends.world.scene import make_scene
-from benchmarks.plumbing.cli import OneLineParser, parse_object_names, run_main
+from benchmarks.plumbing.cli import OneLineParser, non_negative_int, parse_object_names, positive_int, run_main
 from benchmarks.plumbing.tasks import run_tasks
-from objects.catalog import OBJECT_NAMES
+from objects.catalog import OBJECT_NAMES, PushMagnitudes
 from objects.model import load_study_object
 from objects.support.digest import source_digest
 from objects.support.errors import HagbenchError
@@ -195,7 +195,7 @@ def calibrate_object(backend: str, object_name: str, settings: CalibrationSettin
         lifted, tried = reference_set(protocol, settings.reference_lifts, settings.seed)
         sideways = bisect(lambda m: robust_fraction(protocol, lifted, SIDEWAYS, m), obj.push_force_n)
         vertical = bisect(lambda m: robust_fraction(protocol, lifted, VERTICAL, m), obj.push_force_n)
-        study = PushMagnitudes.study(obj.push_force_n, obj.push_down_force_n)
+        study = obj.study_magnitudes
         down_only = robust_fraction(protocol, lifted, VERTICAL[1:], obj.push_down_force_n)
     finally:
         protocol.backend.close()
@@ -281,11 +281,11 @@ def calibrate(
 
     Raises:
         CalibrationError: For bad settings, or an object too rarely lifted to calibrate.
+        UnknownRobotError: For an unknown robot.
     """
     if settings.reference_lifts < 1:
         raise CalibrationError(f"--reference-lifts must be at least 1, got {settings.reference_lifts}")
-    if settings.robot not in ROBOTS:
-        raise CalibrationError(f"unknown robot {settings.robot!r}; choose from {', '.join(ROBOTS)}")
+    check_robot(settings.robot)
     if workers < 1:
         raise CalibrationError(f"--workers must be at least 1, got {workers}")
     say = echo or (lambda line: None)
@@ -315,6 +315,33 @@ def calibrate(
 def magnitudes_of(calibration: dict, object_name: str, backend: str) -> PushMagnitudes:
     """The push magnitudes a calibration gives one object in one engine."""
     return PushMagnitudes(**calibration["calibration"][object_name][backend]["magnitudes"])
+
+
+PUSH_MAGNITUDE_CHOICES: tuple[str, ...] = ("calibrated", "study")
+"""How a run chooses its push magnitudes: the calibration's, or the study's logged ones."""
+
+
+def resolve_push_magnitudes(choice: str, obj, backend: str, calibration: dict | None = None,
+                            settings: CalibrationSettings | None = None) -> PushMagnitudes:
+    """The push magnitudes a run uses for one object in one engine: the one place that chooses them.
+
+    Args:
+        choice: "study" (the object's own, `study_magnitudes`) or "calibrated".
+        obj: The object (an ObjectSpec or an ObjectModel: its name and study magnitudes).
+        backend: The engine.
+        calibration: A calibration that covers the object and engine; None calibrates (cached).
+        settings: The calibration's settings when one has to be made.
+
+    Raises:
+        CalibrationError: An unknown choice.
+    """
+    if choice == "study":
+        return obj.study_magnitudes
+    if choice != "calibrated":
+        raise CalibrationError(f"push magnitudes must be one of {', '.join(PUSH_MAGNITUDE_CHOICES)}, got {choice!r}")
+    if calibration is None:
+        calibration = calibrate((backend,), (obj.name,), settings or CalibrationSettings())
+    return magnitudes_of(calibration, obj.name, backend)
 
 
 def calibration_markdown(calibration: dict) -> list[str]:
@@ -348,9 +375,9 @@ def _main(argv) -> None:
     parser.add_argument("--robot", default="baxter", help=f"{', '.join(ROBOTS)} (default baxter)")
     parser.add_argument("--reference-lifts", type=int, default=REFERENCE_LIFTS,
                         help=f"lifted grasps in each reference set (default {REFERENCE_LIFTS})")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the reference candidates (default 0)")
-    parser.add_argument("--workers", type=int, default=1, help="processes over (object, engine) (default 1)")
-    parser.add_argument("--executor", default="local", help="local (default) or dask (README)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, help="seed of the reference candidates (default 0)")
+    parser.add_argument("--workers", type=positive_int, default=1, help="processes over (object, engine) (default 1)")
+    parser.add_argument("--executor", default="local", help="local (default) or dask (docs/distributed.md)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="with --executor dask: the cluster's scheduler; without it an embedded LocalCluster")
     parser.add_argument("--out", type=Path, default=Path("calibration.json"),
@@ -358,8 +385,6 @@ def _main(argv) -> None:
     args = parser.parse_args(argv)
     backends = parse_backends(args.backend)
     objects = parse_object_names(args.objects)
-    if args.seed < 0:
-        raise CalibrationError(f"--seed must be a whole number >= 0, got {args.seed}")
     result = calibrate(backends, objects, CalibrationSettings(args.reference_lifts, args.seed, args.robot),
                        args.workers, echo=lambda line: print(line, file=sys.stderr),
                        executor=ExecutorChoice(args.executor, args.scheduler))

@@ -36,7 +36,6 @@ import math
 import subprocess
 import sys
 import uuid
-import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,9 +49,9 @@ from shapely.geometry import LineString
 from backends.planning.candidates import footprint
 from backends.protocol.grasp_and_push import Timing
 from backends.protocol.pushes import DIRECTION_NAMES
-from backends.world.robot import RobotModel, baxter_urdf_path
+from backends.world.robot import RobotModel
 from backends.world.scene import FINGER_RGBA, ROBOT_RGBA, Scene, make_scene
-from backends.world.transforms import make_transform, matrix_to_quat, rpy_to_matrix
+from backends.world.transforms import matrix_to_quat
 from benchmarks.plumbing.trace import Track, pack, push_slot_s
 from benchmarks.protocol_suite.mechanisms import candidate_disagreements, engine_pairs
 from benchmarks.protocol_suite.report import push_label
@@ -99,7 +98,7 @@ class _EngineTally:
 
     def count(self, record: dict) -> None:
         self.episodes += 1
-        if record.get("grasp_success"):
+        if record.get("lifted"):
             self.grasps += 1
             pushes = record.get("pushes", {}).values()
             self.pushes += len(pushes)
@@ -353,7 +352,7 @@ class Recorder:
         log = self._stream.log
         log(f"/{backend}/camera", rr.Image(image).compress(jpeg_quality=JPEG_QUALITY))
         bar, contacts = grasp_overlay(view.scene, view.silhouette, record["grasp"])
-        colour = SUCCESS_RGBA if record.get("grasp_success") else FAILURE_RGBA
+        colour = SUCCESS_RGBA if record.get("lifted") else FAILURE_RGBA
         log(f"/{backend}/camera/grasp", rr.LineStrips2D(bar, colors=[colour], radii=[1.2]))
         log(f"/{backend}/camera/grasp_contacts", rr.Points2D(contacts, colors=[CONTACT_RGBA], radii=[3.0]))
 
@@ -361,7 +360,7 @@ class Recorder:
         log = self._stream.log
         pushes = record.get("pushes", {})
         log(f"/{backend}/outcome", rr.TextDocument(outcome_markdown(record, episode), media_type="text/markdown"))
-        log(f"/{backend}/outcome/grasp_success", rr.Scalars(float(bool(record.get("grasp_success")))))
+        log(f"/{backend}/outcome/grasp_success", rr.Scalars(float(bool(record.get("lifted")))))
         log(f"/{backend}/outcome/pushes_held", rr.Scalars(float(sum(bool(p["held"]) for p in pushes.values()))))
 
 
@@ -434,7 +433,7 @@ def grasp_overlay(scene: Scene, silhouette, grasp: dict) -> tuple[list[np.ndarra
 
 def outcome_markdown(record: dict, episode: int) -> str:
     """One episode's outcome as the text panel shows it."""
-    grasp = "lifted" if record.get("grasp_success") else f"failed ({record.get('reason', '')})"
+    grasp = "lifted" if record.get("lifted") else f"failed ({record.get('reason', '')})"
     lines = [f"**{record['object']}**, candidate {record['candidate']} (episode {episode}, "
              f"angle bin {record.get('angle_bin')}), {record['backend']}", "", f"grasp: **{grasp}**"]
     pushes = record.get("pushes", {})
@@ -484,44 +483,22 @@ def _xyzw(transform: np.ndarray) -> np.ndarray:
 
 
 def _visual_meshes(robot: RobotModel) -> dict[str, trimesh.Trimesh]:
-    """Baxter's visual meshes, each in the frame of the robot link it was merged into.
-
-    The robot model keeps only moving links (fixed children merged in), so each URDF link's
-    visual is carried up its fixed joints to the kept link. Returns {} where the meshes cannot be
-    read (no pycollada, or no mesh files); the recording then shows the collision primitives.
+    """Baxter's visual meshes, each in the frame of the robot link it was merged into (the robot
+    model's Link.visuals, read with its URDF). Returns {} where the meshes cannot be read (no
+    pycollada, or no mesh files); the recording then shows the collision primitives.
     """
-    urdf = baxter_urdf_path()
-    package_root = urdf.parents[1]
-    kept = {link.name for link in robot.links}
-    tree = ET.parse(urdf).getroot()
-    parent_joint = {j.find("child").get("link"): j for j in tree.findall("joint")}
     pieces: dict[str, list[trimesh.Trimesh]] = {}
     try:
-        for element in tree.findall("link"):
-            name, to_kept = element.get("name"), np.eye(4)
-            while name not in kept and name in parent_joint and parent_joint[name].get("type") == "fixed":
-                to_kept = _origin(parent_joint[name].find("origin")) @ to_kept
-                name = parent_joint[name].find("parent").get("link")
-            if name not in kept:
-                continue
-            for visual in element.findall("visual"):
-                mesh_element = visual.find("geometry/mesh")
-                if mesh_element is None:
-                    continue
-                relative = mesh_element.get("filename").split("baxter_description/", 1)[1]
-                mesh = trimesh.load(package_root / relative, force="mesh")
-                mesh.apply_transform(to_kept @ _origin(visual.find("origin")))
-                pieces.setdefault(name, []).append(mesh)
+        for link in robot.links:
+            for visual in link.visuals:
+                mesh = trimesh.load(visual.mesh_path, force="mesh")
+                if visual.scale is not None:
+                    mesh.apply_scale(visual.scale)
+                mesh.apply_transform(visual.transform)
+                pieces.setdefault(link.name, []).append(mesh)
     except (ImportError, OSError, ValueError, IndexError):
         return {}
     return {name: trimesh.util.concatenate(meshes) for name, meshes in pieces.items()}
-
-
-def _origin(element: ET.Element | None) -> np.ndarray:
-    if element is None:
-        return np.eye(4)
-    xyz = [float(v) for v in element.get("xyz", "0 0 0").split()]
-    return make_transform(rpy_to_matrix(*(float(v) for v in element.get("rpy", "0 0 0").split())), np.array(xyz))
 
 
 def _merge_into(path: Path, segment: Path) -> None:

@@ -396,7 +396,7 @@ def results_markdown(results: dict) -> str:
     summaries = _summaries(results)
     lines += _table(
         ["object", "backend", "grasp success", "s/episode"],
-        [[name, backend, _fmt_rate(s["lifted"]), fmt_num(s["episode_seconds"])]
+        [[name, backend, _fmt_rate(s["grasp_success"]), fmt_num(s["episode_seconds"])]
          for name, backend, s in summaries],
     )
     lines += ["", "Grasp success is over all candidates.", "", "## Held after a push", ""]

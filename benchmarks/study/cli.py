@@ -17,9 +17,10 @@ from backends import parse_backends
 from benchmarks.plumbing.cli import OneLineParser, UsageError, add_run_options, executor_choice, given_options, run_main
 from benchmarks.plumbing.presets import PRESET_NAMES
 from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
+from benchmarks.protocol_suite.calibrate import PUSH_MAGNITUDE_CHOICES
 from benchmarks.study.merge import plan_merge, write_merge
 from benchmarks.study.multi_object import run_multi_object
-from benchmarks.study.runner import OPTIONS_FILE, PUSH_MAGNITUDE_CHOICES, check_study_options, run_study
+from benchmarks.study.runner import OPTIONS_FILE, StudyRequest, check_study_options, run_study
 from objects.support.files import write_json
 
 SUITES = ("study", "multi-object")
@@ -69,13 +70,12 @@ def _main(argv: list[str] | None = None) -> int:
     check_study_options(backends, options["preset"], args.workers, options["seed"])
     write_json(out / OPTIONS_FILE, options)
     echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
+    request = StudyRequest(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
+                           resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor)
     if args.suite == "study":
-        run_study(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
-                  resume=args.resume is not None, workers=args.workers, echo=echo,
-                  push_magnitudes=options["push_magnitudes"], executor=executor)
+        run_study(request, push_magnitudes=options["push_magnitudes"])
     else:
-        run_multi_object(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
-                         resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor)
+        run_multi_object(request)
         print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)  # run_study says it itself
     return 0
 
@@ -101,9 +101,9 @@ def _merge(args: argparse.Namespace, given: dict, executor) -> int:
     backends = tuple(options["backends"])
     check_study_options(backends, options["preset"], args.workers, options["seed"])
     write_merge(plan)
-    run_study(backends, options["preset"], out, seed=options["seed"], human_logs=logs, report_only=True,
-              workers=args.workers, echo=lambda line: print(line, file=sys.stderr),
-              push_magnitudes=options.get("push_magnitudes", "calibrated"), executor=executor)
+    run_study(StudyRequest(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
+                           workers=args.workers, echo=lambda line: print(line, file=sys.stderr), executor=executor),
+              report_only=True, push_magnitudes=options.get("push_magnitudes", "calibrated"))
     return 0
 
 

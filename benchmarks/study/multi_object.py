@@ -22,7 +22,6 @@ import dataclasses
 import json
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -44,14 +43,14 @@ from benchmarks.plumbing.shipping import Shipped, pack, unpack
 from benchmarks.plumbing.stats import rate
 from benchmarks.plumbing.tasks import Call, TaskRunner, run_call
 from benchmarks.study.figures import figure_multi_object
-from benchmarks.study.runner import USERS, check_study_options, object_sessions
+from benchmarks.study.runner import USERS, StudyRequest, check_study_options, object_sessions
 from benchmarks.study.statistics import analyse_counts
 from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
 from grasp_net.model import GRASP_CONFIG
 from grasp_net.train import make_optimizer
 from objects.catalog import OBJECT_NAMES
 from objects.model import load_study_object
-from objects.support.executors import LOCAL, ExecutorChoice, worker_name
+from objects.support.executors import worker_name
 from objects.support.files import write_atomic, write_json
 from objects.support.seeds import derived_seed
 
@@ -184,46 +183,27 @@ def _run_condition(game: Game, condition: str, pretrained: Path, train_episodes:
             "training_curve": hooks.curve, "run_dir": run_dir.name, "wall_s": round(time.perf_counter() - started, 2)}
 
 
-def run_multi_object(
-    backends: tuple[str, ...],
-    preset: str,
-    out: Path,
-    seed: int = 0,
-    human_logs: Path | None = None,
-    resume: bool = False,
-    progress: bool = True,
-    pretrain_dir: Path | None = None,
-    echo: Callable[[str], None] | None = None,
-    pretrained: dict[str, Path] | None = None,
-    workers: int = 1,
-    executor: ExecutorChoice = LOCAL,
-) -> dict:
+def run_multi_object(request: StudyRequest, *, pretrained: dict[str, Path] | None = None) -> dict:
     """Run the multi-object experiment in each engine and write results.json and results.md.
 
     Args:
-        backends: Engines.
-        preset: "smoke", "standard" or "paper" (STUDY_PRESETS: multi_train_episodes,
-            multi_test_episodes; paper trains and tests 200 episodes).
-        out: Run folder.
-        seed: Seed of the object draws, poses, policy and adversaries.
-        human_logs: Folder holding the study's logs/ (for the human model).
-        resume: Keep conditions already recorded in out/results.json with the same preset and seed.
-        progress: Show a progress bar.
-        pretrain_dir: Cache folder of pretrained networks.
-        echo: Receives progress lines.
+        request: The engines, preset (STUDY_PRESETS: multi_train_episodes, multi_test_episodes;
+            paper trains and tests 200 episodes), folder, seed (of the object draws, poses, policy
+            and adversaries) and how to run; resume keeps the conditions already recorded in
+            out/results.json with the same preset and seed.
         pretrained: Per engine, a pretrained checkpoint to start from instead of the cache's (e.g.
             the one a study pinned in its pretrained.json, so both experiments share one start).
-        workers: Processes over the (engine, condition) runs; each builds its own engines.
-        executor: The local pool (default) or a dask cluster; on dask each run takes the
-            pretrained network and the logs with it and returns its files, written here.
 
     Returns:
         The results written to out/results.json.
     """
     started = time.perf_counter()
+    backends, preset, out, seed, human_logs = (request.backends, request.preset, Path(request.out), request.seed,
+                                               request.human_logs)
+    resume, progress, workers, pretrain_dir = request.resume, request.progress, request.workers, request.pretrain_dir
+    echo, executor = request.echo, request.executor
     settings = check_study_options(backends, preset, workers, seed)
     say = echo or (lambda line: None)
-    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     results = {"suite": "multi-object", "preset": preset, "seed": seed, "backends": list(backends),
                "settings": {"train_episodes": settings.multi_train_episodes,

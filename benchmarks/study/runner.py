@@ -26,17 +26,18 @@ import statistics
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 from tqdm import tqdm
 
 from adversaries.human_logs.log_reader import read_human_logs, resolve_logs_dir
 from backends import check_backend
-from backends.protocol.pushes import DIRECTION_NAMES, PushMagnitudes
+from backends.protocol.pushes import DIRECTION_NAMES
 from benchmarks.learning.pretrain import Pretrained, ensure_pretrained
 from benchmarks.learning.train_suite import (
     PRETRAINED,
+    TrainRequest,
     TrainSuiteError,
     condition_key,
     merge_results,
@@ -44,16 +45,22 @@ from benchmarks.learning.train_suite import (
     run_train_suite,
 )
 from benchmarks.plumbing.outcome_store import OUTCOMES_FOLDER
-from benchmarks.plumbing.presets import StudyPreset, study_preset, train_settings
+from benchmarks.plumbing.presets import StudyPreset, study_preset
 from benchmarks.plumbing.records import read_episodes
 from benchmarks.plumbing.shipping import Shipped, pack, unpack
 from benchmarks.plumbing.stats import mean_rate, rate
 from benchmarks.plumbing.tasks import Call, TaskRunner, run_call
-from benchmarks.protocol_suite.calibrate import CalibrationSettings, calibrate, calibration_markdown, magnitudes_of
+from benchmarks.protocol_suite.calibrate import (
+    PUSH_MAGNITUDE_CHOICES,
+    CalibrationSettings,
+    calibrate,
+    calibration_markdown,
+    resolve_push_magnitudes,
+)
 from benchmarks.study.figures import write_study_figures
 from benchmarks.study.grasp_choices import grasp_choices, grasp_choices_markdown
 from benchmarks.study.statistics import analyse_study, statistics_markdown
-from objects.catalog import OBJECT_NAMES, get_spec
+from objects.catalog import OBJECT_NAMES, PushMagnitudes, get_spec
 from objects.support.errors import HagbenchError
 from objects.support.executors import LOCAL, ExecutorChoice
 from objects.support.files import cache_dir, write_atomic, write_json
@@ -69,9 +76,6 @@ SEEDED_CONDITIONS: tuple[str, ...] = (PRETRAINED, *BASE_CONDITIONS)
 
 CONDITIONS: tuple[str, ...] = SEEDED_CONDITIONS + tuple(f"user-{k}" for k in range(1, USERS + 1))
 """Every row of the table; "user-k" replays the object's k-th public session (by session id)."""
-
-PUSH_MAGNITUDE_CHOICES: tuple[str, ...] = ("calibrated", "study")
-"""--push-magnitudes: calibrated (benchmarks.protocol_suite.calibrate, the default) or the study's logged ones."""
 
 HUMAN_DERIVED = ("human-model", *(f"user-{k}" for k in range(1, USERS + 1)))
 """The rows whose adversary comes from the public sessions, compared with them for their snatch rates."""
@@ -136,9 +140,12 @@ def study_tasks(backends: tuple[str, ...], preset: StudyPreset, seed: int, sessi
     return tasks
 
 
-def _settings_args(preset: StudyPreset) -> dict:
-    return {"preset": preset.train_preset, "batches": preset.batches, "episodes_per_batch": preset.episodes_per_batch,
-            "validation_episodes": preset.validation_episodes, "test_episodes": preset.test_episodes}
+def _train_request(task: Task, preset: StudyPreset, out: Path, human_logs: Path | None) -> TrainRequest:
+    """The train suite's request for one of the study's runs: the preset's counts, the task's pushes."""
+    return TrainRequest(task.backend, task.object_name, task.adversary, seed=task.seed, preset=preset.train_preset,
+                        out=out, batches=preset.batches, episodes_per_batch=preset.episodes_per_batch,
+                        validation_episodes=preset.validation_episodes, test_episodes=preset.test_episodes,
+                        logs_dir=human_logs, push_magnitudes=task.magnitudes)
 
 
 def _test_outcomes(episodes: list[dict], checkpoint: int) -> dict[str, list]:
@@ -187,13 +194,11 @@ OPTIONS_FILE = "options.json"
 def _run_task(task: Task, preset: StudyPreset, runs_dir: Path, human_logs: Path | None,
               pretrained: Pretrained) -> tuple[str, dict]:
     """Run one task (in this process or a worker) from the pinned pretrained network."""
+    request = _train_request(task, preset, runs_dir, human_logs)
     if task.adversary == PRETRAINED:
-        entry = run_pretrained_test(task.backend, task.object_name, seed=task.seed, out=runs_dir,
-                                    pretrained=pretrained, push_magnitudes=task.magnitudes, **_settings_args(preset))
+        entry = run_pretrained_test(request, pretrained=pretrained)
     else:
-        entry = run_train_suite(task.backend, task.object_name, task.adversary, seed=task.seed, out=runs_dir,
-                                logs_dir=human_logs, pretrained=pretrained, push_magnitudes=task.magnitudes,
-                                **_settings_args(preset))
+        entry = run_train_suite(request, pretrained=pretrained)
     return task.key, _summarise_run(entry, runs_dir)
 
 
@@ -206,12 +211,12 @@ def _run_shipped(task: Task, preset: StudyPreset, start: Shipped, start_file: st
     logs_dir = None if logs is None else logs.land()
     with tempfile.TemporaryDirectory(prefix="hagbench-run-") as folder:
         runs = Path(folder)
-        common = {"seed": task.seed, "out": runs, "pretrained": pretrained, "push_magnitudes": task.magnitudes,
-                  "store_outcomes": cache_dir() / OUTCOMES_FOLDER / store, **_settings_args(preset)}
+        request = replace(_train_request(task, preset, runs, logs_dir),
+                          store_outcomes=cache_dir() / OUTCOMES_FOLDER / store)
         if task.adversary == PRETRAINED:
-            entry = run_pretrained_test(task.backend, task.object_name, **common)
+            entry = run_pretrained_test(request, pretrained=pretrained)
         else:
-            entry = run_train_suite(task.backend, task.object_name, task.adversary, logs_dir=logs_dir, **common)
+            entry = run_train_suite(request, pretrained=pretrained)
         return task.key, entry, pack(runs / entry["run_dir"])
 
 
@@ -305,7 +310,7 @@ def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretra
         entries = json.loads(path.read_text()).get("conditions", {})
     except ValueError:
         return {}
-    wanted = asdict(train_settings(**_settings_args(preset)))
+    wanted = asdict(preset.train_settings())
     done = {}
     for key, entry in entries.items():
         start = pinned.get(entry.get("backend"))
@@ -333,44 +338,56 @@ def check_study_options(backends: tuple[str, ...], preset: str, workers: int, se
     return settings
 
 
-def run_study(
-    backends: tuple[str, ...],
-    preset: str,
-    out: Path,
-    seed: int = 0,
-    human_logs: Path | None = None,
-    resume: bool = False,
-    progress: bool = True,
-    workers: int = 1,
-    pretrain_dir: Path | None = None,
-    echo: Callable[[str], None] | None = None,
-    report_only: bool = False,
-    push_magnitudes: str = "calibrated",
-    calibration_cache: Path | None = None,
-    executor: ExecutorChoice = LOCAL,
-) -> dict:
-    """Run the study: every condition on every object in each engine; write results and figures.
+@dataclass(frozen=True)
+class StudyRequest:
+    """What the study's suites (the study and the multi-object experiment) run, and how.
 
-    Args:
+    Attributes:
         backends: Engines, e.g. ("mujoco",) or ("mujoco", "pybullet").
         preset: "smoke", "standard" or "paper" (STUDY_PRESETS).
         out: Run folder.
-        seed: First seed; the non-replay rows run seeds seed .. seed + preset.seeds - 1.
-        human_logs: Folder holding the study's logs/; None reads HAGBENCH_HUMAN_LOGS or the default.
-        resume: Keep the runs already recorded under out/conditions with the same settings.
+        seed: First seed; the study's non-replay rows run seeds seed .. seed + preset.seeds - 1.
+        human_logs: Folder holding the study's logs/; None reads HAGBENCH_HUMAN_LOGS.
+        resume: Keep the runs already recorded in the run folder with the same settings.
         progress: Show a progress bar.
         workers: Worker processes over runs (spawned); 1 runs everything in this process.
         pretrain_dir: Cache folder of pretrained networks; default the project cache.
         echo: Receives progress lines.
+        executor: The local pool (default) or a dask cluster for the runs, the calibration and
+            the pretraining. On dask each run takes the pretrained network and the human logs
+            with it and returns its files, which this process writes (only it writes out/).
+    """
+
+    backends: tuple[str, ...]
+    preset: str
+    out: Path
+    seed: int = 0
+    human_logs: Path | None = None
+    resume: bool = False
+    progress: bool = True
+    workers: int = 1
+    pretrain_dir: Path | None = None
+    echo: Callable[[str], None] | None = None
+    executor: ExecutorChoice = LOCAL
+
+
+def run_study(
+    request: StudyRequest,
+    *,
+    report_only: bool = False,
+    push_magnitudes: str = "calibrated",
+    calibration_cache: Path | None = None,
+) -> dict:
+    """Run the study: every condition on every object in each engine; write results and figures.
+
+    Args:
+        request: The engines, preset, folder, seed and how to run; a run that fails every time
+            is listed in results.json's failed_runs.
         report_only: Run nothing: write the report from the runs already recorded (as resume
             would keep them); cells of missing runs read n/a and results.json lists the runs.
         push_magnitudes: "calibrated": calibrate every object's pushes in each engine first
             (benchmarks.protocol_suite.calibrate, cached) and push with those; "study": the study's magnitudes.
         calibration_cache: Cache folder of calibrations; default the project cache.
-        executor: The local pool (default) or a dask cluster for the runs, the calibration and
-            the pretraining. On dask each run takes the pretrained network and the human logs
-            with it and returns its files, which this process writes (only it writes out/);
-            a run that fails every time is listed in results.json's failed_runs.
 
     Returns:
         The results written to out/results.json.
@@ -379,6 +396,10 @@ def run_study(
         StudyError, TrainSuiteError, BackendError, HumanLogsError: For bad input, before any run.
     """
     started = time.perf_counter()
+    backends, preset, out, seed, human_logs = (request.backends, request.preset, request.out, request.seed,
+                                               request.human_logs)
+    resume, progress, workers, pretrain_dir = request.resume, request.progress, request.workers, request.pretrain_dir
+    echo, executor = request.echo, request.executor
     settings = check_study_options(backends, preset, workers, seed)
     if push_magnitudes not in PUSH_MAGNITUDE_CHOICES:
         raise StudyError(f"--push-magnitudes must be one of {', '.join(PUSH_MAGNITUDE_CHOICES)}, "
@@ -396,14 +417,12 @@ def run_study(
         say(f"calibrating the pushes (or reading the cached calibration) for {', '.join(backends)}")
         calibration = calibrate(backends, OBJECT_NAMES, CalibrationSettings(settings.calibration_lifts, seed),
                                 workers, calibration_cache, echo, executor)
-        forces = {(o, b): magnitudes_of(calibration, o, b) for o in OBJECT_NAMES for b in backends}
-    else:
-        forces = {(o, b): PushMagnitudes.study(get_spec(o).push_force_n, get_spec(o).push_down_force_n)
-                  for o in OBJECT_NAMES for b in backends}
+    forces = {(o, b): resolve_push_magnitudes(push_magnitudes, get_spec(o), b, calibration)
+              for o in OBJECT_NAMES for b in backends}
     tasks = study_tasks(backends, settings, seed, sessions, forces)
     say(f"pretraining (or reading the cached or recorded network) for {', '.join(backends)}")
     tick = time.perf_counter()
-    pretrained = _pin_pretrained(out, backends, train_settings(**_settings_args(settings)).pretrain,
+    pretrained = _pin_pretrained(out, backends, settings.train_settings().pretrain,
                                  pretrain_dir, resume, echo, workers, executor)
     pretrain_s = round(time.perf_counter() - tick, 2)
     done = _recorded_runs(runs_dir, settings, pretrained, tasks) if resume else {}

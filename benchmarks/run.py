@@ -1,335 +1,38 @@
-"""python -m benchmarks.run: the grasp-and-push benchmark in MuJoCo, PyBullet, or both.
+"""`python -m benchmarks.run`: every suite from one command; --suite picks the wing that runs it.
 
-For each object, a seeded set of grasp candidates goes through the protocol in every chosen
-engine; each grasp that lifts the object is pushed in all six directions from its saved
-post-lift state. Writes episodes.jsonl (as episodes finish), results.json, results.md and,
-unless --no-rrd, recording.rrd (benchmarks.protocol_suite.recording) under --out, and prints the tables.
+The protocol suite (the default) is benchmarks.protocol_suite.cli, the train suite
+benchmarks.learning.cli, the study and the multi-object experiment benchmarks.study.cli. Each
+parses its own options; `--suite NAME --help` lists them.
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
-import math
+import importlib
 import sys
-import uuid
-from dataclasses import asdict
-from datetime import datetime, timezone
-from importlib.metadata import PackageNotFoundError, version
-from pathlib import Path
+from collections.abc import Sequence
 
-from backends import ENGINE_PACKAGES, engine_settings, parse_backends, parse_setting
-from backends.planning.candidates import Candidate, candidates_from_grasps
-from backends.planning.planner import Grasp
-from backends.protocol.grasp_and_push import Timing, grasp_height
-from backends.world.robot import check_robot
-from backends.world.scene import make_scene
-from benchmarks.plumbing.cli import (
-    OneLineParser,
-    UsageError,
-    add_run_options,
-    executor_choice,
-    given_options,
-    parse_object_names,
-    run_main,
-)
-from benchmarks.plumbing.presets import PROTOCOL_PRESETS, protocol_preset
-from benchmarks.plumbing.records import RUN_FILE, read_episodes
-from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
-from benchmarks.protocol_suite.grasps_file import GraspsFileError, read_grasps
-from benchmarks.protocol_suite.recording import RECORDING_FILE, Recorder
-from benchmarks.protocol_suite.report import build_results, results_markdown
-from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, execute, pending_tasks, portable
-from objects.catalog import OBJECT_NAMES
-from objects.support.files import write_atomic, write_json
+SUITE_MODULES = {"protocol": "benchmarks.protocol_suite.cli", "train": "benchmarks.learning.cli",
+                 "study": "benchmarks.study.cli", "multi-object": "benchmarks.study.cli"}
+"""The command line of each suite (benchmarks.plumbing.cli.SUITE_NAMES)."""
 
-PROG = "python -m benchmarks.run"
-SUITES = ("protocol", "train", "study", "multi-object")
-# Suites other than the protocol suite have their own options; their CLI modules take over (the
-# study CLI serves two suites and is told which).
-DELEGATED_SUITES = {"train": "benchmarks.learning.cli", "study": "benchmarks.study.cli",
-                    "multi-object": "benchmarks.study.cli"}
 SUITE_FLAG_SUITES = ("study", "multi-object")
+"""Suites whose command line serves two of them and is told which by --suite."""
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(
-        prog=PROG,
-        description="Run the grasp-and-push benchmark in MuJoCo and/or PyBullet and compare the engines.",
-    )
-    parser.add_argument("--suite", default="protocol", help=f"what to run: {', '.join(SUITES)} (default protocol)")
-    add_run_options(parser, out_default="runs/<UTC time>-<backend>/",
-                    preset_help="; ".join(f"{k}: {v.purpose}" for k, v in PROTOCOL_PRESETS.items()),
-                    recording=f"{RECORDING_FILE} (the Rerun recording of every episode)",
-                    workers_help="worker processes over the episodes")
-    parser.add_argument("--objects", default=None,
-                        help=f"comma-separated study objects (default all five: {','.join(OBJECT_NAMES)})")
-    parser.add_argument("--object-mesh", default=None, metavar="PATH",
-                        help="your own OBJ, STL or PLY mesh instead of the study objects")
-    parser.add_argument("--object-scale", type=float, default=None,
-                        help="scale applied to --object-mesh (default 1)")
-    parser.add_argument("--object-mass", type=float, default=None, help="mass of --object-mesh in kg (default 0.1)")
-    parser.add_argument("--robot", default="baxter", help="baxter (the arm, default) or gripper (floating gripper)")
-    parser.add_argument("--candidates", type=int, default=None,
-                        help="grasp candidates per object (default: the preset's)")
-    parser.add_argument("--grasps", default=None, metavar="FILE",
-                        help="your own grasps (CSV or JSON Lines: object, x, y, theta[, z]; docs/your-grasps.md) "
-                             "in place of the seeded candidates; the run's objects are the ones the file names")
-    parser.add_argument("--set", action="append", default=[], metavar="ENGINE.KEY=VALUE",
-                        help="override an engine setting, e.g. --set mujoco.timestep_s=0.001 (repeatable; "
-                             "each value is checked for type and range)")
-    parser.epilog = (
-        "The other suites have options of their own: python -m benchmarks.run --suite train --help "
-        "(Algorithm 1 against one adversary, then the test protocol), --suite study --help and "
-        "--suite multi-object --help (the study's conditions)."
-    )
-    return parser
-
-
-def _versions(backends: tuple[str, ...]) -> dict:
-    versions = {}
-    for name in ("hagbench", *(ENGINE_PACKAGES[b] for b in backends)):
-        try:
-            versions[name] = version(name)
-        except PackageNotFoundError:
-            versions[name] = "unknown"
-    return versions
-
-
-def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
-    """Validate the options, write run.json in a fresh run directory, and return both."""
-    backends = parse_backends(args.backend)
-    if args.suite not in SUITES:
-        raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITES)}")
-    check_robot(args.robot)
-    if args.grasps is not None and args.candidates is not None:
-        raise UsageError("give either --grasps or --candidates: the file's rows are the candidates")
-    candidates = protocol_preset(args.preset).candidates if args.candidates is None else args.candidates
-    if candidates < 1:
-        raise UsageError(f"--candidates must be at least 1, got {candidates}")
-    executor_choice(args)
-    sources = _object_sources(args)
-    overrides = _overrides(args.set, backends)
-    settings = {b: engine_settings(b, overrides[b]) for b in backends}  # validates the overrides
-    # Drawn before anything is written: this builds each object's scene, which refuses an object
-    # that does not fit the workspace.
-    if args.grasps is None:
-        candidate_sets = {
-            s.name: [_candidate_json(c) for c in build_candidates(s, args.robot, candidates, args.seed)]
-            for s in sources
-        }
-    else:
-        candidate_sets = _grasp_candidates(Path(args.grasps), sources, args.robot)
-        sources = [s for s in sources if s.name in candidate_sets]
-        candidates = max(len(c) for c in candidate_sets.values())
-    out = Path(args.out) if args.out else Path("runs") / (
-        datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + f"-{args.backend}"
-    )
-    refuse_a_started_run(out, (out / RUN_FILE).exists())
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        write_atomic(out / ".write-test", "")
-        (out / ".write-test").unlink()
-    except OSError as exc:
-        raise UsageError(f"cannot write to --out {out}: {exc.strerror or exc}") from None
-    run = {
-        "suite": args.suite,
-        "backends": list(backends),
-        "robot": args.robot,
-        "seed": args.seed,
-        "preset": args.preset,
-        "candidates": candidates,
-        "objects": [s.name for s in sources],
-        "object_sources": [asdict(s) for s in sources],
-        "settings": settings,
-        "overrides": overrides,
-        # The protocol's phase durations: the recording places its frames by them.
-        "timing": Timing().to_json(),
-        "versions": _versions(backends),
-        # Names the run's Rerun recording, so that a resumed session adds to the same one.
-        "recording_id": str(uuid.uuid4()),
-    }
-    if args.grasps is not None:
-        run["grasps_file"] = {"path": args.grasps, "sha256": hashlib.sha256(Path(args.grasps).read_bytes()).hexdigest()}
-    run["candidate_sets"] = candidate_sets
-    write_json(out / RUN_FILE, run)
-    return run, out
-
-
-def _overrides(texts: list[str], backends: tuple[str, ...]) -> dict[str, dict]:
-    """The --set overrides per backend, each checked for name, type and range and kept as its checked value."""
-    overrides: dict[str, dict] = {b: {} for b in backends}
-    for text in texts:
-        engine, key, value = parse_setting(text)
-        if engine not in overrides:
-            raise UsageError(f"--set {text}: {engine} is not among the backends of this run")
-        overrides[engine][key] = engine_settings(engine, {key: value})[key]
-    return overrides
-
-
-def _object_sources(args: argparse.Namespace) -> list[ObjectSource]:
-    if args.object_mesh is None:
-        for flag, value in (("--object-scale", args.object_scale), ("--object-mass", args.object_mass)):
-            if value is not None:
-                raise UsageError(f"{flag} applies to --object-mesh only; the study objects have their own "
-                                 "size and mass")
-    if args.object_scale is not None and not (math.isfinite(args.object_scale) and args.object_scale > 0):
-        raise UsageError(f"--object-scale must be a positive number, got {args.object_scale}")
-    if args.object_mass is not None and not (math.isfinite(args.object_mass) and args.object_mass > 0):
-        raise UsageError(f"--object-mass must be a positive number of kg, got {args.object_mass}")
-    if args.object_mesh is not None:
-        if args.objects is not None:
-            raise UsageError("give either --objects or --object-mesh, not both")
-        source = ObjectSource(Path(args.object_mesh).stem, str(Path(args.object_mesh).resolve()),
-                              1.0 if args.object_scale is None else args.object_scale, args.object_mass)
-        source.load()  # validates the file and fills the decomposition cache before any worker starts
-        return [source]
-    return [ObjectSource(name) for name in parse_object_names(args.objects)]
-
-
-def _grasp_candidates(path: Path, sources: list[ObjectSource], robot: str) -> dict[str, list[dict]]:
-    """The candidate sets of a --grasps file: its rows, by object, checked before anything runs."""
-    scenes = {s.name: make_scene(robot, s.load()) for s in sources}
-    try:
-        grasps = read_grasps(path, tuple(scenes), {name: grasp_height(scene.robot) for name, scene in scenes.items()})
-    except GraspsFileError as exc:
-        raise UsageError(str(exc)) from None
-    return {name: [_candidate_json(c) for c in candidates_from_grasps(scenes[name], grasps[name])]
-            for name in scenes if name in grasps}
-
-
-def _candidate_json(candidate: Candidate) -> dict:
-    return {"index": candidate.index, "grasp": asdict(candidate.grasp), "angle_bin": candidate.angle_bin,
-            "finger_on_object": candidate.finger_on_object}
-
-
-def _load_run(directory: str) -> tuple[dict, Path]:
-    out = Path(directory)
-    run = read_run_options(out / RUN_FILE, ("candidate_sets", "object_sources", "backends"),
-                           f"--resume {out} is not a hagbench run directory (no readable {RUN_FILE})")
-    return run, out
-
-
-def _refuse_conflicts(directory: str, given: dict, run: dict) -> None:
-    """Refuse options that differ from the run being resumed (equal ones are fine)."""
-    sources = run["object_sources"]
-    mesh = sources[0] if len(sources) == 1 and sources[0].get("mesh_path") else None
-    differences = Differences()
-    compare = differences.compare
-    for flag, key, theirs in (("--suite", "suite", run.get("suite", "protocol")), ("--robot", "robot", run["robot"]),
-                              ("--seed", "seed", run["seed"]), ("--preset", "preset", run["preset"]),
-                              ("--candidates", "candidates", run["candidates"]),
-                              ("--grasps", "grasps", run.get("grasps_file", {}).get("path"))):
-        if key in given:
-            compare(flag, given[key], theirs)
-    if "backend" in given:
-        compare("--backend", ",".join(parse_backends(given["backend"])), ",".join(run["backends"]), given["backend"])
-    if "objects" in given:
-        names = sorted(dict.fromkeys(n.strip() for n in given["objects"].split(",") if n.strip()))
-        theirs = f"the mesh {mesh['mesh_path']}" if mesh else ",".join(sorted(run["objects"]))
-        compare("--objects", ",".join(names), theirs, given["objects"])
-    if "object_mesh" in given:
-        compare("--object-mesh", str(Path(given["object_mesh"]).resolve()),
-                mesh["mesh_path"] if mesh else "the objects " + ",".join(run["objects"]), given["object_mesh"])
-    for flag, key, field in (("--object-scale", "object_scale", "scale"), ("--object-mass", "object_mass", "mass_kg")):
-        if key in given:
-            compare(flag, given[key], mesh[field] if mesh else "no --object-mesh")
-    if "out" in given and Path(given["out"]).resolve() != Path(directory).resolve():
-        differences.add(f"--out {given['out']} (the run is in {directory})")
-    for text in given.get("set", []):
-        engine, key, value = parse_setting(text)
-        if engine not in run["backends"]:
-            differences.add(f"--set {text} (the run has no {engine})")
-            continue
-        checked = engine_settings(engine, {key: value})[key]
-        compare("--set", checked, run["settings"][engine].get(key), f"{engine}.{key}={checked}")
-    differences.refuse(directory)
-
-
-def _tasks(run: dict, trace: bool) -> list[Task]:
-    # Portable: each task carries its mesh's bytes and parts digest, for a worker on another machine.
-    sources = {s["name"]: portable(ObjectSource(**s)) for s in run["object_sources"]}
-    timing = Timing.from_json(run.get("timing"))
-    tasks = []
-    for backend in run["backends"]:
-        for name, candidates in run["candidate_sets"].items():
-            for c in candidates:
-                candidate = Candidate(c["index"], Grasp(**c["grasp"]), c["angle_bin"], c["finger_on_object"])
-                overrides = tuple(sorted(run.get("overrides", {}).get(backend, {}).items()))
-                tasks.append(Task(backend, run["robot"], sources[name], candidate, trace=trace, overrides=overrides,
-                                  timing=timing))
-    return tasks
-
-
-def _delegate(argv: list[str]) -> int | None:
-    """Hand a suite with its own options to its CLI; None for the protocol suite."""
+def main(argv: Sequence[str] | None = None) -> int:
+    """Hand the command line to its suite's; returns the exit code (2 for a user's mistake)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     probe = argparse.ArgumentParser(add_help=False)
     probe.add_argument("--suite", default="protocol")
     known, rest = probe.parse_known_args(argv)
-    if known.suite not in DELEGATED_SUITES:
-        return None
-    import importlib
-
-    cli = importlib.import_module(DELEGATED_SUITES[known.suite])
+    if known.suite == "protocol" or known.suite not in SUITE_MODULES:
+        # The protocol suite's own parser refuses an unknown suite, in one line.
+        return importlib.import_module(SUITE_MODULES["protocol"]).main(argv)
+    cli = importlib.import_module(SUITE_MODULES[known.suite])
     if "-h" in rest or "--help" in rest:
         return cli.main(["--help"])
     return cli.main([*rest, "--suite", known.suite] if known.suite in SUITE_FLAG_SUITES else rest)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Run the command line; returns the exit code (2 for a user's mistake)."""
-    return run_main(PROG, _main, sys.argv[1:] if argv is None else argv)
-
-
-def _main(argv: list[str]) -> int:
-    delegated = _delegate(argv)
-    if delegated is not None:
-        return delegated
-    args = build_parser().parse_args(argv)
-    if args.resume:
-        run, out = _load_run(args.resume)
-        _refuse_conflicts(args.resume, given_options(build_parser, argv), run)
-    else:
-        run, out = _new_run(args)
-    # Opened before any episode runs, so that an unwritable recording fails here, in one line.
-    recorder = None if args.no_rrd else Recorder(out / RECORDING_FILE, run, finished=read_episodes(out))
-    try:
-        return _execute(args, run, out, recorder)
-    finally:
-        if recorder is not None:
-            recorder.close()
-
-
-def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder | None) -> int:
-    tasks = pending_tasks(_tasks(run, trace=recorder is not None), out)
-    print(f"hagbench: {len(tasks)} episodes to run in {out} ({', '.join(run['backends'])}, robot {run['robot']})",
-          file=sys.stderr)
-    from tqdm import tqdm
-
-    workers = max(1, min(args.workers, len(tasks))) if tasks else 1
-    try:
-        with tqdm(total=len(tasks), unit="ep", desc="episodes", file=sys.stderr) as bar:
-            execute(tasks, out, workers, bar, on_output=recorder.add if recorder is not None else None,
-                    executor=executor_choice(args))
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: finished episodes are in {out / 'episodes.jsonl'}; "
-              f"continue with --resume {out}", file=sys.stderr)
-        _write_results(run, out)
-        return 130
-    results = _write_results(run, out)
-    print(results_markdown(results))
-    written = [out / "results.json", out / "results.md", *([out / RECORDING_FILE] if recorder is not None else [])]
-    print(f"wrote {', '.join(map(str, written[:-1]))} and {written[-1]}", file=sys.stderr)
-    if recorder is not None:
-        print(f"open the recording with: rerun {out / RECORDING_FILE}", file=sys.stderr)
-    return 0
-
-
-def _write_results(run: dict, out: Path) -> dict:
-    results = build_results(run, read_episodes(out))
-    write_json(out / "results.json", results)
-    write_atomic(out / "results.md", results_markdown(results))
-    return results
 
 
 if __name__ == "__main__":

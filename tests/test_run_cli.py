@@ -14,6 +14,8 @@ import trimesh
 
 from backends import BACKEND_NAMES, ENGINE_PACKAGES
 from backends.protocol.pushes import DIRECTION_NAMES
+from benchmarks.plumbing.cli import SUITE_NAMES
+from benchmarks.run import SUITE_MODULES
 from objects.catalog import OBJECT_NAMES
 from tests.conftest import REPO_ROOT, run_cli
 
@@ -307,3 +309,13 @@ def test_a_simulation_that_blows_up_is_a_sim_unstable_episode_and_the_run_goes_o
     assert [r["reason"] for r in records] == ["sim_unstable", "sim_unstable"]
     summary = json.loads((out / "results.json").read_text())["objects"]["stick"]["mujoco"]
     assert summary["failure_reasons"] == {"sim_unstable": 2} and summary["grasp_success"]["rate"] == 0.0
+
+
+def test_every_suite_name_has_its_command_line():
+    """benchmarks.run dispatches every suite the help names, and no other."""
+    assert tuple(SUITE_MODULES) == SUITE_NAMES
+    done = run_cli("benchmarks.run", "--suite", "sweep", "--backend", "mujoco")
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines()[-1] == (
+        "python -m benchmarks.run: error: unknown suite 'sweep'; choose from protocol, train, study, multi-object")
+

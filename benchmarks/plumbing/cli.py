@@ -19,6 +19,10 @@ from objects.catalog import OBJECT_NAMES, get_spec
 from objects.support.errors import HagbenchError
 from objects.support.executors import ExecutorChoice
 
+SUITE_NAMES: tuple[str, ...] = ("protocol", "train", "study", "multi-object")
+"""What `python -m benchmarks.run --suite NAME` runs: the protocol suite (the default), the train
+suite, the study and the multi-object experiment."""
+
 
 class UsageError(HagbenchError):
     """A bad option or input: reported in one line with exit code 2, without a traceback."""

@@ -570,7 +570,7 @@ def live_backend(backend_name: str, scene: Scene) -> Backend:
         BackendError: If the backend is unknown.
     """
     check_backend(backend_name)
-    module = importlib.import_module(f"backends.{backend_name}_engine")
+    module = importlib.import_module(f"backends.engines.{backend_name}_engine")
     live = type(f"Live{module.ENGINE.__name__}", (_LiveBackend, module.ENGINE), {})
     return live(scene, module.SETTINGS())
 

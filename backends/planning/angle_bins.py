@@ -61,4 +61,8 @@ def bin_to_angle(angle_bin: int) -> float:
         raise AngleBinError(f"angle bin must be an integer in 0..{N_ANGLE_BINS - 1}, got {angle_bin!r}")
     if not 0 <= angle_bin < N_ANGLE_BINS:
         raise AngleBinError(f"angle bin {angle_bin} is outside the valid range 0..{N_ANGLE_BINS - 1}")
-    return (int(angle_bin) + 0.5) * ANGLE_BIN_WIDTH_RAD
+    # Rounded as (k + 0.5) * pi / 18, the protocol suite's candidates' angle since the first run:
+    # the regression baseline, the calibrations and every protocol run were made at these floats.
+    # (k + 0.5) * (pi / 18), which the grasp network once used, is one ulp away in 7 of the 18
+    # bins, and an ulp moves a borderline PyBullet push.
+    return (int(angle_bin) + 0.5) * math.pi / N_ANGLE_BINS

@@ -1,7 +1,7 @@
 """The engine-neutral grasp planner: top-down grasps at (x, y, theta) to joint-space plans.
 
 Inverse kinematics runs on the robot model's own forward kinematics (damped least squares over
-position and orientation, within joint limits), so both engines receive the same joint targets.
+position and orientation, within joint limits), so every engine receives the same joint targets.
 A grasp is planned as joint-space knots: above the grasp, down to it in short straight steps,
 and back up; the protocol interpolates between knots in time.
 """

@@ -1,4 +1,4 @@
-"""The top-down camera, defined once: both engines render through the same intrinsics and pose.
+"""The top-down camera, defined once: every engine renders through the same intrinsics and pose.
 
 Image convention: the camera looks straight down (-z) from `height_m` above the table point
 `(centre_x, centre_y)`. Image columns run along world +x and image rows along world -y, so a

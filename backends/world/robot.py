@@ -1,8 +1,8 @@
-"""The robot, described once from the URDF that example-robot-data ships, for both engines.
+"""The robot, described once from the URDF that example-robot-data ships, for every engine.
 
 `baxter_right_arm()` reads Baxter's URDF, keeps the right arm from its mount to the electric
 gripper, and merges every link hung on a fixed joint into its parent (summing masses and
-inertias), so both engines get exactly the same bodies: seven arm links, the wrist with hand
+inertias), so every engine gets exactly the same bodies: seven arm links, the wrist with hand
 and gripper base, and two fingers with their tips. The engines get only the collision geometry;
 it is all primitives (boxes and cylinders) in this URDF. The visual meshes (file, pose, scale) are
 carried along to the same merged links, for recordings to show. `floating_gripper()` hangs the
@@ -384,7 +384,7 @@ def _merge_into(target: _RawLink, source: _RawLink, transform: np.ndarray) -> No
 
 def _finalise(name: str, raw: _RawLink) -> Link:
     # Joint frames stay where the URDF puts them, so the inertia is kept diagonal in the link's
-    # axes (its off-diagonal terms here are tiny) and floored, the same for both engines.
+    # axes (its off-diagonal terms here are tiny) and floored, the same for every engine.
     mass = max(raw.mass, 1e-3)
     inertia = np.clip(np.diag(raw.inertia), MIN_INERTIA, max(MIN_INERTIA, mass * MAX_RADIUS_M**2))
     return Link(name, mass, raw.com.copy(), inertia, tuple(raw.collisions), tuple(raw.visuals))

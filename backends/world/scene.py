@@ -1,6 +1,6 @@
 """The engine-neutral scene: table, lights, colours, robot placement, object and camera.
 
-Every fact that both engines must agree on lives here, once: each backend only translates it.
+Every fact that the engines must agree on lives here, once: each backend only translates it.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ class Table:
 
 @dataclass(frozen=True)
 class Lighting:
-    """One directional light plus ambient, rendered the same way in both engines.
+    """One directional light plus ambient, rendered the same way in every engine.
 
     Attributes:
         direction: Direction the light travels (towards the scene), world frame.
@@ -64,7 +64,7 @@ BACKGROUND_RGB = (0.0, 0.0, 0.0)
 
 @dataclass(frozen=True)
 class Scene:
-    """One episode's world, as both engines build it.
+    """One episode's world, as every engine builds it.
 
     Attributes:
         robot: The robot model.

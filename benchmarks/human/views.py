@@ -56,7 +56,7 @@ FRAME_INTERVAL_S = 1.0 / 30.0
 """Shortest wall-clock interval between two redraws of the scene."""
 
 VIEW_LOOKAT = (0.0, 0.1, 0.2)
-"""Where both engines' windows look: the grasp above the table centre, from the front right."""
+"""Where every engine's window looks: the grasp above the table centre, from the front right."""
 VIEW_DISTANCE_M = 1.0
 VIEW_AZIMUTH_DEG = 150.0
 VIEW_ELEVATION_DEG = -20.0

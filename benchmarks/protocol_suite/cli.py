@@ -51,7 +51,7 @@ PROG = "python -m benchmarks.run"
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog=PROG,
-        description="Run the grasp-and-push benchmark in MuJoCo and/or PyBullet and compare the engines.",
+        description="Run the grasp-and-push benchmark in MuJoCo, PyBullet and PhysX, and compare the engines.",
     )
     parser.add_argument("--suite", default="protocol", help=f"what to run: {', '.join(SUITE_NAMES)} (default protocol)")
     add_run_options(parser, out_default="runs/<UTC time>-<backend>/",

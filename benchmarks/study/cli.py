@@ -30,7 +30,7 @@ PROG = "python -m benchmarks.run --suite study|multi-object"
 
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog=PROG,
-                     description="Reproduce the study in one or both engines.")
+                     description="Reproduce the study in one or more engines (MuJoCo, PyBullet, PhysX).")
     parser.add_argument("--suite", required=True, help=" or ".join(SUITES))
     add_run_options(parser, out_default="runs/<suite>-<UTC time>/", preset_help=", ".join(PRESET_NAMES),
                     workers_help="worker processes over the runs and the pretraining")

@@ -1,4 +1,4 @@
-"""The study suite: every condition on every object, in one or both engines, and its report.
+"""The study suite: every condition on every object, in one or more engines, and its report.
 
 For each engine, the shared pretrained network is built (or read from the cache) once; then each
 (object, condition, seed) runs through benchmarks.learning.train_suite.run_train_suite (Algorithm 1, early

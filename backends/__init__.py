@@ -43,7 +43,12 @@ def check_backend(name: str, where: str = "", alternatives: str = "") -> None:
     raise BackendError(f"unknown backend {name!r}{where}; choose from {', '.join(BACKEND_NAMES)}{alternatives}")
 
 
-def _engine_module(name: str) -> ModuleType:
+def engine_module(name: str) -> ModuleType:
+    """The named engine's module (imported on first use): its ENGINE class and SETTINGS dataclass.
+
+    Raises:
+        BackendError: If the name is not a known backend, or its engine is not installed.
+    """
     check_backend(name)
     if name == "mujoco":
         from backends.engines import mujoco_engine as module
@@ -61,13 +66,13 @@ def make_backend(name: str, scene: Scene, overrides: dict | None = None) -> Back
         BackendError: If the name is not a known backend, or an override is not a setting or not
             a value that setting takes (backends.engines.settings).
     """
-    module = _engine_module(name)
+    module = engine_module(name)
     return module.ENGINE(scene, _settings(module, name, overrides))
 
 
 def engine_settings(name: str, overrides: dict | None = None) -> dict:
     """The named engine's settings (defaults except `overrides`) and version, for results files."""
-    module = _engine_module(name)
+    module = engine_module(name)
     return module.describe_settings(_settings(module, name, overrides))
 
 

@@ -10,7 +10,6 @@ is also the session's `KeySource`.
 
 from __future__ import annotations
 
-import importlib
 import ipaddress
 import math
 import os
@@ -31,7 +30,7 @@ from typing import TextIO
 import numpy as np
 
 from adversaries.keyboard import QUIT_KEYS, KeyEvents, KeySource
-from backends import Backend, BackendError, check_backend
+from backends import Backend, BackendError, check_backend, engine_module
 from backends.world.scene import Scene
 from benchmarks.human.pybullet_window import Frame, PybulletGuiWindow, View
 from benchmarks.protocol_suite.recording import ARROW_M_PER_N, collision_archetypes
@@ -569,8 +568,7 @@ def live_backend(backend_name: str, scene: Scene) -> Backend:
     Raises:
         BackendError: If the backend is unknown.
     """
-    check_backend(backend_name)
-    module = importlib.import_module(f"backends.engines.{backend_name}_engine")
+    module = engine_module(backend_name)
     live = type(f"Live{module.ENGINE.__name__}", (_LiveBackend, module.ENGINE), {})
     return live(scene, module.SETTINGS())
 

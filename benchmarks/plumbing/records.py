@@ -80,6 +80,12 @@ class EpisodeRecord:
             record["error"] = self.error
         return record
 
+    def held(self, direction: str) -> bool:
+        """Whether the grasp lifted the object and held it through the push in `direction` (a
+        direction not pushed, or a failed grasp, is not held)."""
+        push = (self.pushes or {}).get(direction)
+        return self.lifted and push is not None and push.held
+
     @classmethod
     def from_json(cls, record: dict) -> EpisodeRecord:
         """The record part of an episodes.jsonl line (its other fields are ignored)."""

@@ -42,7 +42,7 @@ from backends import BACKEND_NAMES
 from backends import ENGINE_PACKAGES as PACKAGE_OF
 from backends.protocol.pushes import DIRECTION_NAMES
 from benchmarks.plumbing.cli import OneLineParser, positive_int, run_main
-from benchmarks.plumbing.records import read_episodes
+from benchmarks.plumbing.records import EpisodeRecord, read_episodes
 from benchmarks.protocol_suite.mechanisms import engine_pairs
 from benchmarks.protocol_suite.report import pair_name, paired_agreement, pool_candidates
 from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, execute
@@ -78,7 +78,7 @@ def _outcomes(records: list[dict]) -> dict:
     table: dict = {}
     # In a fixed order (records arrive as workers finish them), so that a refresh diffs cleanly.
     for r in sorted(records, key=lambda r: (r["backend"], OBJECT_NAMES.index(r["object"]), r["candidate"])):
-        held = [bool(r["lifted"] and r["pushes"].get(d, {}).get("held")) for d in DIRECTION_NAMES]
+        held = [EpisodeRecord.from_json(r).held(d) for d in DIRECTION_NAMES]
         table.setdefault(r["backend"], {}).setdefault(r["object"], {})[str(r["candidate"])] = {
             "grasp": bool(r["lifted"]),
             "held": held,

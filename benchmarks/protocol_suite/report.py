@@ -24,6 +24,7 @@ from __future__ import annotations
 import itertools
 
 from backends.protocol.pushes import DIRECTION_NAMES
+from benchmarks.plumbing.records import EpisodeRecord
 from benchmarks.plumbing.stats import SIGNIFICANCE_ALPHA, agreement, below_floor_p, min_discordant_to_reject, rate
 from benchmarks.protocol_suite.mechanisms import MECHANISM_NOTES, MECHANISMS, count_mechanisms, paired_disagreements
 
@@ -76,8 +77,7 @@ def push_label(push: dict) -> str:
 
 
 def _held(record: dict, direction: str) -> bool:
-    push = record.get("pushes", {}).get(direction)
-    return bool(record["lifted"] and push and push["held"])
+    return EpisodeRecord.from_json(record).held(direction)
 
 
 def _robust(record: dict) -> bool:

@@ -86,6 +86,24 @@ class Backend(ABC):
     def command_fingers(self, opening: float) -> None:
         """Set the driven finger's position target (the other follows it, mirrored)."""
 
+    def drive_arm(self, references: np.ndarray) -> None:
+        """One physics step per row of `references` (steps x arm joints), each under its own row
+        as the arm's targets: a joint controller's reference, interpolated at the physics rate.
+
+        The same as command_arm(row) and step(1) for each row; an engine may do it with less
+        work per step, never with another result.
+        """
+        for q in references:
+            self.command_arm(q)
+            self.step(1)
+
+    def drive_fingers(self, references: np.ndarray) -> None:
+        """One physics step per entry of `references`, each under its own finger target; the
+        same as command_fingers(opening) and step(1) for each."""
+        for opening in references:
+            self.command_fingers(float(opening))
+            self.step(1)
+
     @abstractmethod
     def apply_object_force(self, force_n: np.ndarray) -> None:
         """Apply a world-frame force at the object's centre of mass until changed (zero clears)."""

@@ -20,6 +20,11 @@ def test_perf_writes_every_figure(tmp_path):
         # The protocol's wall time includes the engine's stepping, so it is never below it.
         assert entry["protocol_to_stepping_ratio"] >= 1.0
         assert entry["steps"] > 0 and entry["episodes_lifted"] == entry["episodes"]
+        assert set(entry["episode_ms"]) == {"stepping", "protocol", "planning", "rendering"}
+        assert all(v > 0 for v in entry["episode_ms"].values()), entry["episode_ms"]
+        # A plan the cache serves costs far less than one computed; a stored episode far less than a run one.
+        assert entry["planning_cached_ms"] < entry["planning_ms"] / 10
+        assert 0 < entry["store_hit_ms"] < entry["episode_ms"]["stepping"]
     assert figures["scaling"]["workers"] == 2 and figures["scaling"]["speedup"] > 0
     assert 0 < figures["grasp_net"]["decision_ms_one_thread"] < 1000
 

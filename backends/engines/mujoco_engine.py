@@ -352,6 +352,18 @@ class MujocoBackend(Backend):
     def command_fingers(self, opening: float) -> None:
         self.data.ctrl[self._n_arm] = opening
 
+    def drive_arm(self, references: np.ndarray) -> None:
+        model, data, arm = self.model, self.data, self.data.ctrl[: self._n_arm]
+        for q in references:
+            arm[:] = q
+            mujoco.mj_step(model, data)
+
+    def drive_fingers(self, references: np.ndarray) -> None:
+        model, data, ctrl, finger = self.model, self.data, self.data.ctrl, self._n_arm
+        for opening in references:
+            ctrl[finger] = opening
+            mujoco.mj_step(model, data)
+
     def apply_object_force(self, force_n: np.ndarray) -> None:
         self.data.xfrc_applied[self._object_body, :3] = force_n
         self.data.xfrc_applied[self._object_body, 3:] = 0.0
@@ -361,15 +373,14 @@ class MujocoBackend(Backend):
         state = np.empty(size)
         mujoco.mj_getState(self.model, self.data, state, self._state_spec)
         # The warning counters are not part of MuJoCo's state, but diverged() reads them.
-        warnings = tuple(int(w.number) for w in self.data.warning)
+        warnings = tuple(self.data.warning.number.tolist())
         return (state, float(self.data.time), warnings)
 
     def restore_state(self, state: object) -> None:
         values, _, warnings = state
         mujoco.mj_setState(self.model, self.data, values, self._state_spec)
         # A blow-up after the snapshot must not make the restored, sane state look diverged.
-        for warning, number in zip(self.data.warning, warnings, strict=True):
-            warning.number = number
+        self.data.warning.number[:] = warnings
         self.data.xfrc_applied[:] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
@@ -400,22 +411,23 @@ class MujocoBackend(Backend):
         if n == 0:
             return Contacts(False, False, False)
         # Column access over all contacts at once: a Python loop over them dominated traced runs.
-        geoms = np.stack([data.contact.geom1[:n], data.contact.geom2[:n]], axis=1)
+        contact = data.contact
+        geoms = contact.geom[:n]
         bodies = model.geom_bodyid[geoms]
         # Touching is distance <= 0, the rule of every engine (a geom margin would report nearer ones).
-        mine = (bodies == self._object_body).any(axis=1) & (data.contact.dist[:n] <= 0.0)
+        mine = ((bodies[:, 0] == self._object_body) | (bodies[:, 1] == self._object_body)) & (contact.dist[:n] <= 0.0)
         if not mine.any():
             return Contacts(False, False, False)
         bodies, geoms = bodies[mine], geoms[mine]
-        on_left = (bodies == self._left_body).any(axis=1)
-        on_right = (bodies == self._right_body).any(axis=1)
+        on_left = (bodies[:, 0] == self._left_body) | (bodies[:, 1] == self._left_body)
+        on_right = (bodies[:, 0] == self._right_body) | (bodies[:, 1] == self._right_body)
         on_finger = on_left | on_right
         return Contacts(
             left_finger=bool(on_left.any()),
             right_finger=bool(on_right.any()),
             table=bool((geoms == self._table_geom).any()),
-            points=tuple(map(tuple, data.contact.pos[:n][mine])),
-            finger_normals=tuple(map(tuple, data.contact.frame[:n, :3][mine][on_finger])),
+            points=tuple(map(tuple, contact.pos[:n][mine].tolist())),
+            finger_normals=tuple(map(tuple, contact.frame[:n, :3][mine][on_finger].tolist())),
         )
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:

@@ -357,17 +357,26 @@ class PybulletBackend(Backend):
         self.command_fingers(finger_opening)
 
     def command_arm(self, q_arm: np.ndarray) -> None:
+        self._command_arm([float(v) for v in q_arm])
+
+    def _command_arm(self, targets: list[float]) -> None:
         # The motor drives each joint at velocity position_gain * (target - q) / step, with
         # velocity gain 1 (btMultiBodyJointMotor), up to the joint's effort: the scene's servo law.
         n = len(self._arm)
         gain = self.timestep_s / self.scene.arm_servo_time_constant_s
-        self._call(pybullet.setJointMotorControlArray, self.robot, self._arm, pybullet.POSITION_CONTROL,
-                   targetPositions=[float(v) for v in q_arm], forces=self._arm_effort,
-                   positionGains=[gain] * n, velocityGains=[self.settings.arm_velocity_gain] * n)
+        pybullet.setJointMotorControlArray(
+            self.robot, self._arm, pybullet.POSITION_CONTROL, targetPositions=targets, forces=self._arm_effort,
+            positionGains=[gain] * n, velocityGains=[self.settings.arm_velocity_gain] * n, physicsClientId=self.client)
 
     def command_fingers(self, opening: float) -> None:
         self._call(pybullet.setJointMotorControl2, self.robot, self._left, pybullet.POSITION_CONTROL,
                    targetPosition=float(opening), force=self.scene.gripper_force_n)
+
+    def drive_arm(self, references: np.ndarray) -> None:
+        command, step = self._command_arm, self.step
+        for targets in references.tolist():
+            command(targets)
+            step(1)
 
     def apply_object_force(self, force_n: np.ndarray) -> None:
         self._force = np.asarray(force_n, dtype=float).copy()

@@ -9,6 +9,7 @@ and back up; the protocol interpolates between knots in time.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -27,6 +28,9 @@ IK_POSITION_TOL_M = 5e-4
 IK_ANGLE_TOL_RAD = 5e-3
 IK_ITERATIONS = 200
 IK_DAMPING = 0.05
+
+PLAN_CACHE_SIZE = 4096
+"""Plans a planner keeps (about 1 kB each): a grasp asked again is not planned again."""
 
 
 @dataclass(frozen=True)
@@ -86,13 +90,43 @@ class Planner:
     def __init__(self, robot: RobotModel, base: np.ndarray, seed_q: np.ndarray, workspace: Workspace = Workspace()):
         self.robot = robot
         self.base = base
-        self.seed_q = np.asarray(seed_q, dtype=float)
         self.workspace = workspace
         self._lower = robot.arm_lower
         self._upper = robot.arm_upper
+        self._plans: OrderedDict[Grasp, GraspPlan] = OrderedDict()
+        self.seed_q = seed_q
+
+    @property
+    def seed_q(self) -> np.ndarray:
+        """The posture every plan starts its search from."""
+        return self._seed_q
+
+    @seed_q.setter
+    def seed_q(self, q: np.ndarray) -> None:
+        # Another seed gives other plans: the kept ones no longer hold.
+        self._seed_q = np.asarray(q, dtype=float)
+        self._plans.clear()
 
     def plan(self, grasp: Grasp) -> GraspPlan:
-        """Plan approach, descent and lift for `grasp` (an unreachable one gets a reason)."""
+        """Plan approach, descent and lift for `grasp` (an unreachable one gets a reason).
+
+        A plan depends on the grasp alone (the robot, its base and the seed posture are the
+        planner's), so the last PLAN_CACHE_SIZE plans are kept and a grasp asked again (in
+        another engine, another condition, a repeated test pose) gets the same plan back, its
+        arrays read-only.
+        """
+        plan = self._plans.get(grasp)
+        if plan is None:
+            plan = _read_only(self.plan_afresh(grasp))
+            self._plans[grasp] = plan
+            if len(self._plans) > PLAN_CACHE_SIZE:
+                self._plans.popitem(last=False)
+        else:
+            self._plans.move_to_end(grasp)
+        return plan
+
+    def plan_afresh(self, grasp: Grasp) -> GraspPlan:
+        """The plan for `grasp`, computed now whether or not it is kept (for timing the planner)."""
         if not self.workspace.contains(grasp):
             return GraspPlan(None, reason="out_of_workspace")
         best: GraspPlan | None = None
@@ -162,6 +196,14 @@ class Planner:
         return tool, jacobian
 
 
+def _read_only(plan: GraspPlan) -> GraspPlan:
+    """The plan with its knots made read-only: a cached plan is shared by every caller."""
+    for knot in (plan.approach, *plan.descent, *plan.lift):
+        if knot is not None:
+            knot.flags.writeable = False
+    return plan
+
+
 def planner_for(scene: Scene) -> Planner:
     """The scene's robot's planner, made once per robot: every plan is seeded from the same posture."""
     return _planner(scene.robot.name)
@@ -178,7 +220,6 @@ def _planner(robot_name: str) -> Planner:
         raise RuntimeError(f"no top-down posture over the table for robot {robot_name}")
     planner.seed_q = seed
     return planner
-
 
 
 def _initial_guess(robot: RobotModel) -> np.ndarray:

@@ -53,6 +53,16 @@ RELEASE_DISTANCE_M = 0.03
 # blow-up: a snatched object released at RELEASE_DISTANCE_M cannot get there.
 SCENE_RADIUS_M = 3.0
 MAX_SPEED_M_S = 20.0
+# A push's settle ends early once the object and the arm have been at rest for this many control
+# intervals in a row (0.1 s): at rest, each interval moved the object's centre less than
+# REST_POSITION_M (5 mm/s), changed its unit quaternion by less than REST_QUATERNION (about
+# 0.06 degrees, 3 degrees/s) and every arm joint by less than REST_JOINT_RAD. Fixed from the
+# judgement's scale before any run was compared: at these speeds the rest of a settle (at most
+# push_settle_s) moves the object under 3 mm, against the 50 mm of the lift threshold.
+REST_INTERVALS = 5
+REST_POSITION_M = 1e-4
+REST_QUATERNION = 5e-4
+REST_JOINT_RAD = 1e-4
 
 
 class ProtocolError(HagbenchError, ValueError):
@@ -182,7 +192,8 @@ def grasp_height(robot: RobotModel) -> float:
 class Protocol:
     """Runs grasps and pushes on one backend."""
 
-    def __init__(self, backend: Backend, timing: Timing = Timing(), abort_on_landing: bool = True):
+    def __init__(self, backend: Backend, timing: Timing = Timing(), abort_on_landing: bool = True,
+                 settle_until_rest: bool = True):
         """
         Args:
             backend: The engine holding the scene.
@@ -192,10 +203,15 @@ class Protocol:
                 sensing would. Off, the arm keeps descending: MuJoCo's soft contact then shoves the
                 object aside and often grasps it, while PyBullet's stiff contact leaves the
                 gripper standing on it, which was the largest source of disagreement.
+            settle_until_rest: End a push's settle once the object and the arm are at rest
+                (REST_INTERVALS), and skip the wait after a finger lands on the object: the same
+                outcomes in fewer steps. Off, every settle and wait runs its full time (the
+                unshortened protocol that the shortened one is checked against).
         """
         self.backend = backend
         self.timing = timing
         self.abort_on_landing = abort_on_landing
+        self.settle_until_rest = settle_until_rest
         self.planner = planner_for(backend.scene)
         self._steps_per_control = max(1, round(timing.control_dt_s / backend.timestep_s))
         self.sim_steps = 0
@@ -210,7 +226,8 @@ class Protocol:
 
     # -- stepping ---------------------------------------------------------------------------
 
-    def _advance(self, n_steps: int, drive: Callable[[float], None] | None = None) -> None:
+    def _advance(self, n_steps: int, drive: Callable[[np.ndarray], None] | None = None,
+                 references: np.ndarray | None = None) -> None:
         """Step the engine in control intervals: while sampling, a motion sample after each (the
         object's pose and the arm's joints); when tracing, a frame after every TRACE_STRIDE-th (a
         recording at 25 Hz shows the motion; each frame costs many queries). Stepping in pieces is
@@ -218,20 +235,19 @@ class Protocol:
 
         Args:
             n_steps: Physics steps.
-            drive: If given, called before each physics step k of a control interval with
-                k / (steps per interval), to command the motors' reference for that step.
+            drive: If given, the backend's drive_arm or drive_fingers, which steps once per
+                reference.
+            references: With drive, the motors' reference for each of the n_steps steps.
         """
-        remaining = n_steps
-        while remaining > 0:
-            chunk = min(self._steps_per_control, remaining)
+        done = 0
+        while done < n_steps:
+            chunk = min(self._steps_per_control, n_steps - done)
             if drive is None:
                 self.backend.step(chunk)
             else:
-                for k in range(1, chunk + 1):
-                    drive(k / self._steps_per_control)
-                    self.backend.step(1)
+                drive(references[done : done + chunk])
+            done += chunk
             self.sim_steps += chunk
-            remaining -= chunk
             self._segment_time_s += chunk * self.backend.timestep_s
             self._chunks += 1
             if self._samples is not None:
@@ -282,6 +298,21 @@ class Protocol:
     def _run(self, duration_s: float) -> None:
         self._advance(max(1, round(duration_s / self.backend.timestep_s)))
 
+    def _settle(self, duration_s: float) -> None:
+        """Wait duration_s for the object to come to rest; with settle_until_rest, stop as soon as
+        the motion samples say it has (REST_INTERVALS)."""
+        if not self.settle_until_rest or self._samples is None:
+            self._run(duration_s)
+            return
+        remaining, intervals = max(1, round(duration_s / self.backend.timestep_s)), 0
+        while remaining > 0:
+            chunk = min(self._steps_per_control, remaining)
+            self._advance(chunk)
+            remaining, intervals = remaining - chunk, intervals + 1
+            # The intervals at rest must all be the settle's own, after the force has stopped.
+            if intervals >= REST_INTERVALS and _at_rest(self._samples):
+                return
+
     def _follow(
         self, start: np.ndarray, knots: tuple[np.ndarray, ...], duration_s: float, stop_on_touch: bool = False
     ) -> bool:
@@ -293,24 +324,29 @@ class Protocol:
         """
         path = np.vstack([start, *knots])
         updates = self._updates(duration_s)
-
-        def target(u: float) -> np.ndarray:
-            # Smoothstep timing: the arm starts and stops at rest instead of jerking into motion,
-            # which made the held object slip in PyBullet.
-            s = (3.0 * u**2 - 2.0 * u**3) * (len(path) - 1)
-            k = min(int(s), len(path) - 2)
-            return path[k] + (s - k) * (path[k + 1] - path[k])
-
+        spc = self._steps_per_control
+        # Smoothstep timing: the arm starts and stops at rest instead of jerking into motion,
+        # which made the held object slip in PyBullet.
+        last = len(path) - 1
+        along = [(3.0 * u**2 - 2.0 * u**3) * last for u in self._step_fractions(updates)]
+        knot = np.array([min(int(a), last - 1) for a in along])
+        weight = np.array([a - k for a, k in zip(along, knot.tolist(), strict=True)])
+        references = path[knot] + weight[:, None] * (path[knot + 1] - path[knot])
         for i in range(updates):
             # The target moves on every physics step, as a robot's joint controller interpolates its
             # reference: held for a whole control interval, it jumped 50 times a second, and each
             # jump jerked the arm (the servo is stiff), which shook a held object out of the pads.
-            self._advance(self._steps_per_control,
-                          drive=lambda f, i=i: self.backend.command_arm(target((i + f) / updates)))
+            self._advance(spc, self.backend.drive_arm, references[i * spc : (i + 1) * spc])
             if stop_on_touch and self._finger_landed():
                 self.backend.command_arm(self.backend.arm_positions())
                 return False
         return True
+
+    def _step_fractions(self, updates: int) -> list[float]:
+        """How far along a phase of `updates` control intervals each of its physics steps ends,
+        from just above 0 to 1."""
+        spc = self._steps_per_control
+        return [(i + k / spc) / updates for i in range(updates) for k in range(1, spc + 1)]
 
     def _push_while_held(self, force_n: np.ndarray, duration_s: float) -> None:
         """Apply the push for duration_s, or until the object has left the hand.
@@ -324,7 +360,9 @@ class Protocol:
         updates = self._updates(duration_s)
         for _ in range(updates):
             self._advance(self._steps_per_control)
-            if np.linalg.norm(backend.object_pose()[0] - held_at) > RELEASE_DISTANCE_M:
+            # The motion sample just taken holds the object's position; without one, ask.
+            position = self._samples.object_poses[-1][0] if self._samples is not None else backend.object_pose()[0]
+            if np.linalg.norm(position - held_at) > RELEASE_DISTANCE_M:
                 break
         self._set_force(np.zeros(3))
 
@@ -339,15 +377,13 @@ class Protocol:
 
     def _close(self, opening: float, duration_s: float) -> None:
         updates = self._updates(duration_s)
-
-        def target(u: float) -> float:
-            fraction = min(1.0, 2.0 * u)  # close in the first half, squeeze in the second
-            return opening + fraction * (FINGER_CLOSE_TARGET - opening)
-
+        spc = self._steps_per_control
+        # Close in the first half, squeeze in the second; like the arm's, the fingers' reference
+        # moves on every physics step.
+        references = np.array([opening + min(1.0, 2.0 * u) * (FINGER_CLOSE_TARGET - opening)
+                               for u in self._step_fractions(updates)])
         for i in range(updates):
-            # Like the arm's, the fingers' reference moves on every physics step.
-            self._advance(self._steps_per_control,
-                          drive=lambda f, i=i: self.backend.command_fingers(target((i + f) / updates)))
+            self._advance(spc, self.backend.drive_fingers, references[i * spc : (i + 1) * spc])
 
     # -- judging --------------------------------------------------------------------------
 
@@ -401,7 +437,8 @@ class Protocol:
         backend.set_configuration(plan.approach, robot.finger_open)
         self._run(timing.settle_s)
         if not self._follow(plan.approach, plan.descent, timing.descend_s, stop_on_touch=self.abort_on_landing):
-            self._run(timing.hold_s)
+            if not self.settle_until_rest:
+                self._run(timing.hold_s)  # the outcome is decided: this wait only shows it
             self._mark()
             return EpisodeResult(grasp, False, "finger_landed", sim_steps=self.sim_steps, image=image,
                                  trace=self._trace)
@@ -452,7 +489,7 @@ class Protocol:
         backend.command_fingers(FINGER_CLOSE_TARGET)
         samples = self._start_sampling()
         self._push_while_held(direction.vector * magnitude, timing.push_s)
-        self._run(timing.push_settle_s)
+        self._settle(timing.push_settle_s)
         self._stop_sampling()
         self._mark()
         held, reason = self._judge()
@@ -466,6 +503,20 @@ class Protocol:
         if result.success:
             result.pushes = [self.push(result, d) for d in PUSH_DIRECTIONS]
         return result
+
+
+def _at_rest(samples: MotionSamples) -> bool:
+    """Whether the last REST_INTERVALS control intervals each moved the object and the arm less
+    than the rest thresholds."""
+    if len(samples.times_s) <= REST_INTERVALS:
+        return False
+    window = slice(-REST_INTERVALS - 1, None)
+    positions = np.array([p for p, _ in samples.object_poses[window]])
+    quaternions = np.array([q for _, q in samples.object_poses[window]])
+    joints = np.array(samples.q_arm[window])
+    return bool(np.linalg.norm(np.diff(positions, axis=0), axis=1).max() < REST_POSITION_M
+                and np.linalg.norm(np.diff(quaternions, axis=0), axis=1).max() < REST_QUATERNION
+                and np.abs(np.diff(joints, axis=0)).max() < REST_JOINT_RAD)
 
 
 def _check_force(force_n: float) -> None:

@@ -7,8 +7,10 @@ ratio of the two is the protocol's overhead over raw stepping; as the engine's c
 depends on the state (contacts), it also reports the protocol's wall time over the time spent
 inside the engine's stepping during those same episodes, which isolates the protocol's own
 work (control updates, contact queries, state save and restore). It also times the camera render,
-the grasp planner, one grasp-network decision, and the speedup of the suite from 1 to
---workers processes.
+the grasp planner (a plan computed, and one its cache serves), the outcome store serving a stored
+episode, one grasp-network decision, and the speedup of the suite from 1 to --workers processes.
+Each engine's `episode_ms` says where an episode's time goes: stepping, the protocol, planning
+and rendering.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import json
 import math
 import os
 import sys
+import tempfile
 import time
 from multiprocessing import get_context
 from pathlib import Path
@@ -29,6 +32,7 @@ from backends.protocol.grasp_and_push import Protocol, grasp_height
 from backends.protocol.pushes import PUSH_DIRECTIONS
 from backends.world.scene import make_scene
 from benchmarks.plumbing.cli import OneLineParser, UsageError, positive_int, run_main
+from benchmarks.plumbing.outcome_store import OutcomeStore, StoredOutcome
 from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, prepare, run_task
 from objects.model import load_study_object
 from objects.support.files import write_json
@@ -46,21 +50,34 @@ def _grasps(robot_name: str, count: int) -> list[Grasp]:
 
 
 class _StepClock:
-    """Adds up the wall time spent inside the backend's step() until stop(): the engine's share."""
+    """Adds up the wall time spent inside the backend's stepping (step, drive_arm, drive_fingers)
+    until stop(): the engine's share. A drive loop's own work (setting a target per step) counts
+    as the engine's: it is the least any protocol must do."""
+
+    METHODS = ("step", "drive_arm", "drive_fingers")
 
     def __init__(self, backend) -> None:
-        self.backend, self.seconds = backend, 0.0
-        self._step = backend.step
+        self.backend, self.seconds, self._depth = backend, 0.0, 0
+        for name in self.METHODS:
+            setattr(backend, name, self._timed(getattr(backend, name)))
 
-        def timed(n_steps: int) -> None:
+    def _timed(self, method):
+        def timed(*args) -> None:
+            # A drive loop may step through step(): only the outermost call is timed.
+            self._depth += 1
             tick = time.perf_counter()
-            self._step(n_steps)
-            self.seconds += time.perf_counter() - tick
+            try:
+                method(*args)
+            finally:
+                self._depth -= 1
+            if self._depth == 0:
+                self.seconds += time.perf_counter() - tick
 
-        backend.step = timed
+        return timed
 
     def stop(self) -> float:
-        del self.backend.step  # back to the class's method
+        for name in self.METHODS:
+            delattr(self.backend, name)  # back to the class's methods
         return self.seconds
 
 
@@ -102,8 +119,13 @@ def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
 
     started = time.perf_counter()
     for grasp, _ in plans:
-        protocol.planner.plan(grasp)
+        protocol.planner.plan_afresh(grasp)
     planning_ms = (time.perf_counter() - started) / len(plans) * 1000.0
+    started = time.perf_counter()
+    for grasp, _ in plans:
+        protocol.planner.plan(grasp)  # each was planned above: the planner's cache serves it
+    planning_cached_ms = (time.perf_counter() - started) / len(plans) * 1000.0
+    store_hit_ms = _time_store_hit(protocol, plans[0][0])
     backend.close()
     return {
         "episodes": len(plans),
@@ -116,7 +138,34 @@ def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
         "protocol_to_stepping_ratio": protocol_s / stepping_s,
         "render_ms": render_ms,
         "planning_ms": planning_ms,
+        "planning_cached_ms": planning_cached_ms,
+        "store_hit_ms": store_hit_ms,
+        "stepping_us_per_step": stepping_s / steps * 1e6,
+        # Where an episode's time goes, per episode: the engine stepping, the protocol's own work
+        # around it, and, for a study's episode that is not served from its stores, planning
+        # and (for a decision by the grasp network) one camera picture.
+        "episode_ms": {
+            "stepping": stepping_s / len(plans) * 1000.0,
+            "protocol": (protocol_s - stepping_s) / len(plans) * 1000.0,
+            "planning": planning_ms,
+            "rendering": render_ms,
+        },
     }
+
+
+def _time_store_hit(protocol: Protocol, grasp: Grasp, repeats: int = 50) -> float:
+    """Milliseconds for the outcome store to serve a stored episode (its key and its file)."""
+    backend = protocol.backend
+    magnitudes = backend.scene.obj.study_magnitudes
+    with tempfile.TemporaryDirectory() as folder:
+        store = OutcomeStore(Path(folder))
+        key = store.key(protocol, backend.object_rest_position, backend.object_rest_quaternion, grasp, magnitudes)
+        store.put(key, StoredOutcome(False, "not_lifted", "", {}))
+        started = time.perf_counter()
+        for _ in range(repeats):
+            key = store.key(protocol, backend.object_rest_position, backend.object_rest_quaternion, grasp, magnitudes)
+            assert store.get(key) is not None
+        return (time.perf_counter() - started) / repeats * 1000.0
 
 
 def _warm_worker(tasks: list[Task], barrier) -> int:

@@ -1,0 +1,51 @@
+"""The speed-ups give the outcomes of the protocol without them: a fixed sample of
+benchmarks.perf.equivalence's comparisons, and the plan cache's own promise."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from backends.planning.planner import Grasp, planner_for
+from backends.protocol.grasp_and_push import grasp_height
+from backends.world.scene import make_scene
+from benchmarks.perf.equivalence import compare_object
+from objects.model import load_study_object
+
+# One engine, robot and object each, drawn candidates whose grasps lift (so their pushes run) and
+# fail (so a failed grasp is compared too): the equivalence run of docs/results/ found both here.
+SAMPLE = [("mujoco", "baxter", "stick"), ("pybullet", "gripper", "bottle"), ("physx", "baxter", "t-shape")]
+
+
+@pytest.mark.parametrize(("engine", "robot", "object_name"), SAMPLE)
+def test_the_fast_protocol_gives_the_reference_outcomes(engine, robot, object_name):
+    tally = compare_object(engine, robot, object_name, candidates=5)
+    assert tally.differences == []
+    assert tally.grasps == 5 and tally.grasp_differences == 0 and tally.push_differences == 0
+    assert tally.pushes >= 6, "the sample must push: a lifted grasp is what a settle can change"
+    assert tally.fast_steps < tally.reference_steps, "settles that end at rest save steps"
+
+
+def test_a_plan_is_kept_bit_for_bit_and_read_only():
+    scene = make_scene("baxter", load_study_object("stick"))
+    planner = planner_for(scene)
+    grasp = Grasp(0.013, -0.021, math.pi / 3, grasp_height(scene.robot))
+    kept = planner.plan(grasp)
+    assert kept.ok and planner.plan(grasp) is kept
+    fresh = planner.plan_afresh(grasp)
+    for a, b in zip((kept.approach, *kept.descent, *kept.lift), (fresh.approach, *fresh.descent, *fresh.lift),
+                    strict=True):
+        assert a.tobytes() == b.tobytes()
+        assert not a.flags.writeable
+    with pytest.raises(ValueError):
+        kept.approach[0] = 0.0
+    # Another seed posture gives other plans: the kept ones are dropped.
+    seed = planner.seed_q
+    try:
+        planner.seed_q = seed + 0.01
+        assert planner.plan(grasp) is not kept
+    finally:
+        planner.seed_q = seed
+    assert np.array_equal(planner.plan(grasp).approach, kept.approach)

@@ -53,12 +53,15 @@ RELEASE_DISTANCE_M = 0.03
 # blow-up: a snatched object released at RELEASE_DISTANCE_M cannot get there.
 SCENE_RADIUS_M = 3.0
 MAX_SPEED_M_S = 20.0
-# A push's settle ends early once the object and the arm have been at rest for this many control
-# intervals in a row (0.1 s): at rest, each interval moved the object's centre less than
-# REST_POSITION_M (5 mm/s), changed its unit quaternion by less than REST_QUATERNION (about
-# 0.06 degrees, 3 degrees/s) and every arm joint by less than REST_JOINT_RAD. Fixed from the
-# judgement's scale before any run was compared: at these speeds the rest of a settle (at most
-# push_settle_s) moves the object under 3 mm, against the 50 mm of the lift threshold.
+# A push's settle ends early once its outcome can no longer change: the object has dropped below
+# the lift threshold and lain at rest for REST_INTERVALS control intervals in a row (0.1 s). At
+# rest, each interval moved the object's centre less than REST_POSITION_M (5 mm/s), changed its
+# unit quaternion by less than REST_QUATERNION (about 0.06 degrees, 3 degrees/s) and every arm
+# joint by less than REST_JOINT_RAD. An object at rest below the threshold, under an arm that
+# holds still high above it, cannot be lifted again: it is "not_lifted" at any later judgement.
+# A held object is never cut short: the first rule, which ended any settle at rest, changed 2 of
+# 2,004 MuJoCo pushes, bottles that crept at under 0.03 mm an interval and then slipped out
+# (docs/results/2026-12-21-engine-speed.md).
 REST_INTERVALS = 5
 REST_POSITION_M = 1e-4
 REST_QUATERNION = 5e-4
@@ -203,9 +206,9 @@ class Protocol:
                 sensing would. Off, the arm keeps descending: MuJoCo's soft contact then shoves the
                 object aside and often grasps it, while PyBullet's stiff contact leaves the
                 gripper standing on it, which was the largest source of disagreement.
-            settle_until_rest: End a push's settle once the object and the arm are at rest
-                (REST_INTERVALS), and skip the wait after a finger lands on the object: the same
-                outcomes in fewer steps. Off, every settle and wait runs its full time (the
+            settle_until_rest: End a push's settle once the object has dropped and lies at
+                rest (REST_INTERVALS), and skip the wait after a finger lands on the object: the
+                same outcomes in fewer steps. Off, every settle and wait runs its full time (the
                 unshortened protocol that the shortened one is checked against).
         """
         self.backend = backend
@@ -300,7 +303,7 @@ class Protocol:
 
     def _settle(self, duration_s: float) -> None:
         """Wait duration_s for the object to come to rest; with settle_until_rest, stop as soon as
-        the motion samples say it has (REST_INTERVALS)."""
+        the motion samples say that it has dropped and lies at rest (REST_INTERVALS)."""
         if not self.settle_until_rest or self._samples is None:
             self._run(duration_s)
             return
@@ -310,7 +313,7 @@ class Protocol:
             self._advance(chunk)
             remaining, intervals = remaining - chunk, intervals + 1
             # The intervals at rest must all be the settle's own, after the force has stopped.
-            if intervals >= REST_INTERVALS and _at_rest(self._samples):
+            if intervals >= REST_INTERVALS and self._dropped() and _at_rest(self._samples):
                 return
 
     def _follow(
@@ -365,6 +368,11 @@ class Protocol:
             if np.linalg.norm(position - held_at) > RELEASE_DISTANCE_M:
                 break
         self._set_force(np.zeros(3))
+
+    def _dropped(self) -> bool:
+        """The last motion sample has the object below the lift threshold (the judgement's "not_lifted")."""
+        position, _ = self._samples.object_poses[-1]
+        return position[2] - self.backend.object_rest_position[2] < LIFT_THRESHOLD_M
 
     def _finger_landed(self) -> bool:
         """A finger touches the object from above (a contact normal within 45 degrees of vertical).

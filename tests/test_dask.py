@@ -164,14 +164,16 @@ def test_a_lost_scheduler_stops_the_run_in_one_line_and_resume_finishes_it(clust
 
 def test_a_smoke_study_runs_on_the_cluster_and_only_the_driver_writes(cluster, tmp_path, human_logs_dir):
     out = tmp_path / "study"
+    # One object's rows (every condition): the whole table is test_study.py's.
     done = run_cli("benchmarks.run", "--suite", "study", "--backend", "mujoco", "--preset", "smoke", "--out", str(out),
-                   "--executor", "dask", "--scheduler", cluster.address, "--human-logs", str(human_logs_dir),
-                   "--no-rrd")
+                   "--objects", "stick", "--executor", "dask", "--scheduler", cluster.address,
+                   "--human-logs", str(human_logs_dir), "--no-rrd")
     assert done.returncode == 0, done.stderr
     results = json.loads((out / "results.json").read_text())
-    assert results["complete"] and results["failed_runs"] == {}
+    assert results["complete"] and results["failed_runs"] == {} and results["objects"] == ["stick"]
+    assert set(results["conditions"]["learned"]) == {"stick"}
     entries = json.loads((out / "conditions" / "results.json").read_text())["conditions"]
-    assert len(entries) == 50
+    assert len(entries) == 10 and all(entry["object"] == "stick" for entry in entries.values())
     for entry in entries.values():
         run_dir = out / "conditions" / entry["run_dir"]
         assert (run_dir / "episodes.jsonl").stat().st_size > 0

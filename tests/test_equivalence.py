@@ -14,9 +14,10 @@ from backends.world.scene import make_scene
 from benchmarks.perf.equivalence import compare_object
 from objects.model import load_study_object
 
-# One engine, robot and object each, drawn candidates whose grasps lift (so their pushes run) and
-# fail (so a failed grasp is compared too): the equivalence run of docs/results/ found both here.
-SAMPLE = [("mujoco", "baxter", "stick"), ("pybullet", "gripper", "bottle"), ("physx", "baxter", "t-shape")]
+# One engine, robot and object each; five drawn candidates whose grasps lift (so that their pushes
+# run) and, in each, a shortened wait (a finger landing or a drop) so that the fast protocol's
+# steps differ from the reference's: the equivalence runs of docs/results/ found both there.
+SAMPLE = [("mujoco", "baxter", "stick"), ("pybullet", "gripper", "stick"), ("physx", "baxter", "stick")]
 
 
 @pytest.mark.parametrize(("engine", "robot", "object_name"), SAMPLE)
@@ -25,7 +26,7 @@ def test_the_fast_protocol_gives_the_reference_outcomes(engine, robot, object_na
     assert tally.differences == []
     assert tally.grasps == 5 and tally.grasp_differences == 0 and tally.push_differences == 0
     assert tally.pushes >= 6, "the sample must push: a lifted grasp is what a settle can change"
-    assert tally.fast_steps < tally.reference_steps, "settles that end at rest save steps"
+    assert tally.fast_steps < tally.reference_steps, "the sample must shorten a wait"
 
 
 def test_a_plan_is_kept_bit_for_bit_and_read_only():

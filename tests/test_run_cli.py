@@ -258,19 +258,19 @@ def test_a_worker_that_dies_has_its_episodes_run_again(tmp_path):
 
 def test_ctrl_c_stops_cleanly_and_the_run_resumes(tmp_path):
     out = tmp_path / "run"
-    # Enough episodes (about 10 s of them) that the interrupt comes mid-run.
-    process = _start_run(out, "--workers", "1", candidates=25)
+    # Enough episodes (a few seconds of them after the second) that the interrupt comes mid-run.
+    process = _start_run(out, "--workers", "1", "--no-rrd", candidates=8)
     _wait_for_lines(out / "episodes.jsonl", 2)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=120)
     assert process.returncode == 130
     assert "continue with --resume" in stderr and "Traceback" not in stderr
     finished = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
-    assert 2 <= len(finished) < 50
+    assert 2 <= len(finished) < 16
     resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "2")
     assert resumed.returncode == 0, resumed.stderr
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
-    assert len(records) == 50 and len({(r["object"], r["candidate"]) for r in records}) == 50
+    assert len(records) == 16 and len({(r["object"], r["candidate"]) for r in records}) == 16
 
 
 def test_an_engine_setting_can_be_overridden_and_a_wrong_one_is_refused(tmp_path):

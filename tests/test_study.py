@@ -15,27 +15,31 @@ from scipy import stats
 from benchmarks.study import cli as study_cli
 from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, StudyRequest, run_study
 from benchmarks.study.statistics import analyse_counts, analyse_study, detectable_difference, statistics_markdown
-from objects.catalog import OBJECT_NAMES
 
 BACKENDS = ("mujoco", "pybullet")
+# Two objects' rows, every condition: the table's shape and every code path of the study (each
+# object's own alpha, sessions, calibration and human model). Every object runs in the protocol
+# tests; the bottle's PyBullet rows alone cost more than these two objects in both engines.
+OBJECTS = ("t-shape", "stick")
 
 
 @pytest.fixture(scope="module")
 def smoke_study(tmp_path_factory, human_logs_dir) -> tuple[Path, dict, float]:
-    """One smoke study in both engines, two worker processes (the whole table, tiny counts)."""
+    """One smoke study in both engines, two worker processes (the whole table of two objects, tiny counts)."""
     out = tmp_path_factory.mktemp("study")
     started = time.perf_counter()
     results = run_study(StudyRequest(BACKENDS, "smoke", out, seed=0, human_logs=human_logs_dir, progress=False,
-                                     workers=2))
+                                     workers=2, objects=OBJECTS))
     return out, results, time.perf_counter() - started
 
 
 def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     out, _, _ = smoke_study
     results = json.loads((out / "results.json").read_text())
-    assert list(results["conditions"]) == list(CONDITIONS)
+    assert list(results["conditions"]) == list(CONDITIONS) and results["objects"] == list(OBJECTS)
     for condition in CONDITIONS:
-        for name in OBJECT_NAMES:
+        assert list(results["conditions"][condition]) == list(OBJECTS)
+        for name in OBJECTS:
             for backend in BACKENDS:
                 cell = results["conditions"][condition][name][backend]
                 for figures in (cell, cell["final"]):
@@ -55,7 +59,7 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
                     assert training["pushes"] == 0, "self-training never pushes"
                 assert run["push_magnitudes"] == results["calibration"]["calibration"][name][backend]["magnitudes"]
     # The calibration of every object and engine is copied in, with the rule's fields.
-    for name in OBJECT_NAMES:
+    for name in OBJECTS:
         for backend in BACKENDS:
             entry = results["calibration"]["calibration"][name][backend]
             assert {"sideways_n", "vertical_n", "robust_fraction", "n_reference", "study_sideways_n",
@@ -63,16 +67,16 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
             assert entry["n_reference"] == 2
     assert results["push_magnitudes"] == "calibrated"
     # The human-derived rows' training snatch rates sit next to the public sessions'.
-    rates = results["snatch_rates"]["bottle"]
-    assert rates["logs"]["pushes"] == 149 and rates["logs"]["snatches"] == 64
+    rates = results["snatch_rates"]["t-shape"]
+    assert rates["logs"]["pushes"] == 102 and rates["logs"]["snatches"] == 46
     assert set(rates["mujoco"]) == {"replay", "human-model"}
     assert set(rates["logs"]["by_direction"]) == {"left", "outward", "right", "inside", "up", "down"}
     # Power and Holm per object.
     power = results["statistics"]["per_backend"]["mujoco"]["power"]
-    assert set(power["per_object"]) == set(OBJECT_NAMES) and power["power"] == 0.8
+    assert set(power["per_object"]) == set(OBJECTS) and power["power"] == 0.8
     # Which angles each row chose, and their holds, per engine and object.
     choices = results["grasp_choices"]
-    assert set(choices) == set(BACKENDS) and set(choices["mujoco"]) == set(OBJECT_NAMES)
+    assert set(choices) == set(BACKENDS) and set(choices["mujoco"]) == set(OBJECTS)
     chosen = choices["pybullet"]["stick"]
     assert sum(row["episodes"] for row in chosen["rows"].values()) == 2 * len(CONDITIONS)
     assert sum(a["episodes"] for a in chosen["by_angle"].values()) == 2 * len(CONDITIONS)
@@ -81,12 +85,13 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     assert set(against) == set(BACKENDS)
     assert set(against["mujoco"]["overall"]) == {"human-model", *(f"user-{k}" for k in range(1, 6))}
     # Each User row replays that object's k-th public session, and says so.
-    assert results["conditions"]["user-1"]["bottle"]["mujoco"]["session"] == 101
+    assert results["conditions"]["user-1"]["t-shape"]["mujoco"]["session"] == 106
     assert results["conditions"]["user-5"]["t-shape"]["pybullet"]["session"] == 125
+    assert results["conditions"]["user-1"]["stick"]["pybullet"]["session"] == 115
     markdown = (out / "results.md").read_text()
     assert "## mujoco" in markdown and "## pybullet" in markdown
     assert "## Difference, mujoco minus pybullet" in markdown
-    assert "| User 1 (replay 101/106/120/110/115) |" in markdown
+    assert "| User 1 (replay 106/115) |" in markdown
     for section in ("## Push calibration", "The final checkpoint", "## Snatch rates", "| pretrained |",
                     "Power: the smallest difference from self-trained",
                     "### mujoco: the human-derived adversaries against the simulated (learned) one",
@@ -100,13 +105,13 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
 def test_resume_skips_recorded_runs(smoke_study, human_logs_dir):
     out, first, _ = smoke_study
     logs = sorted((out / "conditions").glob("*/episodes.jsonl"))
-    assert len(logs) == len(CONDITIONS) * len(OBJECT_NAMES) * len(BACKENDS)  # the pretrained rows too
+    assert len(logs) == len(CONDITIONS) * len(OBJECTS) * len(BACKENDS)  # the pretrained rows too
     written = {path: path.stat().st_mtime_ns for path in logs}
     started = time.perf_counter()
     again = run_study(StudyRequest(BACKENDS, "smoke", out, seed=0, human_logs=human_logs_dir, resume=True,
-                                   progress=False))
+                                   progress=False, objects=OBJECTS))
     assert {path: path.stat().st_mtime_ns for path in logs} == written, "a recorded run ran again"
-    assert time.perf_counter() - started < 30  # no run repeated: 90 runs would take minutes
+    assert time.perf_counter() - started < 30  # no run repeated: 40 runs would take a minute
     assert again["conditions"]["learned"]["stick"]["pybullet"]["after"] == \
         first["conditions"]["learned"]["stick"]["pybullet"]["after"]
 
@@ -117,7 +122,7 @@ def test_folders_of_one_engine_each_merge_into_the_two_engine_report(smoke_study
     out, first, _ = smoke_study
     entries = json.loads((out / "conditions" / "results.json").read_text())["conditions"]
     options = json.loads((out / "options.json").read_text()) if (out / "options.json").exists() else {
-        "suite": "study", "preset": "smoke", "seed": 0, "push_magnitudes": "calibrated"}
+        "suite": "study", "preset": "smoke", "seed": 0, "push_magnitudes": "calibrated", "objects": list(OBJECTS)}
     parts = []
     for backend in BACKENDS:
         part = tmp_path / backend
@@ -134,7 +139,7 @@ def test_folders_of_one_engine_each_merge_into_the_two_engine_report(smoke_study
                            "--human-logs", str(human_logs_dir), "--workers", "1"])
     assert code == 0
     logs = sorted((merged / "conditions").glob("*/episodes.jsonl"))
-    assert len(logs) == len(CONDITIONS) * len(OBJECT_NAMES) * len(BACKENDS)
+    assert len(logs) == len(CONDITIONS) * len(OBJECTS) * len(BACKENDS)
     again = json.loads((merged / "results.json").read_text())
     assert again["backends"] == list(BACKENDS) and again["complete"]
     assert again["wall_s"]["report_only"] is True
@@ -243,3 +248,18 @@ def test_the_detectable_difference_is_the_one_with_80_percent_power():
     # More episodes detect smaller differences; a rate near 1 cannot rise by much.
     assert detectable_difference(0.4, 1000, 1000)["up"] < d["up"]
     assert detectable_difference(0.97, 50, 50)["up"] is None
+
+
+@pytest.mark.parametrize(("argv", "line"), [
+    (["--suite", "study", "--objects", "duck"], "unknown object 'duck'"),
+    (["--suite", "study", "--objects", ","], "--objects names no object"),
+    (["--suite", "multi-object", "--objects", "stick"], "--objects applies to --suite study only"),
+])
+def test_a_bad_objects_option_is_refused_in_one_line_before_anything_is_written(argv, line, tmp_path, capsys,
+                                                                                 human_logs_dir):
+    out = tmp_path / "study"
+    code = study_cli.main([*argv, "--backend", "mujoco", "--preset", "smoke", "--out", str(out),
+                           "--human-logs", str(human_logs_dir)])
+    err = capsys.readouterr().err
+    assert code == 2 and line in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()

@@ -14,13 +14,21 @@ from pathlib import Path
 
 from adversaries.human_logs.log_reader import resolve_logs_dir
 from backends import parse_backends
-from benchmarks.plumbing.cli import OneLineParser, UsageError, add_run_options, executor_choice, given_options, run_main
+from benchmarks.plumbing.cli import (
+    OneLineParser,
+    UsageError,
+    add_run_options,
+    executor_choice,
+    given_options,
+    parse_object_names,
+    run_main,
+)
 from benchmarks.plumbing.presets import PRESET_NAMES
 from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
 from benchmarks.protocol_suite.calibrate import PUSH_MAGNITUDE_CHOICES
 from benchmarks.study.merge import plan_merge, write_merge
 from benchmarks.study.multi_object import run_multi_object
-from benchmarks.study.runner import OPTIONS_FILE, StudyRequest, check_study_options, run_study
+from benchmarks.study.runner import OPTIONS_FILE, StudyRequest, check_study_options, run_study, study_objects
 from objects.support.files import write_json
 
 SUITES = ("study", "multi-object")
@@ -40,6 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="study only: calibrated (benchmarks.protocol_suite.calibrate, cached; the default) or "
                              "study (the "
                              "logged magnitudes)")
+    parser.add_argument("--objects", default=None, metavar="NAMES",
+                        help="study only: the study objects whose rows run, comma-separated (default all five); "
+                             "the table and its statistics then cover these")
     parser.add_argument("--merge", nargs="+", default=None, metavar="DIR",
                         help="study only: put the runs of these study folders (each of other engines, the same "
                              "preset, seed and push magnitudes) into the new folder --out and write their joint "
@@ -71,7 +82,8 @@ def _main(argv: list[str] | None = None) -> int:
     write_json(out / OPTIONS_FILE, options)
     echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
     request = StudyRequest(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
-                           resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor)
+                           resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor,
+                           objects=study_objects(options))
     if args.suite == "study":
         run_study(request, push_magnitudes=options["push_magnitudes"])
     else:
@@ -81,7 +93,7 @@ def _main(argv: list[str] | None = None) -> int:
 
 
 MERGE_TAKES_FROM_FOLDERS = {"backend": "--backend", "preset": "--preset", "seed": "--seed",
-                            "push_magnitudes": "--push-magnitudes", "resume": "--resume"}
+                            "push_magnitudes": "--push-magnitudes", "objects": "--objects", "resume": "--resume"}
 """Options a merge takes from the folders it merges, so that the command line may not give them."""
 
 
@@ -102,7 +114,8 @@ def _merge(args: argparse.Namespace, given: dict, executor) -> int:
     check_study_options(backends, options["preset"], args.workers, options["seed"])
     write_merge(plan)
     run_study(StudyRequest(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
-                           workers=args.workers, echo=lambda line: print(line, file=sys.stderr), executor=executor),
+                           workers=args.workers, echo=lambda line: print(line, file=sys.stderr), executor=executor,
+                           objects=study_objects(options)),
               report_only=True, push_magnitudes=options.get("push_magnitudes", "calibrated"))
     return 0
 
@@ -117,6 +130,9 @@ def _run_options(args: argparse.Namespace, out: Path, given: dict) -> dict:
                "seed": args.seed}
     if args.suite == "study":
         options["push_magnitudes"] = args.push_magnitudes
+        options["objects"] = list(parse_object_names(args.objects))
+    elif args.objects is not None:
+        raise UsageError("--objects applies to --suite study only: the multi-object experiment trains on all five")
     path = out / OPTIONS_FILE
     # What a run writes once its options are checked: the study its conditions/, multi-object its results.
     started = (out / "conditions").is_dir() or (out / "results.json").exists()
@@ -130,8 +146,10 @@ def _run_options(args: argparse.Namespace, out: Path, given: dict) -> dict:
     stored = read_run_options(path, ("backends", "preset", "seed"),
                               f"--resume {out}: its {OPTIONS_FILE} is not readable")
     flags = {"suite": "--suite", "backends": "--backend", "preset": "--preset", "seed": "--seed",
-             "push_magnitudes": "--push-magnitudes"}
+             "push_magnitudes": "--push-magnitudes", "objects": "--objects"}
     given = {("backends" if key == "backend" else key) for key in given}
+    if args.suite == "study":
+        stored = {**stored, "objects": list(study_objects(stored))}  # a folder from before --objects ran all
     differences = Differences()
     for key, flag in flags.items():
         if key in given and options.get(key) != stored.get(key):

@@ -6,7 +6,7 @@ folder, which then reads as if one `--backend a,b` run had made it. The study's 
 rebuilt there without running anything (benchmarks.study.runner.run_study with report_only), with every
 cross-engine section: the difference table and where the engines disagree.
 
-The folders must be finished or partial study runs of the same preset, seed and push magnitudes,
+The folders must be finished or partial study runs of the same preset, seed, push magnitudes and objects,
 each of its own engines. Their run files are hard-linked where the file system allows (else
 copied). The study never changes a recorded file in place (a rerun replaces its run's folder,
 and records are written to a new file and renamed), so the sources stay as they are. The new
@@ -23,12 +23,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from backends import BACKEND_NAMES
-from benchmarks.study.runner import OPTIONS_FILE, PINNED_FILE
+from benchmarks.study.runner import OPTIONS_FILE, PINNED_FILE, study_objects
 from objects.support.errors import HagbenchError
 from objects.support.files import write_json
 
 RUNS_FOLDER = "conditions"
-SHARED_OPTIONS = ("suite", "preset", "seed", "push_magnitudes")
+SHARED_OPTIONS = ("suite", "preset", "seed", "push_magnitudes", "objects")
 """Options every merged folder must share; the engines must differ."""
 
 
@@ -71,8 +71,10 @@ def merged_options(sources: list[dict], names: list[Path]) -> dict:
     """The merged folder's options: the sources' shared ones and the union of their engines.
 
     Raises:
-        MergeError: If they differ in preset, seed or push magnitudes, or two share an engine.
+        MergeError: If they differ in preset, seed, push magnitudes or objects, or two share an engine.
     """
+    # A folder from before --objects ran all five.
+    sources = [{**options, "objects": list(study_objects(options))} for options in sources]
     first = sources[0]
     for options, name in zip(sources[1:], names[1:], strict=True):
         for key in SHARED_OPTIONS:

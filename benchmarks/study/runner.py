@@ -105,11 +105,16 @@ class Task:
         return condition_key(self.backend, self.object_name, self.adversary, self.seed, False)
 
 
-def object_sessions(human_logs: Path | None) -> dict[str, list[int]]:
+def study_objects(options: dict) -> tuple[str, ...]:
+    """The objects a study folder's options name; all five for a folder from before --objects."""
+    return tuple(options.get("objects") or OBJECT_NAMES)
+
+
+def object_sessions(human_logs: Path | None, objects: tuple[str, ...] = OBJECT_NAMES) -> dict[str, list[int]]:
     """The public session ids of each object, in id order (User k replays the k-th)."""
     logs = read_human_logs(resolve_logs_dir(None if human_logs is None else str(human_logs)))
     sessions = {}
-    for name in OBJECT_NAMES:
+    for name in objects:
         ids = sorted(session.session_id for session in logs.sessions_of(name))
         if len(ids) < USERS:
             raise StudyError(f"object {name!r} has {len(ids)} public sessions in the logs; the study needs {USERS}")
@@ -119,7 +124,7 @@ def object_sessions(human_logs: Path | None) -> dict[str, list[int]]:
 
 def study_tasks(backends: tuple[str, ...], preset: StudyPreset, seed: int, sessions: dict[str, list[int]],
                 magnitudes: dict[tuple[str, str], PushMagnitudes] | None = None) -> list[Task]:
-    """Every run of the study, engine by engine, object by object, row by row.
+    """Every run of the study, engine by engine, object by object (those `sessions` names), row by row.
 
     magnitudes: (object, backend) -> the pushes' forces; None (or a missing pair) pushes with the
     object's study magnitudes.
@@ -127,7 +132,7 @@ def study_tasks(backends: tuple[str, ...], preset: StudyPreset, seed: int, sessi
     adversary_of = {"self-trained": "none", "learned": "learned", "random": "random", PRETRAINED: PRETRAINED}
     tasks = []
     for backend in backends:
-        for name in OBJECT_NAMES:
+        for name in sessions:
             forces = (magnitudes or {}).get((name, backend))
             for condition in CONDITIONS:
                 if condition.startswith("user-"):
@@ -356,6 +361,8 @@ class StudyRequest:
         executor: The local pool (default) or a dask cluster for the runs, the calibration and
             the pretraining. On dask each run takes the pretrained network and the human logs
             with it and returns its files, which this process writes (only it writes out/).
+        objects: The study objects whose rows run (the study only; default all five): the table
+            and its statistics then cover these.
     """
 
     backends: tuple[str, ...]
@@ -369,6 +376,7 @@ class StudyRequest:
     pretrain_dir: Path | None = None
     echo: Callable[[str], None] | None = None
     executor: ExecutorChoice = LOCAL
+    objects: tuple[str, ...] = OBJECT_NAMES
 
 
 def run_study(
@@ -405,7 +413,8 @@ def run_study(
         raise StudyError(f"--push-magnitudes must be one of {', '.join(PUSH_MAGNITUDE_CHOICES)}, "
                          f"got {push_magnitudes!r}")
     say = echo or (lambda line: None)
-    sessions = object_sessions(human_logs)
+    objects = request.objects
+    sessions = object_sessions(human_logs, objects)
     out = Path(out)
     runs_dir = out / "conditions"
     runs_dir.mkdir(parents=True, exist_ok=True)
@@ -415,10 +424,10 @@ def run_study(
     calibration = None
     if push_magnitudes == "calibrated":
         say(f"calibrating the pushes (or reading the cached calibration) for {', '.join(backends)}")
-        calibration = calibrate(backends, OBJECT_NAMES, CalibrationSettings(settings.calibration_lifts, seed),
+        calibration = calibrate(backends, objects, CalibrationSettings(settings.calibration_lifts, seed),
                                 workers, calibration_cache, echo, executor)
     forces = {(o, b): resolve_push_magnitudes(push_magnitudes, get_spec(o), b, calibration)
-              for o in OBJECT_NAMES for b in backends}
+              for o in objects for b in backends}
     tasks = study_tasks(backends, settings, seed, sessions, forces)
     say(f"pretraining (or reading the cached or recorded network) for {', '.join(backends)}")
     tick = time.perf_counter()
@@ -463,7 +472,7 @@ def run_study(
 def build_study_results(tasks: list[Task], done: dict[str, dict], preset: StudyPreset, preset_name: str,
                         backends: tuple[str, ...], seed: int, sessions: dict[str, list[int]]) -> dict:
     """Pool each (condition, object, engine) over its seeds into the results.json layout."""
-    conditions: dict[str, dict] = {c: {o: {} for o in OBJECT_NAMES} for c in CONDITIONS}
+    conditions: dict[str, dict] = {c: {o: {} for o in sessions} for c in CONDITIONS}
     missing = [task.key for task in tasks if task.key not in done]
     for task in tasks:
         if task.key not in done:
@@ -481,11 +490,11 @@ def build_study_results(tasks: list[Task], done: dict[str, dict], preset: StudyP
         "preset": preset_name,
         "settings": asdict(preset),
         "backends": list(backends),
-        "objects": list(OBJECT_NAMES),
+        "objects": list(sessions),
         "seed": seed,
         "seeds": {c: (1 if c.startswith("user-") else preset.seeds) for c in CONDITIONS},
         "rows": {**{c: c for c in SEEDED_CONDITIONS},
-                 **{f"user-{k}": {o: f"replay:{sessions[o][k - 1]}" for o in OBJECT_NAMES}
+                 **{f"user-{k}": {o: f"replay:{sessions[o][k - 1]}" for o in sessions}
                     for k in range(1, USERS + 1)}},
         "conditions": conditions,
         "complete": not missing,

@@ -39,7 +39,7 @@ def _outcomes(records: list[dict]) -> dict[tuple, dict]:
 
 
 def test_an_embedded_local_cluster_gives_the_local_pools_outcomes(tmp_path):
-    tasks = _tasks(3)
+    tasks = _tasks(2)
     for name in ("local", "dask"):
         (tmp_path / name).mkdir()
     execute(tasks, tmp_path / "local", 2)

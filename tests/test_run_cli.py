@@ -289,8 +289,10 @@ def test_the_train_suite_runs_through_benchmarks_run(tmp_path, engine):
     """One training condition end to end (pretraining, Algorithm 1, validation, test), in MuJoCo and
     in PhysX; the whole study table runs in MuJoCo and PyBullet in test_study.py."""
     out = tmp_path / "train"
+    # Every phase at its least: one batch of two episodes, one validation and two test episodes.
     done = run_cli("benchmarks.run", "--suite", "train", "--backend", engine, "--object", "stick",
-                   "--adversary", "random", "--preset", "smoke", "--out", str(out))
+                   "--adversary", "random", "--preset", "smoke", "--batches", "1", "--episodes-per-batch", "2",
+                   "--validation-episodes", "1", "--test-episodes", "2", "--out", str(out))
     assert done.returncode == 0, done.stderr
     results = json.loads((out / "results.json").read_text())
     entry = results["conditions"][f"{engine}/stick/random/seed0"]

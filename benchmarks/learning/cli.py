@@ -13,7 +13,6 @@ from pathlib import Path
 
 from adversaries.factory import ADVERSARY_CHOICES
 from backends import parse_backends
-from benchmarks.learning.train_suite import TrainRequest, run_train_suite
 from benchmarks.plumbing.cli import OneLineParser, add_run_options, executor_choice, run_main
 from benchmarks.plumbing.presets import PRESET_NAMES
 from objects.catalog import OBJECT_NAMES
@@ -57,6 +56,9 @@ def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     executor = executor_choice(args)
     backends = parse_backends(args.backend)
+    # The train suite needs torch: imported once the command line has parsed, so that a bad option is refused at once.
+    from benchmarks.learning.train_suite import TrainRequest, run_train_suite
+
     root = Path(args.out) if args.out else Path("runs") / (
         "train-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     )

@@ -26,9 +26,7 @@ from benchmarks.plumbing.cli import (
 from benchmarks.plumbing.presets import PRESET_NAMES
 from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
 from benchmarks.protocol_suite.calibrate import PUSH_MAGNITUDE_CHOICES
-from benchmarks.study.merge import plan_merge, write_merge
-from benchmarks.study.multi_object import run_multi_object
-from benchmarks.study.runner import OPTIONS_FILE, StudyRequest, check_study_options, run_study, study_objects
+from benchmarks.study.options import OPTIONS_FILE, check_study_options, study_objects
 from objects.support.files import write_json
 
 SUITES = ("study", "multi-object")
@@ -80,6 +78,11 @@ def _main(argv: list[str] | None = None) -> int:
     # Checked before the run folder is written to.
     check_study_options(backends, options["preset"], args.workers, options["seed"])
     write_json(out / OPTIONS_FILE, options)
+    # The runner needs torch and the statistics: imported once the options are checked, so that a
+    # bad one is refused at once.
+    from benchmarks.study.multi_object import run_multi_object
+    from benchmarks.study.runner import StudyRequest, run_study
+
     echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
     request = StudyRequest(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
                            resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor,
@@ -106,6 +109,9 @@ def _merge(args: argparse.Namespace, given: dict, executor) -> int:
     clashing = [flag for key, flag in MERGE_TAKES_FROM_FOLDERS.items() if key in given]
     if clashing:
         raise UsageError(f"--merge takes {', '.join(clashing)} from the folders it merges; drop them")
+    from benchmarks.study.merge import plan_merge, write_merge
+    from benchmarks.study.runner import StudyRequest, run_study
+
     out = Path(args.out)
     plan = plan_merge([Path(f) for f in args.merge], out)
     logs = resolve_logs_dir(args.human_logs)  # checked, like the folders, before anything is written

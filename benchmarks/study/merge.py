@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from backends import BACKEND_NAMES
-from benchmarks.study.runner import OPTIONS_FILE, PINNED_FILE, study_objects
+from benchmarks.study.options import OPTIONS_FILE, PINNED_FILE, study_objects
 from objects.support.errors import HagbenchError
 from objects.support.files import write_json
 

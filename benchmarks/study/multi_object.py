@@ -43,7 +43,8 @@ from benchmarks.plumbing.shipping import Shipped, pack, unpack
 from benchmarks.plumbing.stats import rate
 from benchmarks.plumbing.tasks import Call, TaskRunner, run_call
 from benchmarks.study.figures import figure_multi_object
-from benchmarks.study.runner import USERS, StudyRequest, check_study_options, object_sessions
+from benchmarks.study.options import check_study_options
+from benchmarks.study.runner import USERS, StudyRequest, object_sessions
 from benchmarks.study.statistics import analyse_counts
 from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
 from grasp_net.model import GRASP_CONFIG

@@ -32,20 +32,18 @@ from pathlib import Path
 from tqdm import tqdm
 
 from adversaries.human_logs.log_reader import read_human_logs, resolve_logs_dir
-from backends import check_backend
 from backends.protocol.pushes import DIRECTION_NAMES
 from benchmarks.learning.pretrain import Pretrained, ensure_pretrained
 from benchmarks.learning.train_suite import (
     PRETRAINED,
     TrainRequest,
-    TrainSuiteError,
     condition_key,
     merge_results,
     run_pretrained_test,
     run_train_suite,
 )
 from benchmarks.plumbing.outcome_store import OUTCOMES_FOLDER
-from benchmarks.plumbing.presets import StudyPreset, study_preset
+from benchmarks.plumbing.presets import StudyPreset
 from benchmarks.plumbing.records import read_episodes
 from benchmarks.plumbing.shipping import Shipped, pack, unpack
 from benchmarks.plumbing.stats import mean_rate, rate
@@ -59,9 +57,9 @@ from benchmarks.protocol_suite.calibrate import (
 )
 from benchmarks.study.figures import write_study_figures
 from benchmarks.study.grasp_choices import grasp_choices, grasp_choices_markdown
+from benchmarks.study.options import PINNED_FILE, StudyError, check_study_options
 from benchmarks.study.statistics import analyse_study, statistics_markdown
 from objects.catalog import OBJECT_NAMES, PushMagnitudes, get_spec
-from objects.support.errors import HagbenchError
 from objects.support.executors import LOCAL, ExecutorChoice
 from objects.support.files import cache_dir, write_atomic, write_json
 
@@ -84,10 +82,6 @@ REFERENCE = "self-trained"
 """The condition every adversarial condition is compared against."""
 
 
-class StudyError(HagbenchError, ValueError):
-    """A study option that cannot be used: the message says what was wrong and what is allowed."""
-
-
 @dataclass(frozen=True)
 class Task:
     """One run of the study: a condition on an object in an engine with a seed."""
@@ -103,11 +97,6 @@ class Task:
     @property
     def key(self) -> str:
         return condition_key(self.backend, self.object_name, self.adversary, self.seed, False)
-
-
-def study_objects(options: dict) -> tuple[str, ...]:
-    """The objects a study folder's options name; all five for a folder from before --objects."""
-    return tuple(options.get("objects") or OBJECT_NAMES)
 
 
 def object_sessions(human_logs: Path | None, objects: tuple[str, ...] = OBJECT_NAMES) -> dict[str, list[int]]:
@@ -186,14 +175,6 @@ def _summarise_run(entry: dict, runs_dir: Path) -> dict:
         "wall_s": entry["wall_s"]["total"],
         "run_dir": entry["run_dir"],
     }
-
-
-PINNED_FILE = "pretrained.json"
-"""The study's record of the pretrained network each engine's runs start from."""
-
-OPTIONS_FILE = "options.json"
-"""In a study or multi-object run folder: the options it was started with, which --resume keeps
-(written by benchmarks.study.cli)."""
 
 
 def _run_task(task: Task, preset: StudyPreset, runs_dir: Path, human_logs: Path | None,
@@ -325,22 +306,6 @@ def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretra
                 and (runs_dir / entry.get("run_dir", "?")).is_dir()):
             done[key] = _summarise_run(entry, runs_dir)
     return done
-
-
-def check_study_options(backends: tuple[str, ...], preset: str, workers: int, seed: int) -> StudyPreset:
-    """The preset's settings, once the options every study suite shares are checked.
-
-    Raises:
-        PresetError, BackendError, StudyError, TrainSuiteError: For a bad option.
-    """
-    settings = study_preset(preset)
-    for backend in backends:
-        check_backend(backend)
-    if workers < 1:
-        raise StudyError(f"--workers must be at least 1, got {workers}")
-    if seed < 0:
-        raise TrainSuiteError(f"--seed must be a whole number >= 0, got {seed}")
-    return settings
 
 
 @dataclass(frozen=True)

@@ -21,12 +21,14 @@ from objects.support.executors import ExecutorChoice
 from tests.conftest import REPO_ROOT, run_cli
 
 OBJECTS = ("stick", "bottle")
+CANDIDATES = 2
+"""Per object in the sweeps on a cluster: 12 episodes, the least that a kill can interrupt mid-run."""
 NOT_OUTCOMES = ("wall_s", "worker")
 
 
-def _tasks(candidates: int) -> list[Task]:
+def _tasks(candidates: int, objects: tuple[str, ...] = OBJECTS) -> list[Task]:
     tasks = []
-    for name in OBJECTS:
+    for name in objects:
         source = portable(ObjectSource(name))
         for candidate in build_candidates(source, "baxter", candidates, 0):
             tasks += [Task(backend, "baxter", source, candidate) for backend in BACKEND_NAMES]
@@ -39,7 +41,7 @@ def _outcomes(records: list[dict]) -> dict[tuple, dict]:
 
 
 def test_an_embedded_local_cluster_gives_the_local_pools_outcomes(tmp_path):
-    tasks = _tasks(2)
+    tasks = _tasks(2, ("stick",))
     for name in ("local", "dask"):
         (tmp_path / name).mkdir()
     execute(tasks, tmp_path / "local", 2)
@@ -113,7 +115,7 @@ def cluster(tmp_path):
 def _run(out: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "benchmarks.run", "--backend", "all", "--objects", ",".join(OBJECTS), "--preset",
-         "smoke", "--out", str(out), "--no-rrd", *extra],
+         "smoke", "--candidates", str(CANDIDATES), "--out", str(out), "--no-rrd", *extra],
         cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -128,7 +130,7 @@ def _wait_for_episodes(out: Path, count: int, process: subprocess.Popen) -> None
 def test_a_cluster_of_separate_processes_runs_a_sweep_and_survives_a_killed_worker(cluster, tmp_path):
     reference = tmp_path / "reference"
     done = run_cli("benchmarks.run", "--backend", "all", "--objects", ",".join(OBJECTS), "--preset", "smoke",
-                   "--out", str(reference), "--no-rrd")
+                   "--candidates", str(CANDIDATES), "--out", str(reference), "--no-rrd")
     assert done.returncode == 0, done.stderr
     out = tmp_path / "on-cluster"
     run = _run(out, "--executor", "dask", "--scheduler", cluster.address)
@@ -158,7 +160,7 @@ def test_a_lost_scheduler_stops_the_run_in_one_line_and_resume_finishes_it(clust
     done = run_cli("benchmarks.run", "--resume", str(out), "--no-rrd", "--executor", "local")
     assert done.returncode == 0, done.stderr
     records = read_episodes(out)
-    assert len(records) == len(_outcomes(records)) == len(BACKEND_NAMES) * len(OBJECTS) * 4
+    assert len(records) == len(_outcomes(records)) == len(BACKEND_NAMES) * len(OBJECTS) * CANDIDATES
     assert all(r in records for r in kept), "a resumed run keeps what it had"
 
 

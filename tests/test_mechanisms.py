@@ -27,6 +27,7 @@ from backends.protocol.grasp_and_push import RELEASE_DISTANCE_M, Protocol, Timin
 from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
 from backends.world.scene import make_scene
 from backends.world.transforms import make_transform, matrix_to_quat, quat_to_matrix
+from benchmarks.plumbing.records import RECORDING_FILE
 from benchmarks.plumbing.trace import push_slot_s
 from benchmarks.protocol_suite.mechanisms import (
     MECHANISMS,
@@ -35,7 +36,7 @@ from benchmarks.protocol_suite.mechanisms import (
     classify_push,
     engine_pairs,
 )
-from benchmarks.protocol_suite.recording import RECORDING_FILE, Recorder, episode_window_s
+from benchmarks.protocol_suite.recording import Recorder, episode_window_s
 from benchmarks.protocol_suite.report import (
     EVERY_CANDIDATE,
     LIFTED_IN_BOTH,

@@ -11,7 +11,8 @@ import pytest
 
 from backends import BACKEND_NAMES
 from backends.protocol.grasp_and_push import Timing
-from benchmarks.protocol_suite.recording import RECORDING_FILE, Recorder, episode_window_s
+from benchmarks.plumbing.records import RECORDING_FILE
+from benchmarks.protocol_suite.recording import Recorder, episode_window_s
 from tests.conftest import run_cli
 
 ENGINES = BACKEND_NAMES

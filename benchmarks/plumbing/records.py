@@ -23,6 +23,8 @@ from pathlib import Path
 
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
+RECORDING_FILE = "recording.rrd"
+"""A protocol run's Rerun recording (benchmarks.protocol_suite.recording writes it)."""
 
 
 LEGACY_LIFTED_KEY = "grasp_success"

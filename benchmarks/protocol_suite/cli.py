@@ -18,6 +18,7 @@ from dataclasses import asdict
 from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from backends import ENGINE_PACKAGES, engine_settings, parse_backends, parse_setting
 from backends.planning.candidates import Candidate, candidates_from_grasps
@@ -36,14 +37,15 @@ from benchmarks.plumbing.cli import (
     run_main,
 )
 from benchmarks.plumbing.presets import PROTOCOL_PRESETS, protocol_preset
-from benchmarks.plumbing.records import RUN_FILE, read_episodes
+from benchmarks.plumbing.records import RECORDING_FILE, RUN_FILE, read_episodes
 from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
 from benchmarks.protocol_suite.grasps_file import GraspsFileError, read_grasps
-from benchmarks.protocol_suite.recording import RECORDING_FILE, Recorder
-from benchmarks.protocol_suite.report import build_results, results_markdown
 from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, execute, pending_tasks, portable
 from objects.catalog import OBJECT_NAMES
 from objects.support.files import write_atomic, write_json
+
+if TYPE_CHECKING:
+    from benchmarks.protocol_suite.recording import Recorder
 
 PROG = "python -m benchmarks.run"
 
@@ -270,7 +272,12 @@ def _main(argv: list[str]) -> int:
     else:
         run, out = _new_run(args)
     # Opened before any episode runs, so that an unwritable recording fails here, in one line.
-    recorder = None if args.no_rrd else Recorder(out / RECORDING_FILE, run, finished=read_episodes(out))
+    # Rerun is imported only for a run that records: a bad option is refused without it.
+    recorder = None
+    if not args.no_rrd:
+        from benchmarks.protocol_suite.recording import Recorder
+
+        recorder = Recorder(out / RECORDING_FILE, run, finished=read_episodes(out))
     try:
         return _execute(args, run, out, recorder)
     finally:
@@ -294,8 +301,7 @@ def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder 
               f"continue with --resume {out}", file=sys.stderr)
         _write_results(run, out)
         return 130
-    results = _write_results(run, out)
-    print(results_markdown(results))
+    print(_write_results(run, out))
     written = [out / "results.json", out / "results.md", *([out / RECORDING_FILE] if recorder is not None else [])]
     print(f"wrote {', '.join(map(str, written[:-1]))} and {written[-1]}", file=sys.stderr)
     if recorder is not None:
@@ -303,11 +309,15 @@ def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder 
     return 0
 
 
-def _write_results(run: dict, out: Path) -> dict:
+def _write_results(run: dict, out: Path) -> str:
+    """Write results.json and results.md from the run's episodes; returns the markdown."""
+    from benchmarks.protocol_suite.report import build_results, results_markdown  # the statistics: after the run
+
     results = build_results(run, read_episodes(out))
+    markdown = results_markdown(results)
     write_json(out / "results.json", results)
-    write_atomic(out / "results.md", results_markdown(results))
-    return results
+    write_atomic(out / "results.md", markdown)
+    return markdown
 
 
 if __name__ == "__main__":

@@ -58,8 +58,8 @@ from benchmarks.protocol_suite.report import push_label
 from benchmarks.protocol_suite.suite import ObjectSource, TaskOutput
 from objects.support.errors import HagbenchError
 
-RECORDING_FILE = "recording.rrd"
-# A resumed run records into this segment, merged into RECORDING_FILE when it closes.
+# A resumed run records into this segment, merged into the run's recording
+# (benchmarks.plumbing.records.RECORDING_FILE) when it closes.
 SEGMENT_FILE = "recording.resume.rrd"
 APPLICATION_ID = "hagbench"
 

@@ -267,7 +267,7 @@ def test_ctrl_c_stops_cleanly_and_the_run_resumes(tmp_path):
     assert "continue with --resume" in stderr and "Traceback" not in stderr
     finished = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert 2 <= len(finished) < 16
-    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1")
+    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
     assert resumed.returncode == 0, resumed.stderr
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert len(records) == 16 and len({(r["object"], r["candidate"]) for r in records}) == 16

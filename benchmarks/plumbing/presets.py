@@ -210,10 +210,11 @@ class StudyPreset:
 
 STUDY_PRESETS: dict[str, StudyPreset] = {
     # Every row and field with tiny episode counts (B=1, M=2, 2 validation and 2 test episodes, a
-    # calibration on 2 reference grasps): the table's full shape, numbers meaningless. 2 is the
+    # calibration on 2 reference grasps; the multi-object experiment 4 training and 4 test episodes,
+    # an update every 2): the table's full shape, numbers meaningless. 2 is the
     # smallest reference set whose robust fraction can land in the rule's band (1 of 2 is 0.5; with
     # 3 it is 0.33 or 0.67, so every search ran to its end and no object ever calibrated).
-    "smoke": StudyPreset("smoke", 1, 2, 2, 2, 1, 6, 6, 3,
+    "smoke": StudyPreset("smoke", 1, 2, 2, 2, 1, 4, 4, 2,
                          "the full table shape with tiny episode counts: about a minute per engine (MuJoCo)",
                          calibration_lifts=2),
     # B=3, M=5, 20 validation and 20 test episodes, one seed, from the 600-episode pretraining.

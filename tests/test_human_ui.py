@@ -254,10 +254,13 @@ def _start_session(command: list[str], cwd: Path, env: dict) -> tuple[subprocess
     lifted = threading.Event()
 
     def read_stdout() -> None:
-        for line in session.stdout:
-            lines.append(line)
-            if line.startswith("lifted:"):
-                lifted.set()
+        try:
+            for line in session.stdout:
+                lines.append(line)
+                if line.startswith("lifted:"):
+                    lifted.set()
+        except ValueError:
+            pass  # the test's communicate() took the pipe over and closed it: the session has ended
 
     threading.Thread(target=read_stdout, daemon=True).start()
     return session, lines, lifted

@@ -93,20 +93,22 @@ def test_without_sapien_physx_is_refused_in_one_line_and_all_means_the_other_two
 
 def test_resume_runs_only_what_is_missing(tmp_path):
     out = tmp_path / "run"
-    args = ("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "3", "--workers", "1")
+    # No recording: how a resumed run's recording merges is test_recording.py's.
+    args = ("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "3", "--workers", "1",
+            "--no-rrd")
     assert run_cli(*args, "--out", str(out)).returncode == 0
     log = out / "episodes.jsonl"
     lines = log.read_text().splitlines()
     assert len(lines) == 3
     # A run killed mid-write: one episode lost, half a line left behind.
     log.write_text("\n".join(lines[:2]) + "\n" + lines[2][:25])
-    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1")
+    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
     assert resumed.returncode == 0, resumed.stderr
     assert "1 episodes to run" in resumed.stderr
     after = [json.loads(line) for line in log.read_text().splitlines()]
     assert sorted(r["candidate"] for r in after) == [0, 1, 2]
     assert after[2] == json.loads(lines[2]) | {"wall_s": after[2]["wall_s"], "worker": after[2]["worker"]}
-    again = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1")
+    again = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
     assert "0 episodes to run" in again.stderr and len(log.read_text().splitlines()) == 3
 
 
@@ -229,9 +231,9 @@ def _wait_for_lines(log, count: int, timeout_s: float = 120.0) -> None:
     raise AssertionError(f"{log} never reached {count} lines")
 
 
-def _start_run(out, *extra, candidates: int = 6):
+def _start_run(out, *extra, candidates: int = 6, backend: str = "pybullet"):
     return subprocess.Popen(
-        [sys.executable, "-m", "benchmarks.run", "--backend", "pybullet", "--objects", "stick,bottle",
+        [sys.executable, "-m", "benchmarks.run", "--backend", backend, "--objects", "stick,bottle",
          "--candidates", str(candidates), "--out", str(out), *extra],
         cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         # As from a terminal: a shell without job control starts background jobs with SIGINT
@@ -259,7 +261,7 @@ def test_a_worker_that_dies_has_its_episodes_run_again(tmp_path):
 def test_ctrl_c_stops_cleanly_and_the_run_resumes(tmp_path):
     out = tmp_path / "run"
     # Enough episodes (a few seconds of them after the second) that the interrupt comes mid-run.
-    process = _start_run(out, "--workers", "1", "--no-rrd", candidates=8)
+    process = _start_run(out, "--workers", "1", "--no-rrd", candidates=8, backend="mujoco")
     _wait_for_lines(out / "episodes.jsonl", 2)
     process.send_signal(signal.SIGINT)
     _, stderr = process.communicate(timeout=120)

@@ -32,3 +32,13 @@ def test_perf_writes_every_figure(tmp_path):
 def test_perf_refuses_bad_options(tmp_path):
     done = run_cli("benchmarks.perf", "--backend", "ode", "--json", str(tmp_path / "x.json"))
     assert done.returncode == 2 and "unknown backend 'ode'" in done.stderr
+
+
+def test_the_equivalence_check_refuses_bad_options_in_one_line(tmp_path):
+    for args, line in ((("--backend", "ode"), "unknown backend 'ode'"),
+                       (("--candidates", "0"), "--candidates: must be at least 1, got 0")):
+        done = run_cli("benchmarks.perf.equivalence", *args, "--out", str(tmp_path / "eq.json"))
+        assert done.returncode == 2 and line in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    done = run_cli("benchmarks.perf.equivalence", "--out", str(tmp_path / "missing" / "eq.json"))
+    assert done.returncode == 2 and "does not exist" in done.stderr
+    assert not (tmp_path / "eq.json").exists()

@@ -12,8 +12,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from backends import BACKEND_NAMES
-from benchmarks.gym.env import GraspGameEnv
+from benchmarks.gym.env import GraspGameEnv, GraspGameError
 from benchmarks.gym.registration import ENV_ID, register_envs
+from grasp_net.patches import N_PATCHES
 from objects.support.errors import HagbenchError
 from tests.conftest import run_cli
 
@@ -130,8 +131,26 @@ def test_the_environment_runs_in_a_vector_of_two():
     ({"pose": "upside-down"}, "unknown pose 'upside-down'"),
     ({"push_magnitudes": "huge"}, "push_magnitudes must be 'study', 'calibrated' or a dict"),
     ({"alpha": 2.0}, "alpha must lie in [0, 1]"),
+    # The stick's study magnitude is 3 N sideways and up, 0.5 N down: at most 4 times that.
+    ({"push_magnitudes": {"sideways_n": float("nan"), "up_n": 3.0, "down_n": 0.5}}, "sideways_n must be a number"),
+    ({"push_magnitudes": {"sideways_n": 3.0, "up_n": -1.0, "down_n": 0.5}}, "up_n must be a number in [0, 12] N"),
+    ({"push_magnitudes": {"sideways_n": 3.0, "up_n": 3.0, "down_n": 1e6}}, "down_n must be a number in [0, 2] N"),
 ])
 def test_a_bad_option_is_refused_with_its_reason(options, message):
     with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")) as caught:
         GraspGameEnv(**options)
     assert isinstance(caught.value, HagbenchError), "a bad option is a user's mistake: one line, exit code 2"
+
+
+def test_an_action_that_is_not_two_whole_numbers_in_range_is_refused():
+    env = GraspGameEnv(backend="mujoco", object="stick")
+    try:
+        env.reset(seed=0)
+        for action in ([3.7, 2], [3, 2, 1], [N_PATCHES, 0], [0, -1], [True, 2], "3,2"):
+            with pytest.raises(GraspGameError, match="an action is"):
+                env.step(action)
+        # A refused action leaves the episode waiting: a good one then plays it.
+        _, reward, terminated, _, info = env.step([3.0, 2])
+        assert terminated and isinstance(info["lifted"], bool)
+    finally:
+        env.close()

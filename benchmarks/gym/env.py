@@ -33,7 +33,12 @@ from backends.protocol.grasp_and_push import Protocol, grasp_height
 from backends.world.robot import check_robot
 from backends.world.scene import make_scene
 from benchmarks.learning.episodes import ChosenGrasp, View, WorldState, draw_world_state, look, play_chosen
-from benchmarks.protocol_suite.calibrate import PUSH_MAGNITUDE_CHOICES, CalibrationSettings, resolve_push_magnitudes
+from benchmarks.protocol_suite.calibrate import (
+    MAX_FACTOR,
+    PUSH_MAGNITUDE_CHOICES,
+    CalibrationSettings,
+    resolve_push_magnitudes,
+)
 from grasp_net.patches import N_ANGLE_BINS, N_PATCHES
 from grasp_net.policy import GraspPolicy
 from objects.catalog import OBJECT_NAMES, PushMagnitudes
@@ -60,15 +65,29 @@ class GraspGameError(HagbenchError, ValueError):
 
 def _magnitudes(option: str | dict | PushMagnitudes, backend: str, obj: ObjectModel, robot: str) -> PushMagnitudes:
     if isinstance(option, PushMagnitudes):
-        return option
+        return _checked_magnitudes(option, obj)
     if isinstance(option, dict):
         try:
-            return PushMagnitudes(float(option["sideways_n"]), float(option["up_n"]), float(option["down_n"]))
+            given = PushMagnitudes(float(option["sideways_n"]), float(option["up_n"]), float(option["down_n"]))
         except (KeyError, TypeError, ValueError):
             raise GraspGameError("push_magnitudes as a dict takes sideways_n, up_n and down_n, in newtons") from None
+        return _checked_magnitudes(given, obj)
     if option in PUSH_MAGNITUDE_CHOICES:
         return resolve_push_magnitudes(option, obj, backend, settings=CalibrationSettings(robot=robot))
     raise GraspGameError(f"push_magnitudes must be 'study', 'calibrated' or a dict of newtons, got {option!r}")
+
+
+def _checked_magnitudes(magnitudes: PushMagnitudes, obj: ObjectModel) -> PushMagnitudes:
+    """A user's magnitudes, each finite, >= 0 and at most MAX_FACTOR times the object's study
+    magnitude for that direction: the largest a calibration ever tries (a push far beyond it
+    flings the object, and the engine's failure would read as a snatch)."""
+    study = obj.study_magnitudes
+    for name in ("sideways_n", "up_n", "down_n"):
+        value, bound = getattr(magnitudes, name), MAX_FACTOR * getattr(study, name)
+        if not (math.isfinite(value) and 0.0 <= value <= bound):
+            raise GraspGameError(f"push_magnitudes {name} must be a number in [0, {bound:g}] N for the "
+                                 f"{obj.name} ({MAX_FACTOR:g} times its study magnitude), got {value!r}")
+    return magnitudes
 
 
 class GraspGameEnv(gymnasium.Env):
@@ -147,6 +166,21 @@ class GraspGameEnv(gymnasium.Env):
         self._episode = 0
         self._lifts = 0
 
+    def _checked_action(self, action) -> tuple[int, int]:
+        """[patch, angle bin] as whole numbers within the action space; anything else is refused
+        (a float is not truncated, a number out of range not wrapped)."""
+        values = np.asarray(action, dtype=object).reshape(-1) if np.ndim(action) else np.asarray([action])
+        limits = self.action_space.nvec
+        whole = [not isinstance(v, bool | np.bool_) and (isinstance(v, int | np.integer) or (
+            isinstance(v, float | np.floating) and float(v).is_integer())) for v in values]
+        if len(values) != len(limits) or not all(whole):
+            raise GraspGameError(f"an action is [patch, angle bin], two whole numbers, got {action!r}")
+        patch, angle_bin = (int(v) for v in values)
+        if not (0 <= patch < limits[0] and 0 <= angle_bin < limits[1]):
+            raise GraspGameError(f"an action is [patch in 0..{limits[0] - 1}, angle bin in 0..{limits[1] - 1}], "
+                                 f"got {action!r}")
+        return patch, angle_bin
+
     def _world(self, rng: np.random.Generator) -> WorldState:
         if self.pose == "rest":
             return WorldState(0.0, 0.0, 0.0)
@@ -168,7 +202,7 @@ class GraspGameEnv(gymnasium.Env):
     def step(self, action):
         if self._view is None:
             raise gymnasium.error.ResetNeeded("call reset() before step(): every episode is one step")
-        patch, angle_bin = (int(v) for v in np.asarray(action).reshape(-1))
+        patch, angle_bin = self._checked_action(action)
         view, self._view = self._view, None
         choice = self.policy.choice_at(view.candidates, patch, angle_bin, view.grasp_z)
         played = play_chosen(self.protocol, ChosenGrasp(view, choice), self.opponent, self._adversary_rng,

@@ -122,14 +122,22 @@ def test_a_resumed_run_merges_into_one_recording(recorded, tmp_path):
 
 
 def test_an_unwritable_recording_is_refused_before_any_simulation(tmp_path):
+    # A run with an episode left to run, whose recording's path is taken by a folder: its resume
+    # (which records) must stop before simulating anything. (A new run's --out may not hold a
+    # stranger's files at all.)
     out = tmp_path / "run"
-    (out / RECORDING_FILE).mkdir(parents=True)
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1",
-                   "--out", str(out), timeout=120)
+    first = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2", "--no-rrd",
+                    "--out", str(out), timeout=120)
+    assert first.returncode == 0, first.stderr
+    log = out / "episodes.jsonl"
+    kept = log.read_text().splitlines()[:1]
+    log.write_text(kept[0] + "\n")
+    (out / RECORDING_FILE).mkdir()
+    done = run_cli("benchmarks.run", "--resume", str(out), timeout=120)
     assert done.returncode == 2, done.stderr
     assert f"cannot write the recording {out / RECORDING_FILE}" in done.stderr
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
-    assert not (out / "episodes.jsonl").exists()
+    assert log.read_text().splitlines() == kept
 
 
 def test_the_learning_loop_hooks_log_batches_and_score_matrices(recorded, tmp_path):

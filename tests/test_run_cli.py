@@ -63,6 +63,28 @@ def test_a_smoke_run_writes_the_results_shape(smoke_run):
     assert "| bottle | mujoco |" in done.stdout
 
 
+def test_a_study_resume_of_a_protocol_run_is_refused_and_writes_nothing(smoke_run, human_logs_dir):
+    out, _ = smoke_run
+    before = {path: path.stat().st_mtime_ns for path in out.rglob("*")}
+    done = run_cli("benchmarks.run", "--suite", "study", "--resume", str(out), "--human-logs", str(human_logs_dir))
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert "holds a protocol run (run.json), not a study run" in done.stderr
+    assert {path: path.stat().st_mtime_ns for path in out.rglob("*")} == before
+
+
+@pytest.mark.parametrize("suite", ["protocol", "study"])
+def test_a_new_run_among_a_users_files_is_refused_and_writes_nothing(tmp_path, suite, human_logs_dir):
+    folder = tmp_path / "mine"
+    folder.mkdir()
+    (folder / "notes.txt").write_text("my own file\n")
+    logs = ("--human-logs", str(human_logs_dir)) if suite == "study" else ()
+    done = run_cli("benchmarks.run", "--suite", suite, "--backend", "mujoco", "--preset", "smoke", "--out", str(folder),
+                   *logs, "--no-rrd")
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert "holds files that are not a run's (notes.txt)" in done.stderr
+    assert [p.name for p in folder.iterdir()] == ["notes.txt"]
+
+
 def test_the_same_candidates_go_to_every_engine(smoke_run):
     out, _ = smoke_run
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]

@@ -16,14 +16,26 @@ from pathlib import Path
 from benchmarks.plumbing.cli import UsageError
 
 
-def refuse_a_started_run(out: Path, started: bool, what: str = "a run") -> None:
-    """A new run may not write into a folder that already holds one.
+def refuse_a_started_run(out: Path, started: bool, what: str = "a run", own: Iterable[str] = ()) -> None:
+    """A new run may not write into a folder that already holds one, nor among a user's files.
+
+    Args:
+        out: The run's folder.
+        started: Whether it already holds a run of this suite.
+        what: That run, for the message.
+        own: Names this suite writes before `started` holds (a start that failed left them): a
+            folder holding only these is still the suite's.
 
     Raises:
-        UsageError: If `started`, naming --resume and --out.
+        UsageError: If `started`, naming --resume and --out; if `out` holds anything else.
     """
     if started:
         raise UsageError(f"{out} already holds {what}; use --resume {out} or another --out")
+    if out.is_dir():
+        others = sorted(entry.name for entry in out.iterdir() if entry.name not in set(own))
+        if others:
+            shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
+            raise UsageError(f"{out} holds files that are not a run's ({shown}); give a new or empty folder as --out")
 
 
 def read_run_options(path: Path, keys: Iterable[str], unreadable: str) -> dict:

@@ -24,6 +24,7 @@ from benchmarks.plumbing.cli import (
     run_main,
 )
 from benchmarks.plumbing.presets import PRESET_NAMES
+from benchmarks.plumbing.records import RUN_FILE
 from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
 from benchmarks.protocol_suite.calibrate import PUSH_MAGNITUDE_CHOICES
 from benchmarks.study.options import OPTIONS_FILE, check_study_options, study_objects
@@ -143,8 +144,11 @@ def _run_options(args: argparse.Namespace, out: Path, given: dict) -> dict:
     # What a run writes once its options are checked: the study its conditions/, multi-object its results.
     started = (out / "conditions").is_dir() or (out / "results.json").exists()
     if args.resume is None:
-        refuse_a_started_run(out, path.exists() and started, f"a {args.suite} run")
+        refuse_a_started_run(out, started, f"a {args.suite} run", own=(OPTIONS_FILE,))
         return options
+    if (out / RUN_FILE).exists():
+        raise UsageError(f"--resume {out} holds a protocol run ({RUN_FILE}), not a {args.suite} run; "
+                         f"finish it with python -m benchmarks.run --resume {out}")
     if not started:
         raise UsageError(f"--resume {out} is not a study or multi-object run folder (no runs recorded)")
     if not path.exists():

@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import MethodType
 
@@ -57,10 +57,8 @@ class Tally:
     differences: list[str] = field(default_factory=list)
 
     def add(self, other: Tally) -> None:
-        for name in ("grasps", "grasp_differences", "pushes", "push_differences", "push_diagnostics_differences",
-                     "reference_steps", "fast_steps"):
-            setattr(self, name, getattr(self, name) + getattr(other, name))
-        self.differences += other.differences
+        for count in fields(self):
+            setattr(self, count.name, getattr(self, count.name) + getattr(other, count.name))
 
     def to_json(self) -> dict:
         return {**{k: v for k, v in self.__dict__.items() if k != "differences"}, "differences": self.differences}

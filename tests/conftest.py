@@ -3,6 +3,7 @@ human logs (HAGBENCH_HUMAN_LOGS)."""
 
 from __future__ import annotations
 
+import importlib
 import os
 import subprocess
 import sys
@@ -21,6 +22,22 @@ def run_cli(*args: str, timeout: float = 600, env: dict | None = None) -> subpro
         [sys.executable, "-m", *args], cwd=REPO_ROOT, capture_output=True, text=True, timeout=timeout,
         env={**os.environ, **(env or {})},
     )
+
+
+def run_here(capsys, module: str, *args: str) -> tuple[int, str]:
+    """Run `python -m <module> <args>`'s main() in this process: (exit code, what it wrote to stderr).
+
+    For the refusals, which end before any work: the same parser, checks and one-line report as
+    the command, without starting an interpreter for each (a second per refusal). What only a
+    real process shows (its exit status, warnings printed at import) is checked by the tests that
+    keep run_cli."""
+    main = importlib.import_module(module).main
+    capsys.readouterr()
+    try:
+        code = main(list(args))
+    except SystemExit as stop:  # argparse's own errors exit
+        code = stop.code
+    return code, capsys.readouterr().err
 
 
 @pytest.fixture(scope="session")

@@ -130,7 +130,7 @@ def _wait_for_episodes(out: Path, count: int, process: subprocess.Popen) -> None
 def test_a_cluster_of_separate_processes_runs_a_sweep_and_survives_a_killed_worker(cluster, tmp_path):
     reference = tmp_path / "reference"
     done = run_cli("benchmarks.run", "--backend", "all", "--objects", ",".join(OBJECTS), "--preset", "smoke",
-                   "--candidates", str(CANDIDATES), "--out", str(reference), "--no-rrd")
+                   "--candidates", str(CANDIDATES), "--out", str(reference), "--no-rrd", "--workers", "1")
     assert done.returncode == 0, done.stderr
     out = tmp_path / "on-cluster"
     run = _run(out, "--executor", "dask", "--scheduler", cluster.address)

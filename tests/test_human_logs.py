@@ -30,6 +30,7 @@ from adversaries.human_logs.sessions import (
 )
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
 from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
+from tests.conftest import run_here
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -397,7 +398,8 @@ def test_cli_reads_the_folder_from_the_environment(tmp_path: Path, human_logs_di
     assert json.loads(out.read_text())["total"]["sessions"] == 25
 
 
-def test_cli_bad_input_is_one_line_and_exit_code_2(tmp_path: Path) -> None:
+def test_cli_bad_input_is_one_line_and_exit_code_2(tmp_path: Path, capsys, monkeypatch) -> None:
+    monkeypatch.delenv(LOGS_ENV_VAR, raising=False)
     cases = [
         (["--human-logs", str(tmp_path / "missing")], "does not exist"),
         ([str(tmp_path)], "has no logs/ folder"),
@@ -405,8 +407,10 @@ def test_cli_bad_input_is_one_line_and_exit_code_2(tmp_path: Path) -> None:
         (["--no-such-option"], "unrecognized arguments"),
     ]
     for args, expected in cases:
-        result = run_cli(*args)
-        assert result.returncode == 2, args
-        assert result.stderr.count("\n") == 1 and expected in result.stderr, result.stderr
-        assert "Traceback" not in result.stderr
-        assert result.stdout == ""
+        code, stderr = run_here(capsys, "benchmarks.human_logs", *args)
+        assert code == 2, args
+        assert stderr.count("\n") == 1 and expected in stderr, stderr
+        assert "Traceback" not in stderr
+    # The command itself: exit status 2, one line, nothing on stdout.
+    result = run_cli()
+    assert result.returncode == 2 and result.stdout == "" and result.stderr.count("\n") == 1, result.stderr

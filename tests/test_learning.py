@@ -31,7 +31,7 @@ from grasp_net.checkpoint import load_checkpoint
 from grasp_net.model import GRASP_CONFIG, decision_timing
 from objects.catalog import PushMagnitudes
 from objects.model import load_study_object
-from tests.conftest import run_cli
+from tests.conftest import run_cli, run_here
 
 SMOKE = TRAIN_PRESETS["smoke"]
 TRAIN_PROG = "python -m benchmarks.train_cli"
@@ -58,8 +58,10 @@ def pretrain_dir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def mujoco_cli_run(tmp_path_factory, pretrain_dir) -> Path:
     out = tmp_path_factory.mktemp("train") / "mujoco"
+    # One worker: the pretraining runs in the command's own process (the two-worker pretraining is
+    # test_pretraining_gives_the_same_network_on_one_and_on_two_workers's).
     done = run_cli("benchmarks.train_cli", "--backend", "mujoco", "--object", "bottle", "--adversary", "learned",
-                   "--preset", "smoke", "--out", str(out), "--pretrain-cache", str(pretrain_dir))
+                   "--preset", "smoke", "--out", str(out), "--pretrain-cache", str(pretrain_dir), "--workers", "1")
     assert done.returncode == 0, done.stderr
     return out
 
@@ -259,11 +261,11 @@ def test_make_adversary_reads_the_human_logs(human_logs_dir):
     assert isinstance(model, HumanModelAdversary) and model.name == "human-model:bottle"
 
 
-def test_cli_refuses_an_unknown_adversary_in_one_line(tmp_path):
-    done = run_cli("benchmarks.train_cli", "--backend", "mujoco", "--object", "bottle", "--adversary", "sneaky",
-                   "--preset", "smoke", "--out", str(tmp_path / "out"))
-    assert done.returncode == 2
-    assert done.stderr.strip() == UNKNOWN_ADVERSARY
+def test_cli_refuses_an_unknown_adversary_in_one_line(tmp_path, capsys):
+    code, stderr = run_here(capsys, "benchmarks.train_cli", "--backend", "mujoco", "--object", "bottle",
+                            "--adversary", "sneaky", "--preset", "smoke", "--out", str(tmp_path / "out"))
+    assert code == 2
+    assert stderr.strip() == UNKNOWN_ADVERSARY
     assert not (tmp_path / "out" / "results.json").exists()
 
 
@@ -293,15 +295,18 @@ def test_decision_timing_reports_the_budget():
     assert timing["within_budget"] == (timing["median_ms"] <= 50.0)
 
 
-def test_pretraining_gives_the_same_network_on_one_and_on_two_workers(tmp_path):
+def test_pretraining_gives_the_same_network_on_one_and_on_two_workers(tmp_path, pretrain_dir, mujoco_cli_run):
     """Each pretraining episode draws from its own stream, so the workers only change the speed.
 
-    The caller's torch runs two threads, as it does by default on a 2-core machine: the updates
-    must not depend on that (they once did: on two threads torch sums in another order)."""
-    runs = {}
-    for n in (1, 2):
-        torch.set_num_threads(2)  # the autouse fixture puts the caller's count back afterwards
-        runs[n] = ensure_pretrained("mujoco", "baxter", SMOKE.pretrain, tmp_path / f"workers-{n}", workers=n)
+    The one-worker network is the command line's (mujoco_cli_run pretrained in its own process,
+    --workers 1); the two-worker one is trained here. Both callers' torch runs two threads, as it
+    does by default on a 2-core machine: the updates must not depend on that (they once did: on
+    two threads torch sums in another order)."""
+    torch.set_num_threads(2)  # the autouse fixture puts the caller's count back afterwards
+    runs = {1: ensure_pretrained("mujoco", "baxter", SMOKE.pretrain, pretrain_dir),
+            2: ensure_pretrained("mujoco", "baxter", SMOKE.pretrain, tmp_path, workers=2)}
+    assert runs[1].from_cache and not runs[2].from_cache
+    assert runs[1].summary["workers"] == 1
     one, two = (load_checkpoint(runs[n].path, GRASP_CONFIG).model.state_dict() for n in (1, 2))
     assert one.keys() == two.keys()
     assert all(torch.equal(one[name], two[name]) for name in one)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from tests.conftest import run_cli
+from tests.conftest import run_cli, run_here
 
 
 def test_perf_writes_every_figure(tmp_path):
@@ -34,11 +34,11 @@ def test_perf_refuses_bad_options(tmp_path):
     assert done.returncode == 2 and "unknown backend 'ode'" in done.stderr
 
 
-def test_the_equivalence_check_refuses_bad_options_in_one_line(tmp_path):
+def test_the_equivalence_check_refuses_bad_options_in_one_line(tmp_path, capsys):
     for args, line in ((("--backend", "ode"), "unknown backend 'ode'"),
                        (("--candidates", "0"), "--candidates: must be at least 1, got 0")):
-        done = run_cli("benchmarks.perf.equivalence", *args, "--out", str(tmp_path / "eq.json"))
-        assert done.returncode == 2 and line in done.stderr and len(done.stderr.strip().splitlines()) == 1
-    done = run_cli("benchmarks.perf.equivalence", "--out", str(tmp_path / "missing" / "eq.json"))
-    assert done.returncode == 2 and "does not exist" in done.stderr
+        code, stderr = run_here(capsys, "benchmarks.perf.equivalence", *args, "--out", str(tmp_path / "eq.json"))
+        assert code == 2 and line in stderr and len(stderr.strip().splitlines()) == 1
+    code, stderr = run_here(capsys, "benchmarks.perf.equivalence", "--out", str(tmp_path / "missing" / "eq.json"))
+    assert code == 2 and "does not exist" in stderr
     assert not (tmp_path / "eq.json").exists()

@@ -127,7 +127,7 @@ def test_an_unwritable_recording_is_refused_before_any_simulation(tmp_path):
     # stranger's files at all.)
     out = tmp_path / "run"
     first = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2", "--no-rrd",
-                    "--out", str(out), timeout=120)
+                    "--workers", "1", "--out", str(out), timeout=120)
     assert first.returncode == 0, first.stderr
     log = out / "episodes.jsonl"
     kept = log.read_text().splitlines()[:1]

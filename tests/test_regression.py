@@ -31,7 +31,7 @@ class EngineVersionWarning(UserWarning):
 
 @pytest.fixture(scope="module")
 def sweep():
-    return run_sweep(workers=2)
+    return run_sweep(workers=1)
 
 
 def test_the_engines_agree_within_tolerance(sweep):

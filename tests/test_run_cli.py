@@ -17,7 +17,7 @@ from backends.protocol.pushes import DIRECTION_NAMES
 from benchmarks.plumbing.cli import SUITE_NAMES
 from benchmarks.run import SUITE_MODULES
 from objects.catalog import OBJECT_NAMES
-from tests.conftest import REPO_ROOT, run_cli
+from tests.conftest import REPO_ROOT, run_cli, run_here
 
 RATE_KEYS = {"rate", "ci95", "n"}
 
@@ -193,12 +193,22 @@ def _write(path, data: bytes):
          "the grasp workspace takes objects up to 0.5 m across and 0.15 m tall"),
     ],
 )
-def test_bad_input_gets_one_clear_line_and_exit_code_2(tmp_path, make_args, message):
+def test_bad_input_gets_one_clear_line_and_exit_code_2(tmp_path, capsys, make_args, message):
     out = tmp_path / "out"
-    done = run_cli("benchmarks.run", *make_args(tmp_path), "--out", str(out), timeout=120)
-    assert done.returncode == 2, done.stderr
-    assert message in done.stderr
-    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    code, stderr = run_here(capsys, "benchmarks.run", *make_args(tmp_path), "--out", str(out))
+    assert code == 2, stderr
+    assert message in stderr
+    assert "Traceback" not in stderr and len(stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_a_refusal_ends_the_process_with_exit_code_2_and_one_line(tmp_path):
+    """The refusals above run in this process; the command itself exits 2, and prints nothing
+    else on stderr (no warning from an import, no traceback)."""
+    out = tmp_path / "out"
+    done = run_cli("benchmarks.run", "--backend", "gazebo", "--out", str(out), timeout=120)
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr == f"python -m benchmarks.run: error: unknown backend 'gazebo'; choose from {', '.join(BACKEND_NAMES)} or all\n"
     assert not out.exists()
 
 
@@ -208,12 +218,12 @@ def test_bad_input_gets_one_clear_line_and_exit_code_2(tmp_path, make_args, mess
     [(["--workers", "0"], "argument --workers: must be at least 1, got 0"),
      (["--seed", "-2"], "argument --seed: must be a whole number >= 0, got -2")],
 )
-def test_every_suite_checks_workers_and_seed_where_they_are_parsed(tmp_path, suite, option, line):
+def test_every_suite_checks_workers_and_seed_where_they_are_parsed(tmp_path, capsys, suite, option, line):
     out = tmp_path / "out"
-    done = run_cli("benchmarks.run", "--suite", suite, *option, "--out", str(out), timeout=120)
-    assert done.returncode == 2, done.stderr
+    code, stderr = run_here(capsys, "benchmarks.run", "--suite", suite, *option, "--out", str(out))
+    assert code == 2, stderr
     # One line, `<the suite's prog>: error: <line>`.
-    assert len(done.stderr.splitlines()) == 1 and done.stderr.endswith(f": error: {line}\n"), done.stderr
+    assert len(stderr.splitlines()) == 1 and stderr.endswith(f": error: {line}\n"), stderr
     assert not out.exists()
 
 
@@ -316,7 +326,7 @@ def test_the_train_suite_runs_through_benchmarks_run(tmp_path, engine):
     # Every phase at its least: one batch of two episodes, one validation and two test episodes.
     done = run_cli("benchmarks.run", "--suite", "train", "--backend", engine, "--object", "stick",
                    "--adversary", "random", "--preset", "smoke", "--batches", "1", "--episodes-per-batch", "2",
-                   "--validation-episodes", "1", "--test-episodes", "2", "--out", str(out))
+                   "--validation-episodes", "1", "--test-episodes", "2", "--workers", "1", "--out", str(out))
     assert done.returncode == 0, done.stderr
     results = json.loads((out / "results.json").read_text())
     entry = results["conditions"][f"{engine}/stick/random/seed0"]

@@ -64,7 +64,7 @@ def test_a_bad_grasps_file_stops_the_cli_before_anything_runs(tmp_path):
 def test_grasps_written_from_a_runs_episodes_give_its_outcomes_again(tmp_path):
     first = tmp_path / "first"
     done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick,bottle", "--preset", "smoke",
-                   "--out", str(first), "--no-rrd")
+                   "--out", str(first), "--no-rrd", "--workers", "1")
     assert done.returncode == 0, done.stderr
     records = sorted(read_episodes(first), key=lambda r: (r["object"], r["candidate"]))
     grasps = tmp_path / "grasps.csv"
@@ -74,7 +74,7 @@ def test_grasps_written_from_a_runs_episodes_give_its_outcomes_again(tmp_path):
         for r in records:
             writer.writerow([r["object"], *(repr(r["grasp"][k]) for k in ("x", "y", "theta", "z"))])
     again = tmp_path / "again"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(grasps), "--out", str(again))
+    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(grasps), "--out", str(again), "--workers", "1")
     assert done.returncode == 0, done.stderr
     rerun = sorted(read_episodes(again), key=lambda r: (r["object"], r["candidate"]))
 
@@ -92,6 +92,7 @@ def test_grasps_written_from_a_runs_episodes_give_its_outcomes_again(tmp_path):
 
 def test_the_example_grasps_file_runs(tmp_path):
     out = tmp_path / "example"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(EXAMPLE), "--out", str(out), "--no-rrd")
+    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(EXAMPLE), "--out", str(out), "--no-rrd",
+                   "--workers", "1")
     assert done.returncode == 0, done.stderr
     assert len(read_episodes(out)) == len(EXAMPLE.read_text().strip().splitlines()) - 1

@@ -212,7 +212,8 @@ def execute(
     on_output: Callable[[TaskOutput], None] | None = None,
     executor: ExecutorChoice = LOCAL,
 ) -> Progress:
-    """Run `tasks` on `workers` processes (or a dask cluster), appending each record as it arrives.
+    """Run `tasks` on `workers` processes (one: in this process; or a dask cluster), appending each
+    record as it arrives.
 
     Only this process writes episodes.jsonl. `on_output`, if given, also receives every finished
     episode (with its trace, for tasks that asked for one), here, after its record is in the log.
@@ -245,7 +246,12 @@ def execute(
             unfinished = len(tasks) - progress.done
             return f"{unfinished} episodes unfinished, the {progress.done} finished ones are in {log.path}"
 
-        runner = TaskRunner(executor, workers, initializer=_worker_init, resume_folder=run_dir, kept=kept)
+        # One worker runs the episodes here, in this process, where Ctrl-C stops the run at once
+        # (the episode under way is not recorded, and a resume runs it); a pool's workers ignore
+        # Ctrl-C, and the parent stops the pool.
+        inline = workers == 1 and not executor.is_dask
+        runner = TaskRunner(executor, workers, initializer=None if inline else _worker_init, inline=inline,
+                            resume_folder=run_dir, kept=kept)
         with runner:
             runner.run(run_task, tasks, on_result=finish, on_failure=failed)
     progress.failed_workers, progress.retried = runner.broken_pools, runner.resubmitted

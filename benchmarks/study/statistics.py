@@ -24,6 +24,7 @@ the learned row as the reference: a family of its own, Holm-corrected on its own
 
 from __future__ import annotations
 
+import gc
 import math
 import warnings
 
@@ -203,11 +204,25 @@ def detectable_difference(reference_rate: float, n_reference: int, n_condition: 
             "down": None if down < 0.0 else reference_rate - math.sin(down / 2.0) ** 2}
 
 
+def _holm_corrected(p_values: list[float]) -> np.ndarray:
+    """Holm's step-down correction of `p_values` (statsmodels' multipletests).
+
+    multipletests calls gc.collect(), which walks every object of the process: 0.3 s a call in a
+    process that holds torch and the engines, 2.4 s of a small study's report. The objects that
+    exist before the call are frozen out of that walk (none of them is this call's garbage) and
+    given back to the collector after it; the p-values are the same."""
+    gc.freeze()
+    try:
+        return multipletests(p_values, alpha=SIGNIFICANCE, method="holm")[1]
+    finally:
+        gc.unfreeze()
+
+
 def _holm(entries: list[dict]) -> None:
     """Add Holm-corrected p-values and a conclusion to each entry (in place)."""
     tested = [entry for entry in entries if entry.get("p") is not None]
     if tested:
-        corrected = multipletests([entry["p"] for entry in tested], alpha=SIGNIFICANCE, method="holm")[1]
+        corrected = _holm_corrected([entry["p"] for entry in tested])
         for entry, p_holm in zip(tested, corrected, strict=True):
             entry["p_holm"] = float(p_holm)
     for entry in entries:

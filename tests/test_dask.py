@@ -157,7 +157,7 @@ def test_a_lost_scheduler_stops_the_run_in_one_line_and_resume_finishes_it(clust
     assert len(lines) == 1 and "lost the dask scheduler" in lines[0] and "--resume" in lines[0], stderr
     kept = read_episodes(out)
     assert kept, "the finished episodes are kept"
-    done = run_cli("benchmarks.run", "--resume", str(out), "--no-rrd", "--executor", "local")
+    done = run_cli("benchmarks.run", "--resume", str(out), "--no-rrd", "--executor", "local", "--workers", "1")
     assert done.returncode == 0, done.stderr
     records = read_episodes(out)
     assert len(records) == len(_outcomes(records)) == len(BACKEND_NAMES) * len(OBJECTS) * CANDIDATES

@@ -11,7 +11,7 @@ import pytest
 from benchmarks.plumbing.presets import STUDY_PRESETS
 from benchmarks.plumbing.records import read_episodes
 from benchmarks.study.multi_object import MULTI_CONDITIONS, _PerObject
-from tests.conftest import run_cli
+from tests.conftest import run_cli, run_here
 
 SMOKE = STUDY_PRESETS["smoke"]
 
@@ -20,7 +20,7 @@ SMOKE = STUDY_PRESETS["smoke"]
 def smoke_run(tmp_path_factory, human_logs_dir) -> Path:
     out = tmp_path_factory.mktemp("multi") / "run"
     done = run_cli("benchmarks.run", "--suite", "multi-object", "--backend", "mujoco", "--preset", "smoke",
-                   "--out", str(out), "--human-logs", str(human_logs_dir), "--workers", "2")
+                   "--out", str(out), "--human-logs", str(human_logs_dir), "--workers", "1")
     assert done.returncode == 0, done.stderr
     return out
 
@@ -64,7 +64,8 @@ def test_resume_keeps_finished_conditions(smoke_run, human_logs_dir):
     assert again["conditions"]["random"]["mujoco"]["before"]["n"] == SMOKE.multi_test_episodes
 
 
-def test_a_resume_with_other_options_or_a_new_run_in_the_folder_is_refused_in_one_line(smoke_run, human_logs_dir):
+def test_a_resume_with_other_options_or_a_new_run_in_the_folder_is_refused_in_one_line(smoke_run, human_logs_dir,
+                                                                                      capsys):
     before = {path: path.stat().st_mtime_ns for path in smoke_run.rglob("*")}
     for args, expected in ((("--resume", str(smoke_run), "--preset", "standard", "--backend", "pybullet"),
                             "these differ from them: --backend pybullet (the run has mujoco); --preset standard "
@@ -72,9 +73,10 @@ def test_a_resume_with_other_options_or_a_new_run_in_the_folder_is_refused_in_on
                            (("--out", str(smoke_run), "--backend", "mujoco"), "already holds a multi-object run"),
                            (("--resume", str(smoke_run.parent / "nothing-here"),),
                             "is not a study or multi-object run folder")):
-        done = run_cli("benchmarks.run", "--suite", "multi-object", *args, "--human-logs", str(human_logs_dir))
-        assert done.returncode == 2, done.stderr
-        assert expected in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+        code, stderr = run_here(capsys, "benchmarks.run", "--suite", "multi-object", *args,
+                                "--human-logs", str(human_logs_dir))
+        assert code == 2, stderr
+        assert expected in stderr and len(stderr.strip().splitlines()) == 1, stderr
     assert {path: path.stat().st_mtime_ns for path in smoke_run.rglob("*")} == before
 
 

@@ -62,7 +62,7 @@ class ObjectSpec:
         push_down_force_n: The study's magnitude of the down push.
         alpha: The study's weight of the adversary's reward.
         study_model_file: The object's model file name in the study's logs, if any.
-        rgba: Display colour, the same in both engines.
+        rgba: Display colour, the same in every engine.
     """
 
     name: str

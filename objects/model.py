@@ -1,7 +1,7 @@
 """The engine-neutral object model: convex parts, mass, inertia and friction, in the body frame.
 
 The body frame sits at the centre of mass with its axes along the principal axes of inertia, so
-both engines get the same parts, mass, centre of mass and (diagonal) inertia with no inertial
+every engine gets the same parts, mass, centre of mass and (diagonal) inertia with no inertial
 frame offset, which sidesteps PyBullet's bounding-box inertia for compound shapes.
 
 A user's mesh is read as stored, refused if a vertex is not finite, and repaired where that is
@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,6 +120,7 @@ def load_mesh_object(
     scale: float = 1.0,
     mass_kg: float = DEFAULT_USER_MASS_KG,
     params: CoacdParams = CoacdParams(),
+    fit_problem: Callable[[np.ndarray], str | None] | None = None,
 ) -> ObjectModel:
     """Build an object from a user's OBJ, STL or PLY file through the same pipeline.
 
@@ -128,10 +130,15 @@ def load_mesh_object(
     which closes holes narrower than 1/`params.preprocess_resolution` of its longest side, and
     its mass properties are those of the convex parts.
 
+    Args:
+        fit_problem: Given the scaled mesh's (x, y, z) extents, why an object of that size cannot
+            be used, or None (the grasp workspace's check, from the caller): asked before the
+            decomposition, which takes minutes for a large mesh.
+
     Raises:
         ObjectError: If the file is missing, not a mesh, unreadable, empty, has non-finite
             vertices, encloses no volume or is one CoACD cannot close, or the scale or mass is not
-            a positive finite number.
+            a positive finite number, or `fit_problem` names a problem.
     """
     path = Path(path)
     _require_positive("--object-scale", scale)
@@ -142,6 +149,9 @@ def load_mesh_object(
         raise ObjectError(f"{path} is not a mesh file; use one of {', '.join(MESH_SUFFIXES)}")
     mesh = _read_mesh(path)
     mesh.apply_scale(scale)
+    problem = None if fit_problem is None else fit_problem(mesh.extents)
+    if problem is not None:
+        raise ObjectError(f"object {path.stem!r} at scale {scale:g} {problem}")
     if not mesh.is_volume:
         trimesh.repair.fill_holes(mesh)
         trimesh.repair.fix_normals(mesh)

@@ -22,7 +22,7 @@ from benchmarks.protocol_suite.calibrate import (
 )
 from objects.catalog import PushMagnitudes
 from objects.model import load_study_object
-from tests.conftest import run_cli
+from tests.conftest import run_cli, run_here
 
 
 def test_the_bisection_lands_within_tolerance_of_the_target():
@@ -96,7 +96,7 @@ def test_every_engine_collects_a_reference_set(engine):
     assert len(lifted) == 2 and tried >= 2 and all(r.success and r.lift_state is not None for r in lifted)
 
 
-def test_the_cli_writes_the_calibration_and_refuses_bad_input(tmp_path, fresh_cache):
+def test_the_cli_writes_the_calibration_and_refuses_bad_input(tmp_path, fresh_cache, capsys):
     out = tmp_path / "calibration.json"
     done = run_cli("benchmarks.calibrate", "--backend", "mujoco", "--objects", "stick", "--robot", "gripper",
                    "--reference-lifts", "2", "--out", str(out))
@@ -104,12 +104,19 @@ def test_the_cli_writes_the_calibration_and_refuses_bad_input(tmp_path, fresh_ca
     written = json.loads(out.read_text())
     assert list(written["calibration"]) == ["stick"] and list(written["calibration"]["stick"]) == ["mujoco"]
     assert written["rule"]["target_robust_fraction"] == TARGET_ROBUST
-    for args, message in ((["--reference-lifts", "0"], "--reference-lifts must be at least 1"),
+    a_file = tmp_path / "a-file"
+    a_file.write_text("")
+    for args, message in ((["--reference-lifts", "0"], "--reference-lifts must be between 1 and 3000"),
+                          (["--reference-lifts", "100000"], "--reference-lifts must be between 1 and 3000 (100 "
+                                                            "times the paper preset's 30), got 100000"),
                           (["--objects", "teapot"], "teapot"),
-                          (["--backend", "bullet"], "unknown backend 'bullet'")):
-        bad = run_cli("benchmarks.calibrate", "--backend", "mujoco", "--objects", "stick", "--out",
-                      str(tmp_path / "bad.json"), *args)
-        assert bad.returncode == 2 and message in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+                          (["--backend", "bullet"], "unknown backend 'bullet'"),
+                          # The output is checked before the calibration runs, not after it.
+                          (["--out", str(tmp_path)], f"--out {tmp_path} is a folder"),
+                          (["--out", str(a_file / "x.json")], f"{a_file} is not a folder")):
+        code, stderr = run_here(capsys, "benchmarks.calibrate", "--backend", "mujoco", "--objects", "stick", "--out",
+                                str(tmp_path / "bad.json"), *args)
+        assert code == 2 and message in stderr and len(stderr.strip().splitlines()) == 1, stderr
         assert not (tmp_path / "bad.json").exists()
 
 

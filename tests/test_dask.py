@@ -6,8 +6,10 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -17,8 +19,8 @@ import pytest
 from backends import BACKEND_NAMES
 from benchmarks.plumbing.records import read_episodes
 from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, execute, portable
-from objects.support.executors import ExecutorChoice
-from tests.conftest import REPO_ROOT, run_cli
+from objects.support.executors import PROBE_TIMEOUT_S, ExecutorChoice
+from tests.conftest import REPO_ROOT, run_cli, run_here
 
 OBJECTS = ("stick", "bottle")
 CANDIDATES = 2
@@ -183,3 +185,57 @@ def test_a_smoke_study_runs_on_the_cluster_and_only_the_driver_writes(cluster, t
         assert {r["worker"] for r in read_episodes(run_dir)} == {entry["worker"]}, "each episode names its worker"
         assert entry["pretrained"]["checkpoint"] == results["pretrained"]["mujoco"]["checkpoint"]
     assert not list(tmp_path.glob("**/hagbench-run-*")), "the workers' folders stay theirs"
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@pytest.fixture
+def silent_server():
+    """A TCP server on loopback that accepts connections and says nothing, as an HTTP server does
+    until it is sent a request."""
+    server = socket.create_server(("127.0.0.1", 0))
+    accepted = []
+    stop = threading.Event()
+
+    def serve() -> None:
+        server.settimeout(0.2)
+        while not stop.is_set():
+            try:
+                accepted.append(server.accept()[0])
+            except TimeoutError:
+                continue
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    stop.set()
+    thread.join(timeout=5)
+    for connection in accepted:
+        connection.close()
+    server.close()
+
+
+@pytest.mark.parametrize("address", ["garbage", "http://127.0.0.1:8786", "tcp://127.0.0.1:notaport", "tcp://:8786"])
+def test_a_scheduler_address_that_is_not_one_is_refused_in_one_line(tmp_path, capsys, address):
+    out = tmp_path / "out"
+    code, stderr = run_here(capsys, "benchmarks.run", "--backend", "mujoco", "--executor", "dask",
+                            "--scheduler", address, "--out", str(out))
+    assert code == 2 and len(stderr.strip().splitlines()) == 1, stderr
+    assert f"--scheduler {address!r} is not a dask scheduler's address; give tcp://HOST:PORT" in stderr
+    assert not out.exists()
+
+
+def test_a_scheduler_that_cannot_be_reached_or_is_not_dask_is_refused_at_once(tmp_path, capsys, silent_server):
+    for address, said in ((f"tcp://127.0.0.1:{_free_port()}", "cannot reach the dask scheduler at"),
+                          (silent_server, "is not a dask scheduler: it accepted the connection but said nothing")):
+        out = tmp_path / "out"
+        started = time.monotonic()
+        code, stderr = run_here(capsys, "benchmarks.run", "--backend", "mujoco", "--executor", "dask",
+                                "--scheduler", address, "--out", str(out))
+        assert code == 2 and len(stderr.strip().splitlines()) == 1 and said in stderr, stderr
+        assert time.monotonic() - started < PROBE_TIMEOUT_S + 5, "refused within the probe's few seconds"
+        assert not out.exists(), "no run folder is made before the scheduler is checked"

@@ -4,7 +4,7 @@ The fingers share one drive through the mimic coupling, so each pad presses with
 actuator's force limit, N = F / 2. A push along the pads (horizontal, across the closing
 axis, through the centre of mass) adds to the box's weight in the pads' tangent plane, so the
 box holds while sqrt(push^2 + (m g)^2) <= 2 mu N. Run on the floating gripper, which keeps the
-arm's control out of it, in both engines.
+arm's control out of it, in every engine.
 """
 
 from __future__ import annotations

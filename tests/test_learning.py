@@ -273,7 +273,9 @@ def test_cli_refuses_an_unknown_adversary_in_one_line(tmp_path, capsys):
     ("option", "message"),
     [
         (["--alpha", "1.5"], "error: --alpha must lie in [0, 1], got 1.5"),
-        (["--batches", "0"], "error: --batches must be at least 1, got 0"),
+        (["--batches", "0"], "error: --batches must be between 1 and 500 (100 times the paper preset's 5), got 0"),
+        (["--test-episodes", "1000000"], "error: --test-episodes must be between 1 and 5000 (100 times the paper "
+                                         "preset's 50), got 1000000"),
         (["--preset", "huge"], "error: unknown preset 'huge'; choose from smoke, standard, paper"),
         (["--object", "teapot"], "error: unknown object 'teapot'; choose from bottle, t-shape, half-nut, round-nut, "
                                  "stick"),

@@ -7,6 +7,7 @@ import pytest
 import trimesh
 from shapely.geometry import Polygon, box
 
+from backends.world.scene import Workspace
 from objects.meshes.decompose import CoacdParams, cache_key
 from objects.model import load_mesh_object
 from objects.support.errors import ObjectError
@@ -206,3 +207,13 @@ def test_the_preprocess_mode_is_part_of_the_cache_key():
     mesh, params = trimesh.creation.box(extents=EXTENTS), CoacdParams()
     keys = {cache_key(mesh, params, mode) for mode in ("auto", "on", "off")}
     assert len(keys) == 3 and cache_key(mesh, params) == cache_key(mesh, params, "auto")
+
+
+def test_a_mesh_too_big_for_the_workspace_is_refused_before_its_decomposition(tmp_path, fresh_cache):
+    path = tmp_path / "crate.stl"
+    trimesh.creation.box((0.04, 0.04, 0.04)).export(path)
+    with pytest.raises(ObjectError) as refused:
+        load_mesh_object(path, scale=20.0, fit_problem=Workspace().fit_problem)
+    assert str(refused.value).startswith("object 'crate' at scale 20 is 0.8 x 0.8 x 0.8 m")
+    assert "the grasp workspace takes objects up to 0.5 m across" in str(refused.value)
+    assert not fresh_cache.exists() or not any(fresh_cache.rglob("*")), "CoACD ran before the size was checked"

@@ -79,7 +79,7 @@ def test_files_take_the_users_umask_and_no_engine_banner_is_printed(tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "build time" not in done.stderr + done.stdout  # PyBullet's import banner
-    names = ["episodes.jsonl", "results.json", "results.md", "run.json"]
+    names = [".lock", "episodes.jsonl", "results.json", "results.md", "run.json"]
     assert sorted(p.name for p in out.iterdir()) == names
     for name in names:
         assert (out / name).stat().st_mode & 0o777 == 0o640, name

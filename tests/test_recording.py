@@ -13,7 +13,7 @@ from backends import BACKEND_NAMES
 from backends.protocol.grasp_and_push import Timing
 from benchmarks.plumbing.records import RECORDING_FILE
 from benchmarks.protocol_suite.recording import Recorder, episode_window_s
-from tests.conftest import run_cli
+from tests.conftest import run_cli, run_here
 
 ENGINES = BACKEND_NAMES
 CHUNK_LINE = re.compile(r"^Chunk\(\S+\) with (\d+) rows \([^)]*\) - (\S+) - ")
@@ -99,12 +99,17 @@ def test_pushes_are_arrows_shown_while_they_act(recorded):
             assert re.fullmatch(r"\[(left|outward|right|inside|up|down) \d+\.\d N\]", row["Arrows3D:labels"])
 
 
-def test_no_rrd_writes_no_recording(tmp_path):
+def test_no_rrd_writes_no_recording_and_its_resume_none_either(tmp_path, capsys):
     out = tmp_path / "run"
     done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1",
                    "--workers", "1", "--no-rrd", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert (out / "episodes.jsonl").exists() and not list(out.glob("*.rrd"))
+    (out / "episodes.jsonl").write_text("")
+    # The resume does not say --no-rrd again: the run's own choice holds.
+    code, stderr = run_here(capsys, "benchmarks.run", "--resume", str(out), "--workers", "1")
+    assert code == 0 and "1 episodes to run" in stderr, stderr
+    assert len((out / "episodes.jsonl").read_text().splitlines()) == 1 and not list(out.glob("*.rrd"))
 
 
 def test_a_resumed_run_merges_into_one_recording(recorded, tmp_path):
@@ -126,12 +131,13 @@ def test_an_unwritable_recording_is_refused_before_any_simulation(tmp_path):
     # (which records) must stop before simulating anything. (A new run's --out may not hold a
     # stranger's files at all.)
     out = tmp_path / "run"
-    first = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2", "--no-rrd",
+    first = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2",
                     "--workers", "1", "--out", str(out), timeout=120)
     assert first.returncode == 0, first.stderr
     log = out / "episodes.jsonl"
     kept = log.read_text().splitlines()[:1]
     log.write_text(kept[0] + "\n")
+    (out / RECORDING_FILE).unlink()
     (out / RECORDING_FILE).mkdir()
     done = run_cli("benchmarks.run", "--resume", str(out), timeout=120)
     assert done.returncode == 2, done.stderr

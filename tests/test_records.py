@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import errno
 import json
 
+import pytest
+
+from benchmarks.plumbing.cli import ERROR_LOG, run_main
 from benchmarks.plumbing.records import EPISODES_FILE, EpisodeLog, EpisodeRecord, PushOutcome, read_episodes
 
 
@@ -30,3 +34,24 @@ def test_a_run_written_before_the_shared_record_reads_as_lifted(tmp_path):
     (tmp_path / EPISODES_FILE).write_text(json.dumps(old) + "\n")
     [line] = read_episodes(tmp_path)
     assert line["lifted"] is True and "grasp_success" not in line
+
+
+def test_a_full_disk_is_one_line_that_names_the_log_and_the_traceback_is_kept(tmp_path, capsys):
+    """/dev/full answers every write with ENOSPC, as a full disk does."""
+    log_path = tmp_path / EPISODES_FILE
+    log_path.symlink_to("/dev/full")
+    with pytest.raises(OSError) as failed, EpisodeLog(tmp_path) as log:
+        log.append({"episode": 0})
+    assert failed.value.errno == errno.ENOSPC and failed.value.filename == str(log_path)
+
+    def body(argv):
+        with EpisodeLog(tmp_path) as log:
+            log.append({"episode": 0})
+
+    assert run_main("prog", body, []) == 1
+    stderr = capsys.readouterr().err
+    assert stderr.count("\n") == 1 and "Traceback" not in stderr
+    assert stderr.startswith(f"prog: error: cannot write or read {log_path}: No space left on device. What finished "
+                             "is kept")
+    assert f"the traceback is in {tmp_path / ERROR_LOG}" in stderr
+    assert "Traceback" in (tmp_path / ERROR_LOG).read_text()

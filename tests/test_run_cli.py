@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -15,6 +16,7 @@ import trimesh
 from backends import BACKEND_NAMES, ENGINE_PACKAGES
 from backends.protocol.pushes import DIRECTION_NAMES
 from benchmarks.plumbing.cli import SUITE_NAMES
+from benchmarks.plumbing.run_folder import LOCK_FILE
 from benchmarks.run import SUITE_MODULES
 from objects.catalog import OBJECT_NAMES
 from tests.conftest import REPO_ROOT, run_cli, run_here
@@ -134,6 +136,72 @@ def test_resume_runs_only_what_is_missing(tmp_path):
     assert "0 episodes to run" in again.stderr and len(log.read_text().splitlines()) == 3
 
 
+def test_one_process_writes_a_run_folder_and_a_killed_holders_lock_is_taken_over(smoke_run, tmp_path):
+    """Two real processes on one folder: the second writer stops at once, in one line that names
+    the first, and touches nothing; once the first is killed (-9), the next resume takes the lock."""
+    out = tmp_path / "run"
+    shutil.copytree(smoke_run[0], out)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from pathlib import Path; "
+         "from benchmarks.plumbing.run_folder import run_folder_lock\n"
+         "with run_folder_lock(Path(sys.argv[1])):\n    print('held', flush=True); time.sleep(600)", str(out)],
+        cwd=REPO_ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        before = {path: path.stat().st_mtime_ns for path in out.rglob("*")}
+        second = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd", timeout=120)
+        assert second.returncode == 2 and len(second.stderr.strip().splitlines()) == 1, second.stderr
+        assert f"is in use by process {holder.pid} on " in second.stderr
+        assert {path: path.stat().st_mtime_ns for path in out.rglob("*")} == before
+    finally:
+        holder.kill()
+        holder.wait()
+    assert f"process {holder.pid} " in (out / LOCK_FILE).read_text(), "a killed holder's name stays in the file"
+    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "0 episodes to run" in resumed.stderr
+    assert (out / LOCK_FILE).read_text() == "", "the lock is given back at the end"
+
+
+def test_a_repeated_or_damaged_line_never_changes_a_count_and_resume_rewrites_the_log(smoke_run, tmp_path, capsys):
+    out = tmp_path / "run"
+    shutil.copytree(smoke_run[0], out)
+    log = out / "episodes.jsonl"
+    lines = log.read_text().splitlines()
+    damaged = lines[5]
+    # Another writer's copy of an episode, a corrupt line in the middle, a line that is no record.
+    log.write_text("\n".join([*lines[:5], damaged[:40] + "#garbage", *lines[6:], lines[0], '{"note": 1}']) + "\n")
+    code, stderr = run_here(capsys, "benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
+    assert code == 0, stderr
+    assert "dropped 3 damaged or repeated lines" in stderr and "1 episodes to run" in stderr
+    records = [json.loads(line) for line in log.read_text().splitlines()]
+    keys = [(r["backend"], r["object"], r["candidate"]) for r in records]
+    assert len(keys) == len(set(keys)) == len(lines)
+    assert records[:5] == [json.loads(line) for line in lines[:5]], "every good record kept, in its order"
+    results = json.loads((out / "results.json").read_text())
+    assert results["complete"]
+    assert all(summary["candidates"] == 4 for by_backend in results["objects"].values()
+               for summary in by_backend.values())
+
+
+def test_a_file_the_run_cannot_write_is_one_line_and_the_run_stays_resumable(smoke_run, tmp_path, capsys):
+    out = tmp_path / "run"
+    shutil.copytree(smoke_run[0], out)
+    episodes = (out / "episodes.jsonl").read_text()
+    (out / "results.md").unlink()
+    (out / "results.md").mkdir()  # in the way of the report, as a permission or a full disk would be
+    code, stderr = run_here(capsys, "benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
+    assert code == 1
+    error = [line for line in stderr.splitlines() if "error:" in line]
+    assert len(error) == 1 and "Traceback" not in stderr, stderr
+    assert f"cannot write or read {out / 'results.md'}: Is a directory. What finished is kept" in error[0]
+    assert "Traceback" in (out / "hagbench-error.log").read_text()
+    assert (out / "episodes.jsonl").read_text() == episodes
+    (out / "results.md").rmdir()
+    code, stderr = run_here(capsys, "benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
+    assert code == 0 and (out / "results.md").is_file(), stderr
+
+
 def _box(path) -> str:
     """A 4 cm cube as an STL file."""
     trimesh.creation.box((0.04, 0.04, 0.04)).export(path)
@@ -170,9 +238,12 @@ def _write(path, data: bytes):
         (lambda d: ["--object-mesh", str(d / "missing.obj")], "mesh file not found"),
         (lambda d: ["--object-mesh", _write(d / "notes.txt", b"hi")], "is not a mesh file"),
         (lambda d: ["--object-mesh", _write(d / "bad.stl", b"solid x\nfacet nonsense\n")], "cannot read mesh"),
-        (lambda d: ["--object-mesh", _write(d / "flat.obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")],
+        (lambda d: ["--object-mesh", _write(d / "flat.obj", b"v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nf 1 2 3\n")],
          "degenerate"),
-        (lambda d: ["--candidates", "0"], "--candidates must be at least 1, got 0"),
+        (lambda d: ["--candidates", "0"], "--candidates must be between 1 and 15000 (100 times the paper preset's "
+                                          "150), got 0"),
+        # A typo that would fill the memory (22 GB, then the kernel's kill, at 10^9).
+        (lambda d: ["--candidates", "1000000000"], "--candidates must be between 1 and 15000"),
         (lambda d: ["--preset", "huge"], "unknown preset 'huge'; choose from smoke, standard, paper"),
         (lambda d: ["--robot", "ur5"], "unknown robot 'ur5'; choose from baxter, gripper"),
         (lambda d: ["--resume", str(d)], "is not a hagbench run directory"),
@@ -180,9 +251,12 @@ def _write(path, data: bytes):
         (lambda d: ["--workers", "0"], "argument --workers: must be at least 1, got 0"),
         (lambda d: ["--seed", "-1"], "argument --seed: must be a whole number >= 0, got -1"),
         # Engine settings are checked for type and range before anything is written.
-        (lambda d: ["--set", "pybullet.timestep_s=0"], "setting pybullet.timestep_s must be in (0, 0.02], got 0"),
+        (lambda d: ["--set", "pybullet.timestep_s=0"], "setting pybullet.timestep_s must be in [1e-05, 0.02], got 0"),
+        # A step so short that an episode would never end (10^10 steps).
+        (lambda d: ["--set", "mujoco.timestep_s=1e-9"],
+         "setting mujoco.timestep_s must be in [1e-05, 0.02], got 1e-09"),
         (lambda d: ["--set", "mujoco.timestep_s=nan"], "setting mujoco.timestep_s must be a finite number"),
-        (lambda d: ["--set", "pybullet.timestep_s=-1"], "setting pybullet.timestep_s must be in (0, 0.02], got -1"),
+        (lambda d: ["--set", "pybullet.timestep_s=-1"], "setting pybullet.timestep_s must be in [1e-05, 0.02], got -1"),
         (lambda d: ["--set", "pybullet.solver_iterations=2.5"], "pybullet.solver_iterations must be a whole number"),
         (lambda d: ["--set", "pybullet.friction_anchor=5"], "pybullet.friction_anchor is a flag: true or false"),
         (lambda d: ["--set", "mujoco.cone=round"], "mujoco.cone must be one of pyramidal, elliptic"),
@@ -202,13 +276,22 @@ def test_bad_input_gets_one_clear_line_and_exit_code_2(tmp_path, capsys, make_ar
     assert not out.exists()
 
 
+def test_more_workers_than_cores_start_as_many_as_there_are_cores_and_say_so(tmp_path, capsys):
+    cores = os.cpu_count()
+    code, stderr = run_here(capsys, "benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1",
+                            "--no-rrd", "--workers", "1000", "--out", str(tmp_path / "run"))
+    assert code == 0, stderr
+    assert f"--workers 1000 is more than this machine's {cores} cores; starting {cores}" in stderr
+
+
 def test_a_refusal_ends_the_process_with_exit_code_2_and_one_line(tmp_path):
     """The refusals above run in this process; the command itself exits 2, and prints nothing
     else on stderr (no warning from an import, no traceback)."""
     out = tmp_path / "out"
     done = run_cli("benchmarks.run", "--backend", "gazebo", "--out", str(out), timeout=120)
     assert done.returncode == 2 and done.stdout == ""
-    assert done.stderr == f"python -m benchmarks.run: error: unknown backend 'gazebo'; choose from {', '.join(BACKEND_NAMES)} or all\n"
+    choices = ", ".join(BACKEND_NAMES)
+    assert done.stderr == f"python -m benchmarks.run: error: unknown backend 'gazebo'; choose from {choices} or all\n"
     assert not out.exists()
 
 

@@ -4,6 +4,7 @@ with one fault policy. Real worker processes; the tasks are cheap so the policy 
 from __future__ import annotations
 
 import os
+import time
 
 import pytest
 
@@ -29,6 +30,23 @@ def _die_on_two(x: int) -> int:
 
 def _pid(_: int) -> int:
     return os.getpid()
+
+
+def _sleep(seconds: float) -> float:
+    time.sleep(seconds)
+    return seconds
+
+
+def test_ctrl_c_ends_a_pools_workers_instead_of_waiting_for_their_tasks():
+    """Ctrl-C (here raised where the first result arrives, as the signal would be) returns at once:
+    the pool's workers end with the tasks under way, which a resume runs again."""
+    def interrupt(task, result):
+        raise KeyboardInterrupt
+
+    started = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        run_tasks(_sleep, [0.0, 120.0, 120.0], workers=2, on_result=interrupt)
+    assert time.monotonic() - started < 30, "the pool waited for its workers' tasks"
 
 
 @pytest.mark.parametrize("workers", [1, 2])

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from backends.protocol.grasp_and_push import Frame, Timing
 from benchmarks.plumbing.trace import JUDGED_PAUSE_S, pack, push_slot_s
@@ -33,4 +34,7 @@ def test_run_json_records_the_timing(tmp_path):
     done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1",
                    "--preset", "smoke", "--workers", "1", "--no-rrd", "--out", str(out))
     assert done.returncode == 0, done.stderr
-    assert json.loads((out / "run.json").read_text())["timing"] == Timing().to_json()
+    run = json.loads((out / "run.json").read_text())
+    assert run["timing"] == Timing().to_json()
+    # The real control interval: ten of MuJoCo's 2 ms steps.
+    assert run["control_interval_s"] == {"mujoco": pytest.approx(0.02, rel=1e-12)}

@@ -74,7 +74,8 @@ def test_grasps_written_from_a_runs_episodes_give_its_outcomes_again(tmp_path):
         for r in records:
             writer.writerow([r["object"], *(repr(r["grasp"][k]) for k in ("x", "y", "theta", "z"))])
     again = tmp_path / "again"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(grasps), "--out", str(again), "--workers", "1")
+    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(grasps), "--out", str(again),
+                   "--workers", "1")
     assert done.returncode == 0, done.stderr
     rerun = sorted(read_episodes(again), key=lambda r: (r["object"], r["candidate"]))
 

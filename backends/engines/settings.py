@@ -23,6 +23,12 @@ from backends.base import BackendError
 # which sends one joint target per interval; a longer step would skip targets.
 MAX_TIMESTEP_S = 0.02
 
+# The shortest step a run may take, from the protocol's cost: an episode simulates about 10 s (a
+# grasp and six pushes), so a 10 us step is a million steps an episode, 30 s to a few minutes of
+# one core in these engines: a fine reference for a convergence check (the references used
+# have been 0.25-1 ms), and no longer a run that cannot end. A step of 1e-9 s would be 10^10.
+MIN_TIMESTEP_S = 1e-5
+
 _TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
 
 
@@ -68,8 +74,8 @@ def setting(default: Any, limits: Limits = Limits()) -> Any:
 
 
 def timestep(default: float) -> Any:
-    """A physics step: positive, and at most the protocol's control interval."""
-    return setting(default, Limits(0.0, MAX_TIMESTEP_S, low_open=True))
+    """A physics step: at least MIN_TIMESTEP_S, and at most the protocol's control interval."""
+    return setting(default, Limits(MIN_TIMESTEP_S, MAX_TIMESTEP_S))
 
 
 def checked(engine: str, defaults: Any, overrides: dict | None) -> Any:

@@ -192,6 +192,15 @@ def grasp_height(robot: RobotModel) -> float:
     return robot.tip_half_length + TIP_CLEARANCE_M
 
 
+def steps_per_control(control_dt_s: float, timestep_s: float) -> int:
+    """The physics steps of one control interval: control_dt_s / timestep_s, rounded, at least one.
+
+    A step that does not divide the interval makes the real interval this many steps, not
+    control_dt_s (PyBullet's 1/240 s: 5 steps, 20.8 ms); runs record the real one
+    (`control_interval_s`)."""
+    return max(1, round(control_dt_s / timestep_s))
+
+
 class Protocol:
     """Runs grasps and pushes on one backend."""
 
@@ -216,7 +225,7 @@ class Protocol:
         self.abort_on_landing = abort_on_landing
         self.settle_until_rest = settle_until_rest
         self.planner = planner_for(backend.scene)
-        self._steps_per_control = max(1, round(timing.control_dt_s / backend.timestep_s))
+        self._steps_per_control = steps_per_control(timing.control_dt_s, backend.timestep_s)
         self.sim_steps = 0
         self._trace: list[Frame] | None = None
         self._segment = "grasp"

@@ -13,11 +13,16 @@ from pathlib import Path
 
 from adversaries.factory import ADVERSARY_CHOICES
 from backends import parse_backends
-from benchmarks.plumbing.cli import OneLineParser, add_run_options, executor_choice, run_main
-from benchmarks.plumbing.presets import PRESET_NAMES
+from benchmarks.plumbing.cli import OneLineParser, add_run_options, capped_workers, executor_choice, run_main
+from benchmarks.plumbing.presets import PRESET_NAMES, TRAIN_PRESETS, size_limit
 from objects.catalog import OBJECT_NAMES
 
 PROG = "python -m benchmarks.train_cli"
+
+
+def _limit(size: str) -> int:
+    """The largest value of a training size: presets.size_limit of the paper preset's."""
+    return size_limit(getattr(TRAIN_PRESETS["paper"], size))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,14 +32,19 @@ def build_parser() -> argparse.ArgumentParser:
                     resumable=False, workers_help="worker processes for the pretraining, if it has to run")
     parser.add_argument("--object", required=True, help=f"study object: {', '.join(OBJECT_NAMES)}")
     parser.add_argument("--adversary", required=True, help=ADVERSARY_CHOICES)
-    parser.add_argument("--batches", type=int, default=None, help="B, batches (default: preset; standard 5)")
+    parser.add_argument("--batches", type=int, default=None,
+                        help=f"B, batches, 1 to {_limit('batches')} (default: preset; standard 5)")
     parser.add_argument("--episodes-per-batch", type=int, default=None,
-                        help="M, episodes per batch (default: preset; standard 9)")
+                        help=f"M, episodes per batch, 1 to {_limit('episodes_per_batch')} "
+                             "(default: preset; standard 9)")
     parser.add_argument("--validation-episodes", type=int, default=None,
-                        help="validation episodes per checkpoint, for early stopping (default: preset; standard 20)")
-    parser.add_argument("--test-episodes", type=int, default=None, help="test episodes (default: preset; standard 50)")
+                        help="validation episodes per checkpoint, for early stopping, 1 to "
+                             f"{_limit('validation_episodes')} (default: preset; standard 20)")
+    parser.add_argument("--test-episodes", type=int, default=None,
+                        help=f"test episodes, 1 to {_limit('test_episodes')} (default: preset; standard 50)")
     parser.add_argument("--pretrain-episodes", type=int, default=None,
-                        help="pretraining episodes (default: preset; standard 600)")
+                        help=f"pretraining episodes, 1 to {size_limit(TRAIN_PRESETS['paper'].pretrain.episodes)} "
+                             "(default: preset; standard 600)")
     parser.add_argument("--alpha", type=float, default=None,
                         help="adversary weight (default: the object's study value)")
     parser.add_argument("--random-pose", action="store_true", help="a random object pose every episode")
@@ -73,7 +83,7 @@ def _main(argv: list[str] | None = None) -> int:
             robot=args.robot, logs_dir=args.human_logs,
         )
         run_train_suite(request, pretrain_dir=None if args.pretrain_cache is None else Path(args.pretrain_cache),
-                        pretrain_workers=args.workers, pretrain_executor=executor,
+                        pretrain_workers=capped_workers(args), pretrain_executor=executor,
                         echo=lambda line: print(line, file=sys.stderr))
         print(f"wrote {out / 'results.json'}", file=sys.stderr)
     return 0

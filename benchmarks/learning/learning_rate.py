@@ -29,7 +29,7 @@ from backends.world.scene import make_scene
 from benchmarks.learning.algorithm import Algorithm1, Streams, batch_update_seed
 from benchmarks.learning.episodes import Game, evaluate
 from benchmarks.learning.pretrain import ensure_pretrained
-from benchmarks.plumbing.cli import OneLineParser, UsageError, positive_int, run_main
+from benchmarks.plumbing.cli import OneLineParser, UsageError, check_output_file, positive_int, run_main
 from benchmarks.plumbing.presets import train_settings
 from benchmarks.plumbing.stats import rate
 from grasp_net.checkpoint import load_checkpoint
@@ -110,6 +110,7 @@ def _main(argv) -> None:
     if len(backends) != 1:
         raise UsageError("--backend names one engine: the choice is measured in one")
     (backend,) = backends
+    check_output_file(args.out)  # before the measurement, not after it
     result = choose(backend, args.preset, args.workers, echo=lambda line: print(line, file=sys.stderr))
     write_json(args.out, result)
     print(f"chose learning rate {result['chosen']['learning_rate']:g} with {result['chosen']['epochs']} epochs; "

@@ -1,8 +1,10 @@
 """What every command line of the project shares: a user's mistake is one line and exit code 2.
 
 `run_main` runs a command's body and turns any `HagbenchError` (the one base of the project's
-user-facing errors, objects.support.errors) into `<prog>: error: <message>` on stderr and exit code 2; anything
-else is a bug and keeps its traceback. `positive_int` and `non_negative_int` are the argparse types of
+user-facing errors, objects.support.errors) into `<prog>: error: <message>` on stderr and exit code 2;
+a file that cannot be written or read (a full disk, a permission, a path that is a folder) is one
+line too, exit code 1, with its traceback in ERROR_LOG beside that file; anything else is a bug and
+keeps its traceback. `positive_int` and `non_negative_int` are the argparse types of
 the options every command counts with (--workers, --seed, ...), so each is checked where it is parsed.
 """
 
@@ -11,7 +13,10 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
+import traceback
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import NoReturn
 
 from backends import BACKEND_NAMES
@@ -79,15 +84,40 @@ def parse_object_names(text: str | None) -> tuple[str, ...]:
     return tuple(dict.fromkeys(names))
 
 
+ERROR_LOG = "hagbench-error.log"
+"""Beside a file that could not be written: the traceback of that failure (appended)."""
+
+
 def run_main(prog: str, body: Callable[[Sequence[str] | None], int | None], argv: Sequence[str] | None) -> int:
     """Run a command's body; returns its exit code (0 if it returned None), or 2 after printing
-    a user's mistake as `<prog>: error: <message>` in one line on stderr."""
+    a user's mistake as `<prog>: error: <message>` in one line on stderr, or 1 after one line for
+    a file the machine would not let it write or read (the traceback goes to ERROR_LOG)."""
     try:
         code = body(argv)
     except HagbenchError as error:
         print(f"{prog}: error: {error}", file=sys.stderr)
         return 2
+    except OSError as error:
+        path = error.filename2 or error.filename
+        if path is None:
+            raise
+        print(f"{prog}: error: cannot write or read {path}: {error.strerror or error}. What finished is kept: "
+              f"fix this, then continue a run with --resume ({_keep_traceback(error, Path(path))})", file=sys.stderr)
+        return 1
     return 0 if code is None else int(code)
+
+
+def _keep_traceback(error: OSError, path: Path) -> str:
+    """Append the traceback to ERROR_LOG beside `path` (or in the temporary folder); says where."""
+    text = "".join(traceback.format_exception(error))
+    for folder in (path.parent, Path(tempfile.gettempdir())):
+        try:
+            with open(folder / ERROR_LOG, "a", encoding="utf-8") as log:
+                log.write(text)
+            return f"the traceback is in {folder / ERROR_LOG}"
+        except OSError:
+            continue
+    return "no room was left for the traceback"
 
 
 def add_run_options(
@@ -115,7 +145,10 @@ def add_run_options(
     parser.add_argument("--out", default=None, help=f"run directory (default {out_default})")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="seed of the run (default 0)")
     parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1,
-                        help=f"{workers_help} (default: the number of cores, {os.cpu_count() or 1} here)")
+                        help=f"{workers_help} (default: the number of cores, {os.cpu_count() or 1} here; more than "
+                             "the cores of this machine runs as many as there are cores, unless --force-workers)")
+    parser.add_argument("--force-workers", action="store_true",
+                        help="start every --workers process even where that is more than this machine's cores")
     parser.add_argument("--executor", default="local", help="where the parallel work runs: local (this machine's "
                         "process pool, default) or dask (a dask.distributed cluster: docs/distributed.md)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -137,10 +170,47 @@ def given_options(build_parser: Callable[[], argparse.ArgumentParser], argv: Seq
     return vars(parser.parse_args(list(argv)))
 
 
-def executor_choice(args: argparse.Namespace) -> ExecutorChoice:
-    """The run's executor (--executor, --scheduler), checked.
+def check_output_file(path: Path, flag: str = "--out") -> Path:
+    """Refuse, before any work, an output file that could not be written at the end: a folder, or
+    a path under something that is not a writable folder (a missing folder is made when the file is
+    written, so the nearest one that exists decides). Nothing is created here.
 
     Raises:
-        ExecutorError: An unknown executor, or --scheduler without dask.
+        UsageError: Naming the path and what is wrong with it.
     """
-    return ExecutorChoice(args.executor, args.scheduler)
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{flag} {path} is a folder; give the file to write")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise UsageError(f"cannot write {flag} {path}: {folder} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise UsageError(f"cannot write {flag} {path}: the folder {folder} is not writable")
+    return path
+
+
+def capped_workers(args: argparse.Namespace) -> int:
+    """--workers, at most this machine's cores where the workers run here (the local pool, or an
+    embedded dask cluster) unless --force-workers; a line on stderr says when it is capped. A
+    cluster at --scheduler runs on its own machines, and is not capped."""
+    cores = os.cpu_count() or 1
+    if args.workers <= cores or args.force_workers or args.scheduler is not None:
+        return args.workers
+    print(f"hagbench: --workers {args.workers} is more than this machine's {cores} cores; starting {cores} "
+          "(--force-workers starts them all)", file=sys.stderr)
+    return cores
+
+
+def executor_choice(args: argparse.Namespace) -> ExecutorChoice:
+    """The run's executor (--executor, --scheduler), checked: a scheduler's address is parsed and
+    reached (ExecutorChoice.check_scheduler) before anything runs.
+
+    Raises:
+        ExecutorError: An unknown executor, --scheduler without dask, an address that is not one,
+            or a scheduler that cannot be reached or is not a dask scheduler.
+    """
+    choice = ExecutorChoice(args.executor, args.scheduler)
+    choice.check_scheduler()  # a few seconds at most, before any run folder is made
+    return choice

@@ -16,12 +16,35 @@ PRESET_NAMES: tuple[str, ...] = ("smoke", "standard", "paper")
 
 
 class PresetError(HagbenchError, ValueError):
-    """A preset name that is not one of PRESET_NAMES, or a size override below 1."""
+    """A preset name that is not one of PRESET_NAMES, or a size override out of its bounds (check_size)."""
 
 
 def _check(preset: str, table: dict) -> None:
     if preset not in table:
         raise PresetError(f"unknown preset {preset!r}; choose from {', '.join(table)}")
+
+
+SIZE_LIMIT_FACTOR = 100
+"""A size a user types (candidates, batches, episodes, reference lifts) may be at most this many
+times the paper preset's: the largest run the project documents, with room for a run 100 times its
+size and none for a typo that would fill the memory or never end (10^9 candidates)."""
+
+
+def size_limit(paper_value: int) -> int:
+    """The largest value a size may take: SIZE_LIMIT_FACTOR times the paper preset's."""
+    return SIZE_LIMIT_FACTOR * paper_value
+
+
+def check_size(option: str, value: int, paper_value: int) -> int:
+    """A size a user typed, between 1 and size_limit(paper_value).
+
+    Raises:
+        PresetError: Naming the option, its bounds and the value.
+    """
+    if not 1 <= value <= size_limit(paper_value):
+        raise PresetError(f"{option} must be between 1 and {size_limit(paper_value)} ({SIZE_LIMIT_FACTOR} times "
+                          f"the paper preset's {paper_value}), got {value}")
+    return value
 
 
 # -- the protocol suite (python -m benchmarks.run) -------------------------------------------------
@@ -145,7 +168,7 @@ def train_settings(
     """The preset's training settings, with each size given here overriding the preset's.
 
     Raises:
-        PresetError: If the preset is unknown or a size is below 1.
+        PresetError: If the preset is unknown or a size is out of its bounds (check_size).
     """
     _check(preset, TRAIN_PRESETS)
     settings = TRAIN_PRESETS[preset]
@@ -155,14 +178,12 @@ def train_settings(
         "--validation-episodes": ("validation_episodes", validation_episodes),
         "--test-episodes": ("test_episodes", test_episodes),
     }
+    paper = TRAIN_PRESETS["paper"]
     for option, (name, value) in sizes.items():
         if value is not None:
-            settings = dataclasses.replace(settings, **{name: value})
-        if getattr(settings, name) < 1:
-            raise PresetError(f"{option} must be at least 1, got {getattr(settings, name)}")
+            settings = dataclasses.replace(settings, **{name: check_size(option, value, getattr(paper, name))})
     if pretrain_episodes is not None:
-        if pretrain_episodes < 1:
-            raise PresetError(f"--pretrain-episodes must be at least 1, got {pretrain_episodes}")
+        check_size("--pretrain-episodes", pretrain_episodes, paper.pretrain.episodes)
         settings = dataclasses.replace(settings, pretrain=dataclasses.replace(settings.pretrain,
                                                                               episodes=pretrain_episodes))
     return settings

@@ -116,12 +116,19 @@ class EpisodeLog:
     def append(self, record: dict) -> None:
         if self.worker is not None:
             record = {**record, "worker": self.worker}
-        self._handle.write(json.dumps(record, separators=(",", ":")) + "\n")
-        self._handle.flush()
-        os.fsync(self._handle.fileno())
+        try:
+            self._handle.write(json.dumps(record, separators=(",", ":")) + "\n")
+            self._handle.flush()
+            os.fsync(self._handle.fileno())
+        except OSError as exc:
+            # A full disk: named, so that the command's one line says which file (plumbing.cli.run_main).
+            raise OSError(exc.errno, exc.strerror, str(self.path)) from exc
 
     def close(self) -> None:
-        self._handle.close()
+        try:
+            self._handle.close()
+        except OSError:
+            pass  # only a record that failed to write is left to flush, and its append raised, naming the file
 
     def __enter__(self) -> EpisodeLog:
         return self

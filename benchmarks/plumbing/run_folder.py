@@ -1,5 +1,5 @@
-"""A run folder's own options, in one place: a new run refuses a folder that holds one, and
-`--resume` keeps the options the run was started with.
+"""A run folder's own options, in one place: a new run refuses a folder that holds one,
+`--resume` keeps the options the run was started with, and one process at a time writes to it.
 
 Every suite that can be resumed (the protocol suite's run.json, the study's and the multi-object
 suite's options file) goes through these: the same messages, the same rule. An option given
@@ -9,11 +9,58 @@ that names each difference.
 
 from __future__ import annotations
 
+import fcntl
 import json
-from collections.abc import Iterable
+import os
+import socket
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from benchmarks.plumbing.cli import UsageError
+
+LOCK_FILE = ".lock"
+"""In a run folder: the file whose lock its writer holds (and which names that writer)."""
+
+
+@contextmanager
+def run_folder_lock(out: Path) -> Iterator[None]:
+    """Hold the run folder's lock for as long as this process writes to the run.
+
+    The lock is the operating system's (flock on LOCK_FILE): it is released when the holder ends,
+    by kill -9 too, so a lock left by a process that is gone is free and the next run takes it
+    (the file still names the old holder until then). A second writer, a `--resume` of the same
+    folder or a new run into it, stops at once. The folder is made if it is missing: take the
+    lock only once the options are checked, and check the folder's own state again under it.
+    (flock is local to one machine: two machines that share the folder over NFS are not kept
+    apart by it.)
+
+    Raises:
+        UsageError: If another process holds the lock, naming it.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    handle = open(out / LOCK_FILE, "a+", encoding="utf-8")  # noqa: SIM115 - closed below
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise UsageError(f"{out} is in use by {holder}, which is writing to it; wait for it to end, "
+                             "or give another --out") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"process {os.getpid()} on {socket.gethostname()}\n")
+        handle.flush()
+        try:
+            yield
+        finally:
+            handle.seek(0)
+            handle.truncate()
+            fcntl.flock(handle, fcntl.LOCK_UN)
+    finally:
+        handle.close()
 
 
 def refuse_a_started_run(out: Path, started: bool, what: str = "a run", own: Iterable[str] = ()) -> None:
@@ -32,7 +79,7 @@ def refuse_a_started_run(out: Path, started: bool, what: str = "a run", own: Ite
     if started:
         raise UsageError(f"{out} already holds {what}; use --resume {out} or another --out")
     if out.is_dir():
-        others = sorted(entry.name for entry in out.iterdir() if entry.name not in set(own))
+        others = sorted(entry.name for entry in out.iterdir() if entry.name not in {LOCK_FILE, *own})
         if others:
             shown = ", ".join(others[:3]) + (", ..." if len(others) > 3 else "")
             raise UsageError(f"{out} holds files that are not a run's ({shown}); give a new or empty folder as --out")

@@ -16,7 +16,8 @@ The fault policy, the same for every suite:
   fails them with its KilledWorker (see `objects.support.executors.worker_killed`).
 - A dask scheduler that goes away raises `SchedulerLost` in one line that says what is kept and
   how to finish (`--resume FOLDER`).
-- Ctrl-C cancels what has not started and is raised again.
+- Ctrl-C cancels what has not started, ends a local pool's workers with the tasks under way (a
+  resume runs those again) and is raised again.
 """
 
 from __future__ import annotations
@@ -29,7 +30,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from objects.support.executors import LOCAL, ExecutorChoice, open_executor, raise_if_scheduler_lost, shutdown
+from objects.support.executors import (
+    LOCAL,
+    ExecutorChoice,
+    open_executor,
+    raise_if_scheduler_lost,
+    shutdown,
+    stop_workers,
+)
 
 MAX_TASK_ATTEMPTS = 3
 """How many times a task runs on a local pool whose workers keep dying before it is given up."""
@@ -147,7 +155,9 @@ class TaskRunner:
                     results[index] = result
                     if on_result is not None:
                         on_result(tasks[index], result)
-            except BaseException:
+            except BaseException as stop:
+                if isinstance(stop, KeyboardInterrupt):
+                    stop_workers(pool)  # Ctrl-C: not after the tasks under way (a resume runs them again)
                 shutdown(pool)
                 self._close_pool()
                 raise

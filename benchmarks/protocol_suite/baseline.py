@@ -20,7 +20,7 @@ candidates x 5 objects, Baxter):
 - Within one engine, two converged settings (MuJoCo 2 ms vs 1 ms; PyBullet 1/240 s with 150
   iterations vs 1/480 s with 100) changed 2% (MuJoCo) and 7% (PyBullet) of grasp outcomes and
   2% / 6% of (candidate, push) outcomes. A rerun of unchanged code on the same machine changes
-  nothing (both engines are deterministic). So the baseline check allows 15% of candidates to
+  nothing (the engines are deterministic). So the baseline check allows 15% of candidates to
   change their grasp outcome and 15% of (candidate, push) pairs: twice PyBullet's floor, for
   other machines' floating point and the small sample.
 - Across engines, the standard sweep agreed on 89% of grasps and 89% of (candidate, push)

@@ -41,7 +41,16 @@ from backends.protocol.grasp_and_push import EpisodeResult, Protocol, grasp_heig
 from backends.protocol.pushes import SIDEWAYS, VERTICAL, PushDirection
 from backends.world.robot import ROBOTS, check_robot
 from backends.world.scene import make_scene
-from benchmarks.plumbing.cli import OneLineParser, non_negative_int, parse_object_names, positive_int, run_main
+from benchmarks.plumbing.cli import (
+    OneLineParser,
+    check_output_file,
+    executor_choice,
+    non_negative_int,
+    parse_object_names,
+    positive_int,
+    run_main,
+)
+from benchmarks.plumbing.presets import check_size, size_limit
 from benchmarks.plumbing.tasks import run_tasks
 from objects.catalog import OBJECT_NAMES, PushMagnitudes
 from objects.model import load_study_object
@@ -283,8 +292,7 @@ def calibrate(
         CalibrationError: For bad settings, or an object too rarely lifted to calibrate.
         UnknownRobotError: For an unknown robot.
     """
-    if settings.reference_lifts < 1:
-        raise CalibrationError(f"--reference-lifts must be at least 1, got {settings.reference_lifts}")
+    check_size("--reference-lifts", settings.reference_lifts, REFERENCE_LIFTS)
     check_robot(settings.robot)
     if workers < 1:
         raise CalibrationError(f"--workers must be at least 1, got {workers}")
@@ -374,7 +382,8 @@ def _main(argv) -> None:
                         help=f"comma-separated study objects (default all: {','.join(OBJECT_NAMES)})")
     parser.add_argument("--robot", default="baxter", help=f"{', '.join(ROBOTS)} (default baxter)")
     parser.add_argument("--reference-lifts", type=int, default=REFERENCE_LIFTS,
-                        help=f"lifted grasps in each reference set (default {REFERENCE_LIFTS})")
+                        help=f"lifted grasps in each reference set, 1 to {size_limit(REFERENCE_LIFTS)} "
+                             f"(default {REFERENCE_LIFTS})")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="seed of the reference candidates (default 0)")
     parser.add_argument("--workers", type=positive_int, default=1, help="processes over (object, engine) (default 1)")
     parser.add_argument("--executor", default="local", help="local (default) or dask (docs/distributed.md)")
@@ -385,9 +394,10 @@ def _main(argv) -> None:
     args = parser.parse_args(argv)
     backends = parse_backends(args.backend)
     objects = parse_object_names(args.objects)
+    check_output_file(args.out)  # before the calibration, not after it
     result = calibrate(backends, objects, CalibrationSettings(args.reference_lifts, args.seed, args.robot),
                        args.workers, echo=lambda line: print(line, file=sys.stderr),
-                       executor=ExecutorChoice(args.executor, args.scheduler))
+                       executor=executor_choice(args))
     write_json(args.out, result)
     print(f"wrote {args.out}")
 

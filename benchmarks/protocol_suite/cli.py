@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING
 from backends import ENGINE_PACKAGES, engine_settings, parse_backends, parse_setting
 from backends.planning.candidates import Candidate, candidates_from_grasps
 from backends.planning.planner import Grasp
-from backends.protocol.grasp_and_push import Timing, grasp_height
+from backends.protocol.grasp_and_push import Timing, grasp_height, steps_per_control
 from backends.world.robot import check_robot
 from backends.world.scene import make_scene
 from benchmarks.plumbing.cli import (
@@ -31,16 +31,26 @@ from benchmarks.plumbing.cli import (
     OneLineParser,
     UsageError,
     add_run_options,
+    capped_workers,
     executor_choice,
     given_options,
     parse_object_names,
     run_main,
 )
-from benchmarks.plumbing.presets import PROTOCOL_PRESETS, protocol_preset
-from benchmarks.plumbing.records import RECORDING_FILE, RUN_FILE, read_episodes
-from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
+from benchmarks.plumbing.presets import PROTOCOL_PRESETS, check_size, protocol_preset, size_limit
+from benchmarks.plumbing.records import EPISODES_FILE, RECORDING_FILE, RUN_FILE
+from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run, run_folder_lock
 from benchmarks.protocol_suite.grasps_file import GraspsFileError, read_grasps
-from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, execute, pending_tasks, portable
+from benchmarks.protocol_suite.suite import (
+    ObjectSource,
+    Task,
+    build_candidates,
+    execute,
+    finished_episodes,
+    pending_tasks,
+    portable,
+    repair_episodes,
+)
 from objects.catalog import OBJECT_NAMES
 from objects.support.files import write_atomic, write_json
 
@@ -69,7 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--object-mass", type=float, default=None, help="mass of --object-mesh in kg (default 0.1)")
     parser.add_argument("--robot", default="baxter", help="baxter (the arm, default) or gripper (floating gripper)")
     parser.add_argument("--candidates", type=int, default=None,
-                        help="grasp candidates per object (default: the preset's)")
+                        help="grasp candidates per object, 1 to "
+                             f"{size_limit(PROTOCOL_PRESETS['paper'].candidates)} (default: the preset's)")
     parser.add_argument("--grasps", default=None, metavar="FILE",
                         help="your own grasps (CSV or JSON Lines: object, x, y, theta[, z]; docs/your-grasps.md) "
                              "in place of the seeded candidates; the run's objects are the ones the file names")
@@ -95,7 +106,8 @@ def _versions(backends: tuple[str, ...]) -> dict:
 
 
 def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
-    """Validate the options, write run.json in a fresh run directory, and return both."""
+    """Validate the options and return the new run (its run.json, not yet written) and its folder,
+    made and found writable."""
     backends = parse_backends(args.backend)
     if args.suite not in SUITE_NAMES:
         raise UsageError(f"unknown suite {args.suite!r}; choose from {', '.join(SUITE_NAMES)}")
@@ -103,8 +115,7 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
     if args.grasps is not None and args.candidates is not None:
         raise UsageError("give either --grasps or --candidates: the file's rows are the candidates")
     candidates = protocol_preset(args.preset).candidates if args.candidates is None else args.candidates
-    if candidates < 1:
-        raise UsageError(f"--candidates must be at least 1, got {candidates}")
+    check_size("--candidates", candidates, PROTOCOL_PRESETS["paper"].candidates)
     executor_choice(args)
     sources = _object_sources(args)
     overrides = _overrides(args.set, backends)
@@ -143,6 +154,10 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
         "overrides": overrides,
         # The protocol's phase durations: the recording places its frames by them.
         "timing": Timing().to_json(),
+        # Each engine's real control interval: a whole number of its steps, which is
+        # timing.control_dt_s only where the step divides it (PyBullet's 1/240 s gives 20.8 ms).
+        "control_interval_s": {b: steps_per_control(Timing().control_dt_s, settings[b]["timestep_s"])
+                               * settings[b]["timestep_s"] for b in backends},
         "versions": _versions(backends),
         # Names the run's Rerun recording, so that a resumed session adds to the same one.
         "recording_id": str(uuid.uuid4()),
@@ -150,7 +165,6 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
     if args.grasps is not None:
         run["grasps_file"] = {"path": args.grasps, "sha256": hashlib.sha256(Path(args.grasps).read_bytes()).hexdigest()}
     run["candidate_sets"] = candidate_sets
-    write_json(out / RUN_FILE, run)
     return run, out
 
 
@@ -266,23 +280,40 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
+    records = not args.no_rrd
     if args.resume:
         run, out = _load_run(args.resume)
-        _refuse_conflicts(args.resume, given_options(build_parser, argv), run)
+        given = given_options(build_parser, argv)
+        _refuse_conflicts(args.resume, given, run)
+        # A resume records only if its run did (one from before run.json kept "recording" did);
+        # --no-rrd leaves the resumed episodes out of a recording run's recording.
+        records = records and run.get("recording", True)
     else:
         run, out = _new_run(args)
-    # Opened before any episode runs, so that an unwritable recording fails here, in one line.
-    # Rerun is imported only for a run that records: a bad option is refused without it.
-    recorder = None
-    if not args.no_rrd:
-        from benchmarks.protocol_suite.recording import Recorder
+        run["recording"] = records
+    # One writer at a time: a second run or resume of this folder stops here, in one line.
+    with run_folder_lock(out):
+        if args.resume:
+            dropped = repair_episodes(out)
+            if dropped:
+                print(f"hagbench: {out / EPISODES_FILE}: dropped {dropped} damaged or repeated lines, kept every "
+                      "episode's first good record", file=sys.stderr)
+        else:
+            # Checked again under the lock: another run may have started in the folder meanwhile.
+            refuse_a_started_run(out, (out / RUN_FILE).exists())
+            write_json(out / RUN_FILE, run)
+        # Opened before any episode runs, so that an unwritable recording fails here, in one line.
+        # Rerun is imported only for a run that records: a bad option is refused without it.
+        recorder = None
+        if records:
+            from benchmarks.protocol_suite.recording import Recorder
 
-        recorder = Recorder(out / RECORDING_FILE, run, finished=read_episodes(out))
-    try:
-        return _execute(args, run, out, recorder)
-    finally:
-        if recorder is not None:
-            recorder.close()
+            recorder = Recorder(out / RECORDING_FILE, run, finished=finished_episodes(out))
+        try:
+            return _execute(args, run, out, recorder)
+        finally:
+            if recorder is not None:
+                recorder.close()
 
 
 def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder | None) -> int:
@@ -291,7 +322,7 @@ def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder 
           file=sys.stderr)
     from tqdm import tqdm
 
-    workers = max(1, min(args.workers, len(tasks))) if tasks else 1
+    workers = max(1, min(capped_workers(args), len(tasks))) if tasks else 1
     try:
         with tqdm(total=len(tasks), unit="ep", desc="episodes", file=sys.stderr) as bar:
             execute(tasks, out, workers, bar, on_output=recorder.add if recorder is not None else None,
@@ -313,7 +344,7 @@ def _write_results(run: dict, out: Path) -> str:
     """Write results.json and results.md from the run's episodes; returns the markdown."""
     from benchmarks.protocol_suite.report import build_results, results_markdown  # the statistics: after the run
 
-    results = build_results(run, read_episodes(out))
+    results = build_results(run, finished_episodes(out))
     markdown = results_markdown(results)
     write_json(out / "results.json", results)
     write_atomic(out / "results.md", markdown)

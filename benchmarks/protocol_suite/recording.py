@@ -26,7 +26,7 @@ candidate has the same `episode` and `candidate` in every engine. `sim_time` giv
 a window of episode_window_s(timing) seconds, one after another: the grasp at its simulated
 time, then the six pushes, which all start from the same post-lift state, one after another in
 slots of push_slot_s(timing); the timing is the protocol's, as run.json records it. Scrubbing
-`sim_time` therefore plays every episode in turn, both engines
+`sim_time` therefore plays every episode in turn, every engine
 in step. `episode` and `candidate` show an episode's last frame.
 """
 

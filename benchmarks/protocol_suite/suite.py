@@ -7,6 +7,7 @@ what is there; a worker that dies has its episodes run again; Ctrl-C leaves a re
 
 from __future__ import annotations
 
+import json
 import signal
 import time
 from collections.abc import Callable
@@ -18,8 +19,8 @@ import numpy as np
 from backends import make_backend
 from backends.planning.candidates import Candidate, make_candidates
 from backends.protocol.grasp_and_push import EpisodeResult, Protocol, Timing, grasp_height
-from backends.world.scene import make_scene
-from benchmarks.plumbing.records import EpisodeLog, EpisodeRecord, PushOutcome, read_episodes
+from backends.world.scene import Workspace, make_scene
+from benchmarks.plumbing.records import EPISODES_FILE, EpisodeLog, EpisodeRecord, PushOutcome, read_episodes
 from benchmarks.plumbing.shipping import Shipped
 from benchmarks.plumbing.tasks import TaskRunner, WorkerDied
 from benchmarks.plumbing.trace import Track, pack
@@ -31,6 +32,7 @@ from objects.support.executors import (
     worker_killed,
     worker_name,
 )
+from objects.support.files import write_atomic
 from objects.support.seeds import derived_seed
 
 
@@ -76,9 +78,10 @@ class ObjectSource:
         if self.mesh_path is None:
             return load_study_object(self.name)
         path = self.mesh_path if self.mesh is None else str(self.mesh.land() / Path(self.mesh_path).name)
+        # The workspace's size check, before the decomposition (make_scene checks the built object again).
         if self.mass_kg is None:
-            return load_mesh_object(path, self.scale)
-        return load_mesh_object(path, self.scale, self.mass_kg)
+            return load_mesh_object(path, self.scale, fit_problem=Workspace().fit_problem)
+        return load_mesh_object(path, self.scale, self.mass_kg, fit_problem=Workspace().fit_problem)
 
 
 def portable(source: ObjectSource) -> ObjectSource:
@@ -198,9 +201,46 @@ def episode_diagnostics(result: EpisodeResult) -> dict:
 # -- the parent side ------------------------------------------------------------------------
 
 
+def _episode_key(record: dict) -> tuple | None:
+    """The episode a record is of, (backend, object, candidate); None for a record without one."""
+    try:
+        key = (record["backend"], record["object"], record["candidate"])
+        hash(key)
+    except (KeyError, TypeError):
+        return None
+    return key
+
+
+def finished_episodes(run_dir: Path) -> list[dict]:
+    """The run's episodes, one record each: the first good record of an episode in its log.
+
+    A repeated line (two writers, or a copy) and a line that is not a record (corrupt, or torn by a
+    kill) never change a count: they are left out here, and `repair_episodes` removes them."""
+    unique: dict[tuple, dict] = {}
+    for record in read_episodes(run_dir):
+        key = _episode_key(record)
+        if key is not None:
+            unique.setdefault(key, record)
+    return list(unique.values())
+
+
+def repair_episodes(run_dir: Path) -> int:
+    """Rewrite the run's episodes.jsonl, atomically, as its finished episodes (one good line each, in
+    the log's order) if it holds any other line; returns how many lines were dropped (0: untouched)."""
+    path = run_dir / EPISODES_FILE
+    if not path.exists():
+        return 0
+    lines = [line for line in path.read_text(encoding="utf-8").splitlines() if line.strip()]
+    kept = finished_episodes(run_dir)
+    if len(kept) == len(lines):
+        return 0
+    write_atomic(path, "".join(json.dumps(record, separators=(",", ":")) + "\n" for record in kept))
+    return len(lines) - len(kept)
+
+
 def pending_tasks(tasks: list[Task], run_dir: Path) -> list[Task]:
     """The tasks whose episodes are not yet in the run's log."""
-    done = {(r["backend"], r["object"], r["candidate"]) for r in read_episodes(run_dir)}
+    done = {_episode_key(r) for r in finished_episodes(run_dir)}
     return [t for t in tasks if t.key not in done]
 
 

@@ -18,6 +18,7 @@ from benchmarks.plumbing.cli import (
     OneLineParser,
     UsageError,
     add_run_options,
+    capped_workers,
     executor_choice,
     given_options,
     parse_object_names,
@@ -25,7 +26,7 @@ from benchmarks.plumbing.cli import (
 )
 from benchmarks.plumbing.presets import PRESET_NAMES
 from benchmarks.plumbing.records import RUN_FILE
-from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run
+from benchmarks.plumbing.run_folder import Differences, read_run_options, refuse_a_started_run, run_folder_lock
 from benchmarks.protocol_suite.calibrate import PUSH_MAGNITUDE_CHOICES
 from benchmarks.study.options import OPTIONS_FILE, check_study_options, study_objects
 from objects.support.files import write_json
@@ -72,27 +73,37 @@ def _main(argv: list[str] | None = None) -> int:
         return _merge(args, given_options(build_parser, argv), executor)
     out = Path(args.resume or args.out or Path("runs") / (
         f"{args.suite}-" + datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")))
-    options = _run_options(args, out, given_options(build_parser, argv))
+    given = given_options(build_parser, argv)
+    options = _run_options(args, out, given)
     backends = tuple(options["backends"])
     # Every study suite has human-derived conditions: find the logs before anything runs.
     logs = resolve_logs_dir(args.human_logs)
     # Checked before the run folder is written to.
     check_study_options(backends, options["preset"], args.workers, options["seed"])
-    write_json(out / OPTIONS_FILE, options)
-    # The runner needs torch and the statistics: imported once the options are checked, so that a
-    # bad one is refused at once.
-    from benchmarks.study.multi_object import run_multi_object
-    from benchmarks.study.runner import StudyRequest, run_study
+    workers = capped_workers(args)
+    # One writer at a time: a second run or resume of this folder stops here, in one line.
+    with run_folder_lock(out):
+        # Read again under the lock: another run may have started in the folder meanwhile.
+        options = _run_options(args, out, given)
+        write_json(out / OPTIONS_FILE, options)
+        # The runner needs torch and the statistics: imported once the options are checked, so that
+        # a bad one is refused at once.
+        from benchmarks.study.multi_object import run_multi_object
+        from benchmarks.study.runner import StudyRequest, run_study
 
-    echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
-    request = StudyRequest(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
-                           resume=args.resume is not None, workers=args.workers, echo=echo, executor=executor,
-                           objects=study_objects(options))
-    if args.suite == "study":
-        run_study(request, push_magnitudes=options["push_magnitudes"])
-    else:
-        run_multi_object(request)
-        print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)  # run_study says it itself
+        echo = lambda line: print(line, file=sys.stderr)  # noqa: E731
+        request = StudyRequest(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
+                               resume=args.resume is not None, workers=workers, echo=echo, executor=executor,
+                               objects=study_objects(options))
+        try:
+            if args.suite == "study":
+                run_study(request, push_magnitudes=options["push_magnitudes"])
+            else:
+                run_multi_object(request)
+                print(f"wrote {out / 'results.json'} and {out / 'results.md'}", file=sys.stderr)  # run_study says it
+        except KeyboardInterrupt:
+            print(f"\ninterrupted: the finished runs are in {out}; continue with --resume {out}", file=sys.stderr)
+            return 130
     return 0
 
 
@@ -121,7 +132,8 @@ def _merge(args: argparse.Namespace, given: dict, executor) -> int:
     check_study_options(backends, options["preset"], args.workers, options["seed"])
     write_merge(plan)
     run_study(StudyRequest(backends, options["preset"], out, seed=options["seed"], human_logs=logs,
-                           workers=args.workers, echo=lambda line: print(line, file=sys.stderr), executor=executor,
+                           workers=capped_workers(args), echo=lambda line: print(line, file=sys.stderr),
+                           executor=executor,
                            objects=study_objects(options)),
               report_only=True, push_magnitudes=options.get("push_magnitudes", "calibrated"))
     return 0

@@ -35,6 +35,12 @@ scheduler's own bound, distributed.scheduler.allowed-failures, 3 by default)."""
 CONNECT_TIMEOUT_S = 30.0
 """How long joining a cluster at --scheduler may take before the run gives up."""
 
+PROBE_TIMEOUT_S = 5.0
+"""How long the check of --scheduler before a run (`ExecutorChoice.check_scheduler`) waits for it."""
+
+SCHEDULER_SCHEMES = ("tcp", "tls")
+"""The address schemes of a dask scheduler this project joins (`dask scheduler` prints tcp://...)."""
+
 
 class ExecutorError(HagbenchError, ValueError):
     """An executor choice that cannot be used: an unknown name, or a scheduler that cannot be reached."""
@@ -62,6 +68,34 @@ class ExecutorChoice:
             raise ExecutorError(f"unknown executor {self.name!r}; choose from {', '.join(EXECUTOR_NAMES)}")
         if self.scheduler is not None and self.name != "dask":
             raise ExecutorError("--scheduler needs --executor dask")
+        if self.scheduler is not None:
+            scheduler_host_port(self.scheduler)
+
+    def check_scheduler(self, timeout_s: float = PROBE_TIMEOUT_S) -> None:
+        """Before a run starts: that --scheduler answers as a dask scheduler does, within `timeout_s`.
+
+        A dask scheduler speaks first on a new connection (its comm handshake), so a server that
+        accepts the connection and says nothing, an HTTP server for one, is not one. Nothing to
+        check for the local pool or an embedded cluster.
+
+        Raises:
+            ExecutorError: If nothing listens there, or what listens is not a dask scheduler.
+        """
+        if self.scheduler is None:
+            return
+        host, port = scheduler_host_port(self.scheduler)
+        try:
+            with socket.create_connection((host, port), timeout=timeout_s) as connection:
+                connection.settimeout(timeout_s)
+                spoke = connection.recv(1)
+        except TimeoutError:
+            raise ExecutorError(f"{self.scheduler} is not a dask scheduler: it accepted the connection but said "
+                                f"nothing in {timeout_s:g} s (a dask scheduler answers at once)") from None
+        except OSError as exc:
+            raise ExecutorError(f"cannot reach the dask scheduler at {self.scheduler}: "
+                                f"{exc.strerror or exc}") from None
+        if not spoke:
+            raise ExecutorError(f"{self.scheduler} is not a dask scheduler: it closed the connection at once")
 
     @property
     def is_dask(self) -> bool:
@@ -74,6 +108,22 @@ class ExecutorChoice:
 
 
 LOCAL = ExecutorChoice()
+
+
+def scheduler_host_port(address: str) -> tuple[str, int]:
+    """The host and port of a dask scheduler's address: tcp://HOST:PORT (or tls://, or HOST:PORT).
+
+    Raises:
+        ExecutorError: If the text is not such an address.
+    """
+    scheme, sep, rest = address.rpartition("://")
+    host, colon, port = rest.rpartition(":")
+    host = host.strip("[]")  # an IPv6 address: tcp://[::1]:8786
+    if (sep and scheme not in SCHEDULER_SCHEMES) or not colon or not host or not port.isdigit() \
+            or not 0 < int(port) < 65536:
+        raise ExecutorError(f"--scheduler {address!r} is not a dask scheduler's address; give tcp://HOST:PORT, "
+                            "as `dask scheduler` prints it")
+    return host, int(port)
 
 
 def worker_name() -> str:
@@ -140,6 +190,17 @@ def shutdown(executor: Executor, wait: bool = False) -> None:
         executor.shutdown(wait=wait, cancel_futures=True)
     except TypeError:
         executor.shutdown(wait=wait)
+
+
+def stop_workers(executor: Executor) -> None:
+    """End a local pool's worker processes now, tasks under way included (on Ctrl-C: a resume runs
+    those again), so that closing the pool does not wait for them. A dask executor's tasks are
+    cancelled by closing its client instead."""
+    # ProcessPoolExecutor has no public way to end its workers before Python 3.14's terminate_workers.
+    processes = getattr(executor, "_processes", None) or {}
+    for process in list(processes.values()):
+        if process.is_alive():
+            process.terminate()
 
 
 def scheduler_lost(exc: BaseException) -> bool:

@@ -17,6 +17,7 @@ from backends import BACKEND_NAMES, ENGINE_PACKAGES
 from backends.protocol.pushes import DIRECTION_NAMES
 from benchmarks.plumbing.cli import SUITE_NAMES
 from benchmarks.plumbing.run_folder import LOCK_FILE
+from benchmarks.protocol_suite.cli import long_run_line
 from benchmarks.run import SUITE_MODULES
 from objects.catalog import OBJECT_NAMES
 from tests.conftest import REPO_ROOT, run_cli, run_here
@@ -282,6 +283,13 @@ def test_more_workers_than_cores_start_as_many_as_there_are_cores_and_say_so(tmp
                             "--no-rrd", "--workers", "1000", "--out", str(tmp_path / "run"))
     assert code == 0, stderr
     assert f"--workers 1000 is more than this machine's {cores} cores; starting {cores}" in stderr
+
+
+def test_a_run_estimated_past_an_hour_says_how_long_before_it_starts():
+    assert long_run_line({"pybullet": 22_500}, 2).startswith(
+        "hagbench: a long run: about 1.2 hours for 22500 episodes on 2 workers")
+    # The paper preset in all three engines, on two workers: under the hour, no line.
+    assert long_run_line({"mujoco": 750, "pybullet": 750, "physx": 750}, 2) is None
 
 
 def test_a_refusal_ends_the_process_with_exit_code_2_and_one_line(tmp_path):

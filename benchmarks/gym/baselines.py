@@ -113,7 +113,11 @@ def _main(argv: list[str]) -> int:
     torch.set_num_threads(1)
     figures: dict = {"episodes": args.episodes, "adversary": "random", "pose": "study", "backends": {}}
     for backend in backends:
-        pretrained = ensure_pretrained(backend, "baxter", TRAIN_PRESETS["standard"].pretrain)
+        settings = TRAIN_PRESETS["standard"].pretrain
+        # The network is pretrained on first use (minutes) and cached: say so, and show its progress.
+        print(f"{backend}: the greedy agent's network: reading the cached pretraining, or pretraining it "
+              f"({settings.episodes} episodes, cached afterwards)", file=sys.stderr)
+        pretrained = ensure_pretrained(backend, "baxter", settings, echo=lambda line: print(line, file=sys.stderr))
         model = load_checkpoint(pretrained.path, GRASP_CONFIG).model.eval()
         agents = {}
         for agent in ("greedy", "random"):

@@ -20,6 +20,7 @@ candidates the picture offers. A planner with continuous grasps runs them throug
 from __future__ import annotations
 
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -73,7 +74,9 @@ def _magnitudes(option: str | dict | PushMagnitudes, backend: str, obj: ObjectMo
             raise GraspGameError("push_magnitudes as a dict takes sideways_n, up_n and down_n, in newtons") from None
         return _checked_magnitudes(given, obj)
     if option in PUSH_MAGNITUDE_CHOICES:
-        return resolve_push_magnitudes(option, obj, backend, settings=CalibrationSettings(robot=robot))
+        # A calibration not yet cached takes minutes: its progress goes to stderr, as the commands' does.
+        return resolve_push_magnitudes(option, obj, backend, settings=CalibrationSettings(robot=robot),
+                                       echo=lambda line: print(f"hagbench env: {line}", file=sys.stderr))
     raise GraspGameError(f"push_magnitudes must be 'study', 'calibrated' or a dict of newtons, got {option!r}")
 
 

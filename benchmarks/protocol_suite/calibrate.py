@@ -330,7 +330,8 @@ PUSH_MAGNITUDE_CHOICES: tuple[str, ...] = ("calibrated", "study")
 
 
 def resolve_push_magnitudes(choice: str, obj, backend: str, calibration: dict | None = None,
-                            settings: CalibrationSettings | None = None) -> PushMagnitudes:
+                            settings: CalibrationSettings | None = None,
+                            echo: Callable[[str], None] | None = None) -> PushMagnitudes:
     """The push magnitudes a run uses for one object in one engine: the one place that chooses them.
 
     Args:
@@ -339,6 +340,7 @@ def resolve_push_magnitudes(choice: str, obj, backend: str, calibration: dict | 
         backend: The engine.
         calibration: A calibration that covers the object and engine; None calibrates (cached).
         settings: The calibration's settings when one has to be made.
+        echo: Receives the calibration's progress lines, when one has to be made.
 
     Raises:
         CalibrationError: An unknown choice.
@@ -348,7 +350,7 @@ def resolve_push_magnitudes(choice: str, obj, backend: str, calibration: dict | 
     if choice != "calibrated":
         raise CalibrationError(f"push magnitudes must be one of {', '.join(PUSH_MAGNITUDE_CHOICES)}, got {choice!r}")
     if calibration is None:
-        calibration = calibrate((backend,), (obj.name,), settings or CalibrationSettings())
+        calibration = calibrate((backend,), (obj.name,), settings or CalibrationSettings(), echo=echo)
     return magnitudes_of(calibration, obj.name, backend)
 
 

@@ -14,6 +14,7 @@ import hashlib
 import math
 import sys
 import uuid
+from collections import Counter
 from dataclasses import asdict
 from datetime import datetime, timezone
 from importlib.metadata import PackageNotFoundError, version
@@ -316,13 +317,37 @@ def _main(argv: list[str]) -> int:
                 recorder.close()
 
 
+EPISODE_SECONDS = {"mujoco": 0.15, "pybullet": 0.37, "physx": 0.9}
+"""One core's seconds per protocol episode (Baxter, a grasp that lifts and its six pushes), from
+benchmarks.perf on the project's 2-core VM (docs/results/2026-12-21-engine-speed.md: 6.8, 2.7 and
+1.1 episodes/s): an upper estimate, as a grasp that fails is not pushed."""
+
+LONG_RUN_S = 3600.0
+"""A run estimated to take longer than this says so in its first line."""
+
+
+def long_run_line(episodes: dict[str, int], workers: int) -> str | None:
+    """The line that opens a run estimated at more than LONG_RUN_S: how long, and how to stop it;
+    None for a shorter one. `episodes`: the episodes to run, by engine."""
+    seconds = sum(EPISODE_SECONDS.get(engine, max(EPISODE_SECONDS.values())) * count
+                  for engine, count in episodes.items()) / max(1, workers)
+    if seconds <= LONG_RUN_S:
+        return None
+    total = sum(episodes.values())
+    return (f"hagbench: a long run: about {seconds / 3600:.1f} hours for {total} episodes on {workers} workers "
+            "(at the episode speeds measured on a 2-core machine); Ctrl-C stops it and --resume continues")
+
+
 def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder | None) -> int:
     tasks = pending_tasks(_tasks(run, trace=recorder is not None), out)
+    workers = max(1, min(capped_workers(args), len(tasks))) if tasks else 1
+    long_run = long_run_line(dict(Counter(task.backend for task in tasks)), workers)
+    if long_run is not None:
+        print(long_run, file=sys.stderr)
     print(f"hagbench: {len(tasks)} episodes to run in {out} ({', '.join(run['backends'])}, robot {run['robot']})",
           file=sys.stderr)
     from tqdm import tqdm
 
-    workers = max(1, min(capped_workers(args), len(tasks))) if tasks else 1
     try:
         with tqdm(total=len(tasks), unit="ep", desc="episodes", file=sys.stderr) as bar:
             execute(tasks, out, workers, bar, on_output=recorder.add if recorder is not None else None,

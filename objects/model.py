@@ -108,11 +108,16 @@ class ObjectModel:
         return digest.hexdigest()
 
 
-def load_study_object(name: str, params: CoacdParams = CoacdParams()) -> ObjectModel:
-    """Build one of the five study objects (parts from the cache when possible)."""
+def load_study_object(name: str, params: CoacdParams = CoacdParams(),
+                      echo: Callable[[str], None] | None = None) -> ObjectModel:
+    """Build one of the five study objects (parts from the cache when possible).
+
+    Args:
+        echo: Told, before CoACD runs on a cache miss (seconds to minutes), what is being built.
+    """
     spec = get_spec(name)
     mesh = spec.build_mesh()
-    return _build(spec.name, mesh, spec, decompose(mesh, params), solid=mesh)
+    return _build(spec.name, mesh, spec, decompose(mesh, params, echo=echo, label=f"the {spec.name}"), solid=mesh)
 
 
 def load_mesh_object(

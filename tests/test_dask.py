@@ -157,6 +157,10 @@ def test_a_lost_scheduler_stops_the_run_in_one_line_and_resume_finishes_it(clust
     assert run.returncode == 2, stderr
     lines = [line for line in stderr.strip().splitlines() if "error:" in line]
     assert len(lines) == 1 and "lost the dask scheduler" in lines[0] and "--resume" in lines[0], stderr
+    # dask's own log lines (its tracebacks, once its client gives up reconnecting) go to the run
+    # folder's dask.log, which the line names, not to the terminal.
+    assert "Traceback" not in stderr and "distributed." not in stderr, stderr
+    assert f"(dask's own log: {out / 'dask.log'})" in lines[0]
     kept = read_episodes(out)
     assert kept, "the finished episodes are kept"
     done = run_cli("benchmarks.run", "--resume", str(out), "--no-rrd", "--executor", "local", "--workers", "1")

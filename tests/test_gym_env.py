@@ -154,3 +154,13 @@ def test_an_action_that_is_not_two_whole_numbers_in_range_is_refused():
         assert terminated and isinstance(info["lifted"], bool)
     finally:
         env.close()
+
+
+def test_a_first_make_says_that_it_builds_the_objects_parts(fresh_cache, capsys):
+    """A first use builds the object's convex parts with CoACD, which can take minutes: the
+    environment says so on stderr; once they are cached it says nothing."""
+    gymnasium.make(ENV_ID, backend="mujoco", object="stick", adversary="random").close()
+    assert f"hagbench env: building the convex parts of the stick with CoACD (once: they are cached in " \
+           f"{fresh_cache / 'coacd'})" in capsys.readouterr().err
+    gymnasium.make(ENV_ID, backend="mujoco", object="stick", adversary="random").close()
+    assert "building" not in capsys.readouterr().err

@@ -64,6 +64,11 @@ class GraspGameError(HagbenchError, ValueError):
     """An environment option that the game cannot take."""
 
 
+def _say(line: str) -> None:
+    """What the environment is doing when it takes long (building an object's parts, calibrating)."""
+    print(f"hagbench env: {line}", file=sys.stderr)
+
+
 def _magnitudes(option: str | dict | PushMagnitudes, backend: str, obj: ObjectModel, robot: str) -> PushMagnitudes:
     if isinstance(option, PushMagnitudes):
         return _checked_magnitudes(option, obj)
@@ -75,8 +80,7 @@ def _magnitudes(option: str | dict | PushMagnitudes, backend: str, obj: ObjectMo
         return _checked_magnitudes(given, obj)
     if option in PUSH_MAGNITUDE_CHOICES:
         # A calibration not yet cached takes minutes: its progress goes to stderr, as the commands' does.
-        return resolve_push_magnitudes(option, obj, backend, settings=CalibrationSettings(robot=robot),
-                                       echo=lambda line: print(f"hagbench env: {line}", file=sys.stderr))
+        return resolve_push_magnitudes(option, obj, backend, settings=CalibrationSettings(robot=robot), echo=_say)
     raise GraspGameError(f"push_magnitudes must be 'study', 'calibrated' or a dict of newtons, got {option!r}")
 
 
@@ -147,7 +151,7 @@ class GraspGameEnv(gymnasium.Env):
             raise GraspGameError(f"unknown pose {pose!r}; choose from {', '.join(POSES)}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise GraspGameError(f"unknown render_mode {render_mode!r}; choose from None, rgb_array")
-        obj = load_study_object(object)
+        obj = load_study_object(object, echo=_say)  # a first use builds its parts: minutes, said on stderr
         self.alpha = obj.alpha if alpha is None else float(alpha)
         if not (math.isfinite(self.alpha) and 0.0 <= self.alpha <= 1.0):
             raise GraspGameError(f"alpha must lie in [0, 1], got {alpha}")

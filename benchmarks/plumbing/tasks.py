@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from objects.support.executors import (
+    DASK_LOG,
     LOCAL,
     ExecutorChoice,
     open_executor,
@@ -79,7 +80,8 @@ class TaskRunner:
         initargs: The initializer's arguments.
         inline: Run the tasks in this process when `workers` is 1 on the local executor (no
             worker process at all).
-        resume_folder: The folder `--resume` finishes, named if the dask scheduler goes away.
+        resume_folder: The folder `--resume` finishes, named if the dask scheduler goes away; on
+            dask, dask's own log lines go to DASK_LOG in it (objects.support.executors).
         kept: Says, at that moment, what is kept (e.g. "the finished runs are in DIR").
     """
 
@@ -147,7 +149,8 @@ class TaskRunner:
                         broken = True
                         continue
                     except Exception as exc:  # noqa: BLE001 - the fault policy decides
-                        raise_if_scheduler_lost(exc, self.executor, self.kept(), self.resume_folder or Path("."))
+                        raise_if_scheduler_lost(exc, self.executor, self.kept(), self.resume_folder or Path("."),
+                                                None if self.resume_folder is None else self.resume_folder / DASK_LOG)
                         pending.remove(index)
                         results[index] = _failed(tasks[index], exc, on_failure)
                         continue
@@ -175,7 +178,8 @@ class TaskRunner:
     def _open_pool(self) -> Executor:
         if self._pool is None:
             self._pool = self._pool_stack.enter_context(
-                open_executor(self.executor, self.workers, self.initializer, self.initargs))
+                open_executor(self.executor, self.workers, self.initializer, self.initargs,
+                              log_folder=self.resume_folder))
         return self._pool
 
     def _close_pool(self) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+from collections.abc import Callable
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -70,7 +71,8 @@ def cache_key(mesh: trimesh.Trimesh, params: CoacdParams, preprocess_mode: Prepr
 
 
 def decompose(
-    mesh: trimesh.Trimesh, params: CoacdParams = CoacdParams(), preprocess_mode: PreprocessMode = "auto"
+    mesh: trimesh.Trimesh, params: CoacdParams = CoacdParams(), preprocess_mode: PreprocessMode = "auto",
+    echo: Callable[[str], None] | None = None, label: str = "a mesh",
 ) -> Decomposition:
     """Split a mesh into convex parts, reading and filling the cache.
 
@@ -78,6 +80,8 @@ def decompose(
         mesh: A watertight mesh, or one that the manifold pre-pass is to close ("on").
         params: CoACD's settings.
         preprocess_mode: Whether CoACD remeshes the input into a closed manifold first.
+        echo: Told, on a cache miss, that CoACD is about to run on `label` (it can take minutes).
+        label: What the mesh is, for `echo`.
 
     Returns:
         The parts (none if CoACD found no solid in the mesh; such a result is not cached).
@@ -92,6 +96,8 @@ def decompose(
     parts = _read_entry(path)
     if parts is not None:
         return Decomposition(parts, path, from_cache=True)
+    if echo is not None:
+        echo(f"building the convex parts of {label} with CoACD (once: they are cached in {path.parent})")
     parts = _run_coacd_isolated(mesh, params, preprocess_mode)
     if parts:
         _write_entry(path, parts)

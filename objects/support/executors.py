@@ -137,12 +137,43 @@ def worker_name() -> str:
     return f"{worker.name}@{socket.gethostname()}"
 
 
+DASK_LOG = "dask.log"
+"""In a run folder: dask's own log lines while the run used a cluster (its tracebacks, when the
+scheduler goes away, go there rather than to the terminal)."""
+
+
+@contextmanager
+def _dask_logs_to(path: Path | None) -> Iterator[None]:
+    """While in the block, the log lines of dask (and of tornado, under it) go to `path`, appended,
+    instead of to stderr; None leaves them where they are. The file is made only if a line comes."""
+    if path is None:
+        yield
+        return
+    handler = logging.FileHandler(path, encoding="utf-8", delay=True)
+    handler.setFormatter(logging.Formatter("%(asctime)s - %(name)s - %(levelname)s - %(message)s"))
+    # dask gives each of its loggers (distributed, distributed.client, tornado, ...) a handler of its own.
+    loggers = [logging.getLogger(name) for name in ("distributed", "tornado", *logging.root.manager.loggerDict)
+               if name.split(".")[0] in ("distributed", "tornado")]
+    saved = {logger: (logger.handlers[:], logger.propagate) for logger in loggers}
+    for logger in loggers:
+        if logger.handlers or logger.name in ("distributed", "tornado"):
+            logger.handlers = [handler]
+            logger.propagate = False
+    try:
+        yield
+    finally:
+        for logger, (handlers, propagate) in saved.items():
+            logger.handlers, logger.propagate = handlers, propagate
+        handler.close()
+
+
 @contextmanager
 def open_executor(
     choice: ExecutorChoice,
     workers: int,
     initializer: Callable[..., None] | None = None,
     initargs: tuple = (),
+    log_folder: Path | None = None,
 ) -> Iterator[Executor]:
     """An executor for `workers` parallel tasks, closed (with its embedded cluster) on exit.
 
@@ -153,6 +184,8 @@ def open_executor(
         initializer: Run in each local worker as it starts; dask workers run no initializer,
             so a task must set up what it needs itself (and cache it per process).
         initargs: The initializer's arguments.
+        log_folder: With dask, where dask's own log lines go (DASK_LOG in it) while the executor
+            is open; None leaves them on stderr.
 
     Raises:
         ExecutorError: If the scheduler at choice.scheduler cannot be reached.
@@ -163,24 +196,25 @@ def open_executor(
         return
     from distributed import Client, LocalCluster
 
-    cluster = None
-    if choice.scheduler is None:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
-        client = Client(cluster)
-    else:
+    with _dask_logs_to(None if log_folder is None else Path(log_folder) / DASK_LOG):
+        cluster = None
+        if choice.scheduler is None:
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(choice.scheduler, timeout=CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError) as exc:
+                raise ExecutorError(f"cannot reach the dask scheduler at {choice.scheduler}: {exc}") from None
+        executor = client.get_executor(pure=False, retries=TASK_RETRIES)
         try:
-            client = Client(choice.scheduler, timeout=CONNECT_TIMEOUT_S)
-        except (OSError, TimeoutError) as exc:
-            raise ExecutorError(f"cannot reach the dask scheduler at {choice.scheduler}: {exc}") from None
-    executor = client.get_executor(pure=False, retries=TASK_RETRIES)
-    try:
-        yield executor
-    finally:
-        executor.shutdown(wait=False)
-        client.close()
-        if cluster is not None:
-            cluster.close()
+            yield executor
+        finally:
+            executor.shutdown(wait=False)
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
 
 def shutdown(executor: Executor, wait: bool = False) -> None:
@@ -209,12 +243,14 @@ def scheduler_lost(exc: BaseException) -> bool:
     return name in ("CancelledError", "CommClosedError", "StreamClosedError")
 
 
-def raise_if_scheduler_lost(exc: BaseException, choice: ExecutorChoice, kept: str, folder: Path) -> None:
+def raise_if_scheduler_lost(exc: BaseException, choice: ExecutorChoice, kept: str, folder: Path,
+                            log: Path | None = None) -> None:
     """Raise SchedulerLost, in one line saying what is kept and how to finish, if `exc` says the
     dask scheduler is gone; return otherwise (the task itself failed)."""
     if scheduler_lost(exc):
         raise SchedulerLost(f"lost the dask scheduler {choice.scheduler or '(embedded)'}; {kept}; "
-                            f"continue with --resume {folder}") from None
+                            f"continue with --resume {folder}" + (f" (dask's own log: {log})" if log else "")
+                            ) from None
 
 
 def worker_killed(exc: BaseException) -> bool:

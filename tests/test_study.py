@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from benchmarks.plumbing.cli import long_run_warning
 from benchmarks.study import cli as study_cli
-from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, StudyRequest, run_study
+from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, StudyRequest, _run_seconds, run_study
 from benchmarks.study.statistics import analyse_counts, analyse_study, detectable_difference, statistics_markdown
 
 BACKENDS = ("mujoco", "pybullet")
@@ -263,3 +264,13 @@ def test_a_bad_objects_option_is_refused_in_one_line_before_anything_is_written(
     err = capsys.readouterr().err
     assert code == 2 and line in err and len(err.strip().splitlines()) == 1, err
     assert not out.exists()
+
+
+def test_a_study_estimated_past_an_hour_says_how_long_before_its_runs():
+    # The paper preset in all three engines on two workers: over three hours of runs.
+    work = sum(_run_seconds("paper", backend) * 150 for backend in ("mujoco", "pybullet", "physx"))
+    assert long_run_warning(work, 2, "450 runs", "run").startswith(
+        "hagbench: a long run: about 3.3 hours for 450 runs on 2 workers")
+    # MuJoCo's alone (26 minutes of runs measured on two workers): no line.
+    assert long_run_warning(_run_seconds("paper", "mujoco") * 150, 2, "150 runs", "run") is None
+    assert _run_seconds("smoke", "mujoco") == 1.0

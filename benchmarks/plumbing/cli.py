@@ -191,6 +191,21 @@ def check_output_file(path: Path, flag: str = "--out") -> Path:
     return path
 
 
+LONG_RUN_S = 3600.0
+"""A run estimated to take longer than this says so before it starts."""
+
+
+def long_run_warning(work_s: float, workers: int, what: str, unit: str) -> str | None:
+    """The line that opens a run whose estimated work, `work_s` seconds of one core spread over
+    `workers`, is more than LONG_RUN_S: how long, and how to stop it; None for a shorter run.
+    `what` says what runs ("2250 episodes"), `unit` what the speeds are of ("episode", "run")."""
+    seconds = work_s / max(1, workers)
+    if seconds <= LONG_RUN_S:
+        return None
+    return (f"hagbench: a long run: about {seconds / 3600:.1f} hours for {what} on {workers} workers (at the "
+            f"{unit} speeds measured on a 2-core machine); Ctrl-C stops it and --resume continues")
+
+
 def capped_workers(args: argparse.Namespace) -> int:
     """--workers, at most this machine's cores where the workers run here (the local pool, or an
     embedded dask cluster) unless --force-workers; a line on stderr says when it is capped. A

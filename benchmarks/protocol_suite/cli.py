@@ -35,6 +35,7 @@ from benchmarks.plumbing.cli import (
     capped_workers,
     executor_choice,
     given_options,
+    long_run_warning,
     parse_object_names,
     run_main,
 )
@@ -322,20 +323,12 @@ EPISODE_SECONDS = {"mujoco": 0.15, "pybullet": 0.37, "physx": 0.9}
 benchmarks.perf on the project's 2-core VM (docs/results/2026-12-21-engine-speed.md: 6.8, 2.7 and
 1.1 episodes/s): an upper estimate, as a grasp that fails is not pushed."""
 
-LONG_RUN_S = 3600.0
-"""A run estimated to take longer than this says so in its first line."""
-
-
 def long_run_line(episodes: dict[str, int], workers: int) -> str | None:
-    """The line that opens a run estimated at more than LONG_RUN_S: how long, and how to stop it;
+    """The line that opens a run estimated at more than an hour (plumbing.cli.long_run_warning);
     None for a shorter one. `episodes`: the episodes to run, by engine."""
-    seconds = sum(EPISODE_SECONDS.get(engine, max(EPISODE_SECONDS.values())) * count
-                  for engine, count in episodes.items()) / max(1, workers)
-    if seconds <= LONG_RUN_S:
-        return None
-    total = sum(episodes.values())
-    return (f"hagbench: a long run: about {seconds / 3600:.1f} hours for {total} episodes on {workers} workers "
-            "(at the episode speeds measured on a 2-core machine); Ctrl-C stops it and --resume continues")
+    work_s = sum(EPISODE_SECONDS.get(engine, max(EPISODE_SECONDS.values())) * count
+                 for engine, count in episodes.items())
+    return long_run_warning(work_s, workers, f"{sum(episodes.values())} episodes", "episode")
 
 
 def _execute(args: argparse.Namespace, run: dict, out: Path, recorder: Recorder | None) -> int:

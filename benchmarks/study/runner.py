@@ -42,6 +42,7 @@ from benchmarks.learning.train_suite import (
     run_pretrained_test,
     run_train_suite,
 )
+from benchmarks.plumbing.cli import long_run_warning
 from benchmarks.plumbing.outcome_store import OUTCOMES_FOLDER
 from benchmarks.plumbing.presets import StudyPreset
 from benchmarks.plumbing.records import read_episodes
@@ -344,6 +345,21 @@ class StudyRequest:
     objects: tuple[str, ...] = OBJECT_NAMES
 
 
+RUN_SECONDS = {
+    "paper": {"mujoco": 20.8, "pybullet": 76.0, "physx": 62.2},
+    "standard": {"mujoco": 7.8, "pybullet": 19.7, "physx": 22.1},
+}
+"""One core's seconds per study run, by preset and engine: the runs' work summed over the measured
+studies on the project's 2-core VM, over their 150 (paper) or 50 (standard) runs
+(docs/results/2026-12-23-paper-preset-mujoco.md, 2026-12-20-preset-timings.md). For the estimate
+of a long run only; smoke runs take about a second."""
+
+
+def _run_seconds(preset: str, backend: str) -> float:
+    by_engine = RUN_SECONDS.get(preset, {})
+    return by_engine.get(backend, max(by_engine.values(), default=1.0))
+
+
 def run_study(
     request: StudyRequest,
     *,
@@ -401,6 +417,10 @@ def run_study(
     pretrain_s = round(time.perf_counter() - tick, 2)
     done = _recorded_runs(runs_dir, settings, pretrained, tasks) if resume else {}
     pending = [] if report_only else [task for task in tasks if task.key not in done]
+    long_run = long_run_warning(sum(_run_seconds(preset, task.backend) for task in pending), workers,
+                                f"{len(pending)} runs", "run")
+    if long_run is not None:
+        say(long_run)
     say(f"study ({preset}): {len(tasks)} runs, {len(done)} already recorded")
 
     bar = tqdm(total=len(tasks), initial=len(tasks) - len(pending), desc=f"study {preset}", unit="run",

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from backends import parse_backends
+from backends import BACKEND_NAMES, parse_backends
 from backends.planning.candidates import Candidate
 from backends.planning.planner import Grasp
 from benchmarks.gym.env import GraspGameEnv
@@ -102,7 +102,7 @@ def speed(backend: str, object_name: str, model: torch.nn.Module, episodes: int,
 
 def _main(argv: list[str]) -> int:
     parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0].split(": ", 1)[1])
-    parser.add_argument("--backend", default="all", help="mujoco, pybullet or all (default all)")
+    parser.add_argument("--backend", default="all", help=f"{', '.join(BACKEND_NAMES)} or all (default all)")
     parser.add_argument("--episodes", type=positive_int, default=20, help="episodes per agent and object (default 20)")
     parser.add_argument("--speed-episodes", type=positive_int, default=10, help="grasps in the speed test (default 10)")
     parser.add_argument("--repeats", type=positive_int, default=3, help="times the speed test runs (default 3)")

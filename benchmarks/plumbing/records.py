@@ -21,6 +21,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from objects.support.files import write_atomic
+
 EPISODES_FILE = "episodes.jsonl"
 RUN_FILE = "run.json"
 RECORDING_FILE = "recording.rrd"
@@ -98,6 +100,16 @@ class EpisodeRecord:
                    str(record.get("error", "")))
 
 
+def episode_line(record: dict) -> str:
+    """A record as its line of episodes.jsonl (compact JSON, one line)."""
+    return json.dumps(record, separators=(",", ":")) + "\n"
+
+
+def rewrite_episodes(run_dir: Path, records: list[dict]) -> None:
+    """Replace a run's episodes.jsonl by `records`, atomically (readers see the old file or the new)."""
+    write_atomic(run_dir / EPISODES_FILE, "".join(episode_line(record) for record in records))
+
+
 class EpisodeLog:
     """Appends episode records to a run's episodes.jsonl.
 
@@ -117,7 +129,7 @@ class EpisodeLog:
         if self.worker is not None:
             record = {**record, "worker": self.worker}
         try:
-            self._handle.write(json.dumps(record, separators=(",", ":")) + "\n")
+            self._handle.write(episode_line(record))
             self._handle.flush()
             os.fsync(self._handle.fileno())
         except OSError as exc:

@@ -282,17 +282,17 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str]) -> int:
     args = build_parser().parse_args(argv)
-    records = not args.no_rrd
+    recording = not args.no_rrd
     if args.resume:
         run, out = _load_run(args.resume)
         given = given_options(build_parser, argv)
         _refuse_conflicts(args.resume, given, run)
         # A resume records only if its run did (one from before run.json kept "recording" did);
         # --no-rrd leaves the resumed episodes out of a recording run's recording.
-        records = records and run.get("recording", True)
+        recording = recording and run.get("recording", True)
     else:
         run, out = _new_run(args)
-        run["recording"] = records
+        run["recording"] = recording
     # One writer at a time: a second run or resume of this folder stops here, in one line.
     with run_folder_lock(out):
         if args.resume:
@@ -307,7 +307,7 @@ def _main(argv: list[str]) -> int:
         # Opened before any episode runs, so that an unwritable recording fails here, in one line.
         # Rerun is imported only for a run that records: a bad option is refused without it.
         recorder = None
-        if records:
+        if recording:
             from benchmarks.protocol_suite.recording import Recorder
 
             recorder = Recorder(out / RECORDING_FILE, run, finished=finished_episodes(out))

@@ -7,7 +7,6 @@ what is there; a worker that dies has its episodes run again; Ctrl-C leaves a re
 
 from __future__ import annotations
 
-import json
 import signal
 import time
 from collections.abc import Callable
@@ -20,7 +19,14 @@ from backends import make_backend
 from backends.planning.candidates import Candidate, make_candidates
 from backends.protocol.grasp_and_push import EpisodeResult, Protocol, Timing, grasp_height
 from backends.world.scene import Workspace, make_scene
-from benchmarks.plumbing.records import EPISODES_FILE, EpisodeLog, EpisodeRecord, PushOutcome, read_episodes
+from benchmarks.plumbing.records import (
+    EPISODES_FILE,
+    EpisodeLog,
+    EpisodeRecord,
+    PushOutcome,
+    read_episodes,
+    rewrite_episodes,
+)
 from benchmarks.plumbing.shipping import Shipped
 from benchmarks.plumbing.tasks import TaskRunner, WorkerDied
 from benchmarks.plumbing.trace import Track, pack
@@ -32,7 +38,6 @@ from objects.support.executors import (
     worker_killed,
     worker_name,
 )
-from objects.support.files import write_atomic
 from objects.support.seeds import derived_seed
 
 
@@ -78,10 +83,9 @@ class ObjectSource:
         if self.mesh_path is None:
             return load_study_object(self.name)
         path = self.mesh_path if self.mesh is None else str(self.mesh.land() / Path(self.mesh_path).name)
+        mass = {} if self.mass_kg is None else {"mass_kg": self.mass_kg}
         # The workspace's size check, before the decomposition (make_scene checks the built object again).
-        if self.mass_kg is None:
-            return load_mesh_object(path, self.scale, fit_problem=Workspace().fit_problem)
-        return load_mesh_object(path, self.scale, self.mass_kg, fit_problem=Workspace().fit_problem)
+        return load_mesh_object(path, self.scale, fit_problem=Workspace().fit_problem, **mass)
 
 
 def portable(source: ObjectSource) -> ObjectSource:
@@ -234,7 +238,7 @@ def repair_episodes(run_dir: Path) -> int:
     kept = finished_episodes(run_dir)
     if len(kept) == len(lines):
         return 0
-    write_atomic(path, "".join(json.dumps(record, separators=(",", ":")) + "\n" for record in kept))
+    rewrite_episodes(run_dir, kept)
     return len(lines) - len(kept)
 
 

@@ -142,6 +142,16 @@ def _read_sidecar(weights_path: Path) -> dict:
     return fields
 
 
+def weights_digest(path: Path | str) -> str:
+    """The sha256 of a saved network's weights file, as its sidecar records it: the network's
+    fingerprint, to compare with a network trained elsewhere.
+
+    Raises:
+        CheckpointError: If the sidecar is missing or unreadable.
+    """
+    return _read_sidecar(Path(path))["weights_sha256"]
+
+
 def load_checkpoint(path: Path | str, expected_config: NetConfig | None = None) -> LoadedCheckpoint:
     """Read a network saved by `save_checkpoint`, checking it against its sidecar.
 

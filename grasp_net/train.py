@@ -83,9 +83,45 @@ def grasp_record(candidates: PatchSet, choice: GraspChoice, target: float) -> Tr
     return TrainingRecord(patch, choice.angle_bin, target)
 
 
-def make_optimizer(model: nn.Module, learning_rate: float = LEARNING_RATE) -> torch.optim.RMSprop:
+class RMSProp:
+    """RMSProp (the study's optimiser) with torch.optim.RMSprop's defaults and arithmetic: for each
+    parameter, v <- 0.99 v + 0.01 g^2, then p <- p - lr g / (sqrt(v) + 1e-8).
+
+    Written out because constructing any torch.optim optimiser imports torch._dynamo, 1.2 s in
+    every process that trains (each pretraining and study worker, each command); the steps give
+    torch's single-tensor RMSprop's bits (tests/test_grasp_net.py).
+    """
+
+    ALPHA = 0.99
+    EPS = 1e-8
+
+    def __init__(self, parameters, lr: float) -> None:
+        self.parameters = [p for p in parameters if p.requires_grad]
+        self.lr = lr
+        self.square_averages = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in self.parameters]
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        """Drop (or zero) every parameter's gradient."""
+        for parameter in self.parameters:
+            if set_to_none:
+                parameter.grad = None
+            elif parameter.grad is not None:
+                parameter.grad.zero_()
+
+    @torch.no_grad()
+    def step(self) -> None:
+        """One step on the gradients the last backward pass left."""
+        for parameter, square_average in zip(self.parameters, self.square_averages, strict=True):
+            if parameter.grad is None:
+                continue
+            grad = parameter.grad
+            square_average.mul_(self.ALPHA).addcmul_(grad, grad, value=1.0 - self.ALPHA)
+            parameter.addcdiv_(grad, square_average.sqrt().add_(self.EPS), value=-self.lr)
+
+
+def make_optimizer(model: nn.Module, learning_rate: float = LEARNING_RATE) -> RMSProp:
     """RMSProp over all of the model's parameters (study)."""
-    return torch.optim.RMSprop(model.parameters(), lr=learning_rate)
+    return RMSProp(model.parameters(), lr=learning_rate)
 
 
 def _stack(
@@ -142,7 +178,7 @@ def mean_loss(model: nn.Module, records: Sequence[TrainingRecord], n_outputs: in
 
 def update(
     model: nn.Module,
-    optimizer: torch.optim.Optimizer,
+    optimizer: RMSProp | torch.optim.Optimizer,
     records: Sequence[TrainingRecord],
     n_outputs: int,
     seed: int,

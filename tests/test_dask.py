@@ -187,7 +187,7 @@ def test_a_smoke_study_runs_on_the_cluster_and_only_the_driver_writes(cluster, t
         assert (run_dir / "episodes.jsonl").stat().st_size > 0
         assert entry["worker"].split("@")[0] in ("w1", "w2")
         assert {r["worker"] for r in read_episodes(run_dir)} == {entry["worker"]}, "each episode names its worker"
-        assert entry["pretrained"]["checkpoint"] == results["pretrained"]["mujoco"]["checkpoint"]
+        assert entry["pretrained"]["checkpoint"] == results["pretrained"]["mujoco"][str(entry["seed"])]["checkpoint"]
     assert not list(tmp_path.glob("**/hagbench-run-*")), "the workers' folders stay theirs"
 
 

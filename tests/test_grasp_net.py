@@ -27,6 +27,7 @@ from grasp_net.checkpoint import (
 )
 from grasp_net.model import (
     ARCHITECTURE,
+    DECISION_BUDGET_MS,
     GRASP_CONFIG,
     build_grasp_net,
     score_patches,
@@ -605,7 +606,7 @@ def test_corrupt_sidecar_is_refused(tmp_path) -> None:
 
 
 @pytest.mark.skipif(os.environ.get("HAGBENCH_SKIP_PERF") == "1", reason="HAGBENCH_SKIP_PERF=1")
-def test_a_decision_takes_at_most_50_ms_on_one_thread() -> None:
+def test_a_decision_fits_its_budget_on_one_thread() -> None:
     times_ms = time_decision_runs(n_patches=N_PATCHES, threads=1, repeats=10)
     median_ms = statistics.median(times_ms)
-    assert median_ms <= 50.0, f"median {median_ms:.1f} ms over {times_ms}"
+    assert median_ms <= DECISION_BUDGET_MS, f"median {median_ms:.1f} ms over {times_ms}"

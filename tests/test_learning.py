@@ -28,7 +28,7 @@ from benchmarks.plumbing.outcome_store import OUTCOMES_FOLDER, OutcomeStore
 from benchmarks.plumbing.presets import TRAIN_PRESETS
 from benchmarks.plumbing.records import read_episodes
 from grasp_net.checkpoint import load_checkpoint
-from grasp_net.model import GRASP_CONFIG, decision_timing
+from grasp_net.model import DECISION_BUDGET_MS, GRASP_CONFIG, decision_timing
 from objects.catalog import PushMagnitudes
 from objects.model import load_study_object
 from tests.conftest import run_cli, run_here
@@ -144,8 +144,11 @@ def test_seeds_repeat_and_differ(tmp_path, pretrain_dir, mujoco_cli_run):
     assert runs["a"][1]["test"] == runs["b"][1]["test"]
     assert [r["world"] for r in runs["a"][0]] != [r["world"] for r in runs["c"][0]]
     # Conditions run with the same seed face the same world states and the same test episodes.
-    worlds = {name: [(r["phase"], r["world"]) for r in runs[name][0]] for name in ("a", "d")}
-    assert worlds["a"] == worlds["d"]
+    # (Which checkpoints each tests may differ, so the episodes are matched by phase and number.)
+    worlds = {name: {(r["phase"], r["episode"]): r["world"] for r in runs[name][0]} for name in ("a", "d")}
+    shared = worlds["a"].keys() & worlds["d"].keys()
+    assert {phase for phase, _ in shared} == {"train", "validation", "test"}
+    assert all(worlds["a"][key] == worlds["d"][key] for key in shared)
     assert all(r["push"] is None for r in runs["d"][0] if r["phase"] == "train")
 
 
@@ -292,9 +295,9 @@ def test_cli_refuses_bad_options_with_exit_code_2(option, message, tmp_path, cap
 
 def test_decision_timing_reports_the_budget():
     timing = decision_timing(repeats=3)
-    assert timing["n_patches"] == 128 and timing["threads"] == 1 and timing["budget_ms"] == 50.0
+    assert timing["n_patches"] == 128 and timing["threads"] == 1 and timing["budget_ms"] == DECISION_BUDGET_MS
     assert 0.0 < timing["median_ms"] <= timing["max_ms"]
-    assert timing["within_budget"] == (timing["median_ms"] <= 50.0)
+    assert timing["within_budget"] == (timing["median_ms"] <= timing["budget_ms"])
 
 
 def test_pretraining_gives_the_same_network_on_one_and_on_two_workers(tmp_path, pretrain_dir, mujoco_cli_run):

@@ -13,9 +13,18 @@ import pytest
 from scipy import stats
 
 from benchmarks.plumbing.cli import long_run_warning
+from benchmarks.plumbing.presets import study_preset
 from benchmarks.study import cli as study_cli
-from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, StudyRequest, _run_seconds, run_study
-from benchmarks.study.statistics import analyse_counts, analyse_study, detectable_difference, statistics_markdown
+from benchmarks.study.coverage import SimulatedDesign, coverage
+from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, StudyRequest, _run_seconds, run_study, study_tasks
+from benchmarks.study.statistics import (
+    analyse_counts,
+    analyse_networks,
+    analyse_study,
+    detectable_difference,
+    intraclass_correlation,
+    statistics_markdown,
+)
 
 BACKENDS = ("mujoco", "pybullet")
 # Two objects' rows, every condition: the table's shape and every code path of the study (each
@@ -209,16 +218,34 @@ def test_the_statistics_find_a_known_effect_and_none_in_a_null_table():
     assert analysis["anova"]["condition"]["p"] < 1e-6
 
 
+def _networks_study(rates: dict[str, dict[str, float]], seeds: int = 6, episodes: int = 20,
+                    jitter: tuple[float, ...] = (-0.05, 0.0, 0.05)) -> dict:
+    """results.json's shape for given per-engine, per-condition rates: every object and seed gets a
+    network holding that rate, the self-trained one shifted by a per-seed jitter (so the paired
+    differences have a spread); each network lifted and (but self-training) snatched in training."""
+    conditions: dict = {}
+    for backend, by_condition in rates.items():
+        for condition, rate in by_condition.items():
+            for name in ("A", "B"):
+                runs = {}
+                for seed in range(seeds):
+                    shifted = rate + (jitter[seed % len(jitter)] if condition == "self-trained" else 0.0)
+                    held = round(shifted * episodes)
+                    runs[str(seed)] = {"after": [True] * held + [False] * (episodes - held),
+                                       "training": {"snatches": 0 if condition == "self-trained" else 1},
+                                       "training_curve": [{"grasp_success": 0.5}]}
+                pooled = [o for run in runs.values() for o in run["after"]]
+                conditions.setdefault(condition, {}).setdefault(name, {})[backend] = {
+                    "runs": runs, "after": {"rate": sum(pooled) / len(pooled), "n": len(pooled)}}
+    return {"backends": list(rates), "conditions": conditions}
+
+
 def test_the_human_derived_rows_are_compared_with_the_learned_adversary_directly():
-    # human-model holds 85% and user-1 50% on every object, the learned adversary 50%, self-training
-    # 20%: against self-training all three are better; against the learned adversary only human-model.
-    # In pybullet human-model equals learned, so the engines disagree on that comparison.
+    # human-model holds 85% and user-1 50% on every object and seed, the learned adversary 50%,
+    # self-training about 20%: against self-training all three are better; against the learned
+    # adversary only human-model. In pybullet human-model equals learned, so the engines disagree.
     rates = {"self-trained": 0.2, "learned": 0.5, "human-model": 0.85, "user-1": 0.5}
-    results = {"backends": ["mujoco", "pybullet"],
-               "conditions": {c: {o: {"mujoco": {"after": {"rate": r, "n": 200}},
-                                      "pybullet": {"after": {"rate": 0.5 if c == "human-model" else r, "n": 200}}}
-                                  for o in ("A", "B")}
-                              for c, r in rates.items()}}
+    results = _networks_study({"mujoco": rates, "pybullet": {**rates, "human-model": 0.5}})
     analysis = analyse_study(results, HUMAN_DERIVED)
     assert {"object": "all", "condition": "human-model", "reference": "learned", "mujoco": "better",
             "pybullet": "no difference detected"} in analysis["disagreements"]
@@ -229,7 +256,7 @@ def test_the_human_derived_rows_are_compared_with_the_learned_adversary_directly
     assert against["per_object"]["A"]["human-model"]["reference_rate"] == pytest.approx(0.5)
     assert analysis["per_backend"]["mujoco"]["overall"]["user-1"]["conclusion"] == "better"
     text = "\n".join(statistics_markdown(analysis))
-    assert "| condition vs learned |" in text
+    assert "| condition vs learned | seeds |" in text
     assert "In mujoco, human-model beat the learned adversary" in text
     assert "- human-model against learned on all: mujoco: better; pybullet: no difference detected" in text
     assert "against_simulated" not in analyse_study(results)  # no human-derived rows named: no such family
@@ -274,3 +301,61 @@ def test_a_study_estimated_past_an_hour_says_how_long_before_its_runs():
     # MuJoCo's alone (26 minutes of runs measured on two workers): no line.
     assert long_run_warning(_run_seconds("paper", "mujoco") * 150, 2, "150 runs", "run") is None
     assert _run_seconds("smoke", "mujoco") == 1.0
+
+
+def test_the_paired_analysis_is_a_t_test_over_the_seeds_differences():
+    # One object, three seeds; per seed the adversary's network holds 0.6, 0.7, 0.9 against
+    # self-training's 0.5, 0.5, 0.6: differences 0.1, 0.2, 0.3.
+    rates = {("A", "self", "0"): 0.5, ("A", "self", "1"): 0.5, ("A", "self", "2"): 0.6,
+             ("A", "adv", "0"): 0.6, ("A", "adv", "1"): 0.7, ("A", "adv", "2"): 0.9}
+    networks = {key: [True] * round(r * 10) + [False] * (10 - round(r * 10)) for key, r in rates.items()}
+    analysis = analyse_networks(networks, reference="self")
+    entry = analysis["per_object"]["A"]["adv"]
+    differences = [0.1, 0.2, 0.3]
+    half = stats.t.ppf(0.975, 2) * stats.tstd(differences) / math.sqrt(3)
+    assert entry["networks"] == 3 and entry["diff"] == pytest.approx(0.2)
+    assert entry["ci95"] == pytest.approx([0.2 - half, 0.2 + half])
+    assert entry["p"] == pytest.approx(stats.ttest_1samp(differences, 0.0).pvalue)
+    assert analysis["overall"]["adv"]["diff"] == pytest.approx(0.2)
+    # The cell's ICC is the one-way ANOVA estimator over its three networks of 10 episodes.
+    groups = [networks[("A", "adv", s)] for s in "012"]
+    f = stats.f_oneway(*[np.asarray(g, dtype=float) for g in groups]).statistic
+    cell = analysis["cells"]["A"]["adv"]
+    assert cell["icc"] == pytest.approx((f - 1) / (f + 9)) and cell["design_effect"] == pytest.approx(
+        1 + 9 * max(cell["icc"], 0.0))
+    # A network that always holds beside one that never does: all the variance is between networks.
+    assert intraclass_correlation([[True] * 5, [False] * 5])["icc"] == 1.0
+    # One seed only: nothing to test.
+    single = analyse_networks({k: v for k, v in networks.items() if k[2] == "0"}, reference="self")
+    assert single["overall"]["adv"]["conclusion"] == "not testable"
+
+
+def test_a_cell_without_training_signal_is_shown_so_and_left_out_of_the_tests():
+    rates = {"self-trained": 0.2, "learned": 0.5, "random": 0.5}
+    results = _networks_study({"mujoco": rates})
+    for run in results["conditions"]["random"]["A"]["mujoco"]["runs"].values():
+        run["training"]["snatches"] = 0
+    analysis = analyse_study(results)["per_backend"]["mujoco"]
+    assert analysis["per_object"]["A"]["random"]["conclusion"] == "no training signal"
+    assert analysis["overall"]["random"]["objects"] == ["B"]
+    assert analysis["overall"]["learned"]["objects"] == ["A", "B"]
+    assert analysis["excluded"] == {"A/random": "its adversary never snatched in training"}
+
+
+def test_the_paired_intervals_cover_the_truth_and_the_episode_level_ones_do_not():
+    # Simulated studies with a known clustered effect and a known null (benchmarks.study.coverage).
+    figures = coverage(SimulatedDesign(), studies=300, seed=0)
+    assert 0.92 <= figures["effect"]["paired"]["coverage"] <= 0.98
+    assert 0.92 <= figures["null"]["paired"]["coverage"] <= 0.98
+    assert figures["null"]["paired"]["called_different"] <= 0.08
+    assert figures["effect"]["episode_level"]["coverage"] < 0.85
+    assert figures["null"]["episode_level"]["called_different"] > 0.15
+
+
+def test_every_row_runs_on_every_seed_each_from_its_own_pretrained_network():
+    preset = study_preset("paper")
+    sessions = {"t-shape": [106, 107, 108, 109, 110]}
+    tasks = study_tasks(("mujoco",), preset, 3, sessions)
+    seeds = {c: sorted(t.seed for t in tasks if t.condition == c) for c in CONDITIONS}
+    assert all(found == list(range(3, 3 + preset.seeds)) for found in seeds.values())
+    assert {t.start for t in tasks} == {("mujoco", s) for s in range(3, 3 + preset.seeds)}

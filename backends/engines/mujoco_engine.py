@@ -31,8 +31,10 @@ from backends.planning.planner import planner_for
 from backends.world.robot import Collision
 from backends.world.scene import BACKGROUND_RGB, FINGER_RGBA, GRAVITY, ROBOT_RGBA, Scene
 from backends.world.transforms import matrix_to_quat
+from objects.support.numerics import pin_environment
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+pin_environment()  # llvmpipe reads its code path when the process's first GL context starts
 
 import mujoco  # noqa: E402 - MUJOCO_GL must be set before the import
 

@@ -14,13 +14,12 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from torch import optim
 
 from adversaries.base import Adversary
 from benchmarks.learning.episodes import Game, Round, RoundHooks, draw_world_state, play_round
 from grasp_net.model import GRASP_CONFIG, GraspNet
 from grasp_net.policy import SESSION_TOP_K, EpsilonSchedule, GraspPolicy
-from grasp_net.train import TrainingRecord, grasp_record, update
+from grasp_net.train import RMSProp, TrainingRecord, grasp_record, update
 from objects.support.seeds import derived_seed, stream
 
 
@@ -114,7 +113,7 @@ class Algorithm1:
 
     game: Game
     model: GraspNet
-    optimizer: optim.Optimizer
+    optimizer: RMSProp
     opponent: Adversary
     streams: Streams
     batch_sizes: Sequence[int]

@@ -33,8 +33,9 @@ from benchmarks.plumbing.presets import PretrainSettings
 from benchmarks.plumbing.records import EpisodeLog, locked
 from benchmarks.plumbing.stats import rate
 from benchmarks.plumbing.tasks import TaskRunner
-from grasp_net.checkpoint import CheckpointError, CheckpointInfo, load_checkpoint, save_checkpoint
+from grasp_net.checkpoint import CheckpointError, CheckpointInfo, load_checkpoint, save_checkpoint, weights_digest
 from grasp_net.model import ARCHITECTURE, GRASP_CONFIG, GraspNet, build_grasp_net
+from grasp_net.numerics import numerics_record
 from grasp_net.patches import DILATE_PX, N_PATCHES, NET_INPUT_PX, PATCH_SIZE_PX
 from grasp_net.policy import EpsilonSchedule, GraspPolicy
 from grasp_net.train import LEARNING_RATE, TrainingRecord, grasp_record, grasp_target, make_optimizer, update
@@ -43,13 +44,15 @@ from objects.pretraining import build_pretrain_objects
 from objects.support.digest import source_digest
 from objects.support.executors import LOCAL, ExecutorChoice
 from objects.support.files import cache_dir, write_json
+from objects.support.numerics import numerics_pinned
 from objects.support.seeds import derived_seed, stream
 
-PRETRAIN_VERSION = 4
+PRETRAIN_VERSION = 5
 """Part of the pretraining cache key: bump it when the pretraining procedure changes meaning.
 (2: each episode draws from its own stream, so that episodes can run in parallel; 3: the code
 moved out of benchmarks/learning.py, the procedure is unchanged; 4: the updates run on one
-thread, so that the network no longer depends on the worker count.)"""
+thread, so that the network no longer depends on the worker count; 5: one numerical path on every
+AVX2 CPU, grasp_net.numerics, and the initial weights drawn from numpy's PCG64.)"""
 
 EPISODE_SOURCES = (
     "backends", "objects", "grasp_net", "benchmarks/learning/episodes.py", "benchmarks/learning/pretrain.py",
@@ -75,6 +78,7 @@ def pretrain_key(settings: PretrainSettings, backend: str, robot: str) -> str:
         "pose_range_m": PRETRAIN_POSE_RANGE_M,
         "engine_settings": engine_settings(backend),
         "code": source_digest(EPISODE_SOURCES)[:16],
+        "numerics_pinned": numerics_pinned(),
     }
     return hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -189,6 +193,8 @@ def _pretrain(
     info = CheckpointInfo("pretrain-objects", "pretrained", backend, settings.seed, settings.episodes)
     save_checkpoint(weights, model, info)
     return {
+        "weights_sha256": weights_digest(weights),
+        "numerics": numerics_record(),
         "backend": backend,
         "robot": robot,
         "settings": asdict(settings),

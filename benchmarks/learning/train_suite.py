@@ -30,7 +30,7 @@ import math
 import shutil
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
@@ -48,7 +48,7 @@ from benchmarks.plumbing.outcome_store import OUTCOMES_FOLDER, OutcomeStore
 from benchmarks.plumbing.presets import TrainSettings, train_settings
 from benchmarks.plumbing.records import EpisodeLog, locked, read_episodes
 from benchmarks.plumbing.stats import mean_rate, rate
-from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint
+from grasp_net.checkpoint import CheckpointInfo, load_checkpoint, save_checkpoint, weights_digest
 from grasp_net.model import GRASP_CONFIG
 from grasp_net.train import make_optimizer
 from objects.catalog import PushMagnitudes, get_spec
@@ -56,6 +56,7 @@ from objects.model import load_study_object
 from objects.support.errors import HagbenchError
 from objects.support.executors import LOCAL, ExecutorChoice, worker_name
 from objects.support.files import write_json
+from objects.support.seeds import derived_seed, stream
 
 SELECTION_CRITERION = (
     "earliest checkpoint of batches 1..B with the highest expected count of validation grasps still held "
@@ -72,9 +73,12 @@ class TrainSuiteError(HagbenchError, ValueError):
     """A training option that cannot be used: the message says what was wrong and what is allowed."""
 
 
-def condition_key(backend: str, object_name: str, adversary: str, seed: int, random_pose: bool) -> str:
-    """The condition's name in results.json, e.g. "mujoco/bottle/learned/seed0"."""
-    return f"{backend}/{object_name}/{adversary}/seed{seed}" + ("/random-pose" if random_pose else "")
+def condition_key(backend: str, object_name: str, adversary: str, seed: int, random_pose: bool,
+                  replicate: int = 0) -> str:
+    """The condition's name in results.json, e.g. "mujoco/bottle/learned/seed0" (with
+    "/replicate-k" for an A/A replicate, TrainRequest.replicate)."""
+    return (f"{backend}/{object_name}/{adversary}/seed{seed}" + ("/random-pose" if random_pose else "")
+            + (f"/replicate-{replicate}" if replicate else ""))
 
 
 def _check_inputs(backend: str, object_name: str, robot: str, alpha: float | None, seed: int) -> None:
@@ -114,6 +118,10 @@ class TrainRequest:
         store_outcomes: Keep the validation and test episodes' outcomes in out/outcomes/ (or in
             the folder given) and reuse those already there (benchmarks.plumbing.outcome_store: the
             results are the same); False keeps none.
+        replicate: 0, the study's fine-tuning; k > 0 draws the policy's exploration and the
+            updates' shuffles and dropout from streams of their own, keeping the seed's world
+            states, adversary stream, pretrained start and test episodes: two networks of one
+            seed that differ by chance alone (an A/A pair; benchmarks.study.pilot).
     """
 
     backend: str
@@ -133,6 +141,7 @@ class TrainRequest:
     logs_dir: str | Path | None = None
     push_magnitudes: PushMagnitudes | None = None
     store_outcomes: bool | Path = True
+    replicate: int = 0
 
     def settings(self) -> TrainSettings:
         """The preset's counts with this request's own in their place."""
@@ -188,7 +197,7 @@ def run_train_suite(
     alpha = obj.alpha if request.alpha is None else float(request.alpha)
     scene = make_scene(robot, obj)
     opponent = make_adversary(adversary, scene.camera, grasp_height(scene.robot), seed, request.logs_dir)
-    key = condition_key(backend, object_name, adversary, seed, random_pose)
+    key = condition_key(backend, object_name, adversary, seed, random_pose, request.replicate)
     run_dir = Path(out) / key.replace("/", "-").replace(":", "-")
     say = echo or (lambda line: None)
     try:
@@ -213,7 +222,7 @@ def run_train_suite(
         with EpisodeLog(run_dir, worker_name()) as log:
             tick = time.perf_counter()
             curve, checkpoints = train(game, opponent, pretrained.path, settings, seed, random_pose, run_dir, log,
-                                       say)
+                                       say, request.replicate)
             wall["train"], tick = time.perf_counter() - tick, time.perf_counter()
             validation = select(game, checkpoints, settings, seed, random_pose, log, say)
             wall["validation"], tick = time.perf_counter() - tick, time.perf_counter()
@@ -235,6 +244,7 @@ def run_train_suite(
         "object": object_name,
         "adversary": adversary,
         "seed": seed,
+        "replicate": request.replicate,
         "alpha": alpha,
         "robot": robot,
         "random_pose": random_pose,
@@ -257,6 +267,7 @@ def run_train_suite(
         "test": test_summary(test),
         "final_batch": final,
         "final_test": test_summary(final_test),
+        "weights_sha256": {"chosen": weights_digest(checkpoints[chosen]), "final": weights_digest(checkpoints[final])},
         "run_dir": str(run_dir.relative_to(out)),
         "wall_s": {name: round(seconds, 2) for name, seconds in wall.items()},
     }
@@ -316,6 +327,7 @@ def run_pretrained_test(request: TrainRequest, *, pretrained: Pretrained | None 
         "training_curve": [], "training": {"episodes": 0, "pushes": 0, "snatches": 0, "snatch_rate": None,
                                            "distinct_grasps": 0, "explored": 0},
         "chosen_batch": 0, "final_batch": 0, "test": test_summary(test), "final_test": test_summary(test),
+        "weights_sha256": {"chosen": weights_digest(pretrained.path), "final": weights_digest(pretrained.path)},
         "run_dir": str(run_dir.relative_to(out)),
         "wall_s": {"test": round(time.perf_counter() - started, 2), "total": round(time.perf_counter() - started, 2)},
     }
@@ -395,14 +407,20 @@ def train(
     run_dir: Path,
     log: EpisodeLog,
     say: Callable[[str], None],
+    replicate: int = 0,
 ) -> tuple[list[dict], list[Path]]:
     """3. Algorithm 1 from the pretrained network; returns the per-batch curve and the checkpoints
     of batches 0..B."""
     model = load_checkpoint(pretrained, GRASP_CONFIG).model
     backend = game.backend_name
-    loop = Algorithm1(game, model, make_optimizer(model, settings.learning_rate), opponent,
-                      Streams.named(seed, game.scope, "train"), (settings.episodes_per_batch,) * settings.batches,
-                      settings.update_epochs, batch_update_seed(seed), random_pose)
+    streams = Streams.named(seed, game.scope, "train")
+    update_seed = batch_update_seed(seed)
+    if replicate:
+        streams = replace(streams, policy=stream(seed, game.scope, "train-policy", replicate))
+        update_seed = batch_update_seed(derived_seed(seed, f"replicate-{replicate}"))
+    loop = Algorithm1(game, model, make_optimizer(model, settings.learning_rate), opponent, streams,
+                      (settings.episodes_per_batch,) * settings.batches, settings.update_epochs, update_seed,
+                      random_pose)
     folder = run_dir / "checkpoints"
 
     def save(batch: int, episodes_seen: int) -> Path:

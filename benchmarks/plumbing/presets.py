@@ -202,7 +202,7 @@ class StudyPreset:
         episodes_per_batch: M of Algorithm 1.
         validation_episodes: Validation episodes per checkpoint (early stopping).
         test_episodes: Test episodes of the chosen checkpoint.
-        seeds: Seeds of the non-replay conditions (replays run with the first seed only).
+        seeds: Seeds of every row, each from its own pretrained network.
         multi_train_episodes: Training episodes of the multi-object experiment.
         multi_test_episodes: Test episodes of the multi-object experiment.
         multi_update_every: Episodes between network updates in the multi-object experiment.
@@ -238,14 +238,17 @@ STUDY_PRESETS: dict[str, StudyPreset] = {
     "smoke": StudyPreset("smoke", 1, 2, 2, 2, 1, 4, 4, 2,
                          "the full table shape with tiny episode counts: about a minute per engine (MuJoCo)",
                          calibration_lifts=2),
-    # B=3, M=5, 20 validation and 20 test episodes, one seed, from the 600-episode pretraining.
-    "standard": StudyPreset("standard", 3, 5, 20, 20, 1, 40, 40, 10,
-                            "a reduced protocol (B=3, M=5, 20 validation and 20 test episodes, one seed)"),
-    # The protocol: B=5, M=9, 50 test episodes, 20 validation episodes per checkpoint, 5 seeds for
-    # the non-replay rows (the pretrained row too), every lifted validation and test grasp pushed in
-    # all six directions.
-    "paper": StudyPreset("paper", 5, 9, 20, 50, 5, 200, 200, 20,
-                         "the study's protocol (B=5, M=9, 20 validation and 50 test episodes, 5 seeds)"),
+    # B=3, M=5, 20 validation and 20 test episodes, three seeds (each its own 600-episode
+    # pretraining): the fewest with which the paired analysis over seeds has any spread to test.
+    "standard": StudyPreset("standard", 3, 5, 20, 20, 3, 40, 40, 10,
+                            "a reduced protocol (B=3, M=5, 20 validation and 20 test episodes, three seeds)"),
+    # The protocol: B=5, M=9, 50 test episodes, 20 validation episodes per checkpoint, 10 seeds
+    # for every row (each seed its own pretraining), every lifted validation and test grasp pushed
+    # in all six directions. 10 seeds is the plan issue 30 states in advance (an exact sign-flip
+    # test over seeds needs 10 to pass Holm over nine comparisons), until a pilot of self-trained
+    # seeds sizes the design (docs/study-design.md#sizing-the-paper-preset).
+    "paper": StudyPreset("paper", 5, 9, 20, 50, 10, 200, 200, 20,
+                         "the study's protocol (B=5, M=9, 20 validation and 50 test episodes, 10 seeds)"),
 }
 
 

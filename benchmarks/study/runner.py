@@ -60,6 +60,7 @@ from benchmarks.study.figures import write_study_figures
 from benchmarks.study.grasp_choices import grasp_choices, grasp_choices_markdown
 from benchmarks.study.options import PINNED_FILE, StudyError, check_study_options
 from benchmarks.study.statistics import analyse_study, statistics_markdown
+from grasp_net.numerics import numerics_record
 from objects.catalog import OBJECT_NAMES, PushMagnitudes, get_spec
 from objects.support.executors import LOCAL, ExecutorChoice
 from objects.support.files import cache_dir, write_atomic, write_json
@@ -79,9 +80,6 @@ CONDITIONS: tuple[str, ...] = SEEDED_CONDITIONS + tuple(f"user-{k}" for k in ran
 HUMAN_DERIVED = ("human-model", *(f"user-{k}" for k in range(1, USERS + 1)))
 """The rows whose adversary comes from the public sessions, compared with them for their snatch rates."""
 
-REFERENCE = "self-trained"
-"""The condition every adversarial condition is compared against."""
-
 
 @dataclass(frozen=True)
 class Task:
@@ -94,10 +92,16 @@ class Task:
     seed: int
     session: int | None
     magnitudes: PushMagnitudes | None = None
+    replicate: int = 0
 
     @property
     def key(self) -> str:
-        return condition_key(self.backend, self.object_name, self.adversary, self.seed, False)
+        return condition_key(self.backend, self.object_name, self.adversary, self.seed, False, self.replicate)
+
+    @property
+    def start(self) -> tuple[str, int]:
+        """The pretrained network the run starts from: its engine's, of its seed."""
+        return self.backend, self.seed
 
 
 def object_sessions(human_logs: Path | None, objects: tuple[str, ...] = OBJECT_NAMES) -> dict[str, list[int]]:
@@ -125,14 +129,17 @@ def study_tasks(backends: tuple[str, ...], preset: StudyPreset, seed: int, sessi
         for name in sessions:
             forces = (magnitudes or {}).get((name, backend))
             for condition in CONDITIONS:
-                if condition.startswith("user-"):
-                    session = sessions[name][int(condition.split("-")[1]) - 1]
-                    tasks.append(Task(backend, name, condition, f"replay:{session}", seed, session, forces))
-                    continue
-                adversary = adversary_of.get(condition, f"human-model:{name}")
-                tasks.extend(Task(backend, name, condition, adversary, seed + k, None, forces)
-                             for k in range(preset.seeds))
+                session = sessions[name][int(condition.split("-")[1]) - 1] if condition.startswith("user-") else None
+                adversary = (f"replay:{session}" if session is not None
+                             else adversary_of.get(condition, f"human-model:{name}"))
+                tasks.extend(Task(backend, name, condition, adversary, s, session, forces)
+                             for s in study_seeds(seed, preset))
     return tasks
+
+
+def study_seeds(seed: int, preset: StudyPreset) -> range:
+    """The seeds of every row: seed .. seed + preset.seeds - 1; each pretrains its own network."""
+    return range(seed, seed + preset.seeds)
 
 
 def _train_request(task: Task, preset: StudyPreset, out: Path, human_logs: Path | None) -> TrainRequest:
@@ -140,7 +147,7 @@ def _train_request(task: Task, preset: StudyPreset, out: Path, human_logs: Path 
     return TrainRequest(task.backend, task.object_name, task.adversary, seed=task.seed, preset=preset.train_preset,
                         out=out, batches=preset.batches, episodes_per_batch=preset.episodes_per_batch,
                         validation_episodes=preset.validation_episodes, test_episodes=preset.test_episodes,
-                        logs_dir=human_logs, push_magnitudes=task.magnitudes)
+                        logs_dir=human_logs, push_magnitudes=task.magnitudes, replicate=task.replicate)
 
 
 def _test_outcomes(episodes: list[dict], checkpoint: int) -> dict[str, list]:
@@ -238,18 +245,18 @@ def _run_pending(pending: list[Task], settings: StudyPreset, runs_dir: Path, hum
     runner = TaskRunner(executor, workers, inline=True, resume_folder=runs_dir.parent,
                         kept=lambda: f"the finished runs are in {runs_dir}")
     if executor.is_dask:
-        starts = {b: Shipped.of(p.path.parent) for b, p in pretrained.items()}
+        starts = {key: Shipped.of(p.path.parent) for key, p in pretrained.items()}
         logs = Shipped.of(resolve_logs_dir(None if human_logs is None else str(human_logs)))
         store = hashlib.sha256(str(runs_dir.resolve()).encode()).hexdigest()[:16]
-        calls = [Call(task, _run_shipped, (task, settings, starts[task.backend], pretrained[task.backend].path.name,
-                                           pretrained[task.backend].summary, logs, store)) for task in pending]
+        calls = [Call(task, _run_shipped, (task, settings, starts[task.start], pretrained[task.start].path.name,
+                                           pretrained[task.start].summary, logs, store)) for task in pending]
 
         def landed(call: Call, shipped: tuple[str, dict, dict[str, bytes]]) -> None:
             key, entry, files = shipped
-            done[key] = _land_run(runs_dir, entry, files, pretrained[call.key.backend])
+            done[key] = _land_run(runs_dir, entry, files, pretrained[call.key.start])
             progressed(key)
     else:
-        calls = [Call(task, _run_task, (task, settings, runs_dir, human_logs, pretrained[task.backend]))
+        calls = [Call(task, _run_task, (task, settings, runs_dir, human_logs, pretrained[task.start]))
                  for task in pending]
 
         def landed(call: Call, outcome: tuple[str, dict]) -> None:
@@ -261,10 +268,12 @@ def _run_pending(pending: list[Task], settings: StudyPreset, runs_dir: Path, hum
         runner.run(run_call, calls, on_result=landed, on_failure=lambda call, exc: fail(call.key, exc))
 
 
-def _pin_pretrained(out: Path, backends: tuple[str, ...], pretrain, pretrain_dir: Path | None, resume: bool,
-                    echo: Callable[[str], None] | None, workers: int,
-                    executor: ExecutorChoice = LOCAL) -> dict[str, Pretrained]:
-    """The pretrained network of each engine: the recorded one when resuming, else the cache's."""
+def _pin_pretrained(out: Path, backends: tuple[str, ...], seeds: range, pretrain, pretrain_dir: Path | None,
+                    resume: bool, echo: Callable[[str], None] | None, workers: int,
+                    executor: ExecutorChoice = LOCAL) -> dict[tuple[str, int], Pretrained]:
+    """The pretrained network of each engine and seed (each seed pretrains its own, from its own
+    seed: the pretraining draw is part of the replicate): the recorded one when resuming, else
+    the cache's."""
     path = out / PINNED_FILE
     recorded = {}
     if resume and path.exists():
@@ -274,13 +283,20 @@ def _pin_pretrained(out: Path, backends: tuple[str, ...], pretrain, pretrain_dir
             recorded = {}
     pinned = {}
     for backend in backends:
-        weights = Path(recorded.get(backend, {}).get("checkpoint", "/nonexistent"))
-        summary = weights.parent / "pretrain.json"
-        if weights.exists() and summary.exists():
-            pinned[backend] = Pretrained(weights, json.loads(summary.read_text()), from_cache=True)
-        else:
-            pinned[backend] = ensure_pretrained(backend, "baxter", pretrain, pretrain_dir, echo, workers, executor)
-    recorded.update({b: {"checkpoint": str(p.path)} for b, p in pinned.items()})
+        for seed in seeds:
+            entry = recorded.get(backend, {}).get(str(seed), {})
+            weights = Path(entry.get("checkpoint", "/nonexistent")) if isinstance(entry, dict) else Path("/nonexistent")
+            summary = weights.parent / "pretrain.json"
+            if weights.exists() and summary.exists():
+                pinned[(backend, seed)] = Pretrained(weights, json.loads(summary.read_text()), from_cache=True)
+            else:
+                pinned[(backend, seed)] = ensure_pretrained(backend, "baxter", replace(pretrain, seed=seed),
+                                                            pretrain_dir, echo, workers, executor)
+    for (backend, seed), start in pinned.items():
+        recorded.setdefault(backend, {})
+        if not isinstance(recorded[backend], dict) or "checkpoint" in recorded[backend]:
+            recorded[backend] = {}  # a folder from before each seed pretrained its own network
+        recorded[backend][str(seed)] = {"checkpoint": str(start.path)}
     write_json(path, recorded)
     return pinned
 
@@ -300,7 +316,7 @@ def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretra
     wanted = asdict(preset.train_settings())
     done = {}
     for key, entry in entries.items():
-        start = pinned.get(entry.get("backend"))
+        start = pinned.get((entry.get("backend"), entry.get("seed")))
         if (entry.get("settings") == wanted and start is not None and key in forces
                 and entry.get("pretrained", {}).get("checkpoint") == str(start.path)
                 and forces[key] is not None and entry.get("push_magnitudes") == forces[key].to_json()
@@ -412,7 +428,7 @@ def run_study(
     tasks = study_tasks(backends, settings, seed, sessions, forces)
     say(f"pretraining (or reading the cached or recorded network) for {', '.join(backends)}")
     tick = time.perf_counter()
-    pretrained = _pin_pretrained(out, backends, settings.train_settings().pretrain,
+    pretrained = _pin_pretrained(out, backends, study_seeds(seed, settings), settings.train_settings().pretrain,
                                  pretrain_dir, resume, echo, workers, executor)
     pretrain_s = round(time.perf_counter() - tick, 2)
     done = _recorded_runs(runs_dir, settings, pretrained, tasks) if resume else {}
@@ -437,9 +453,13 @@ def run_study(
     results["calibration"] = calibration
     results["snatch_rates"] = snatch_rates(results, read_human_logs(resolve_logs_dir(
         None if human_logs is None else str(human_logs))))
-    results["pretrained"] = {b: {"checkpoint": str(p.path), "from_cache": p.from_cache,
-                                 "pretrain_wall_s": p.summary.get("wall_s")}
-                             for b, p in pretrained.items()}
+    results["pretrained"] = {b: {str(s): {"checkpoint": str(p.path), "from_cache": p.from_cache,
+                                          "pretrain_wall_s": p.summary.get("wall_s"),
+                                          "weights_sha256": p.summary.get("weights_sha256"),
+                                          "greedy_success_after": p.summary.get("greedy_success_after")}
+                                 for (backend, s), p in pretrained.items() if backend == b}
+                             for b in backends}
+    results["numerics"] = numerics_record()
     results["pretrain_check_s"] = pretrain_s
     results["statistics"] = analyse_study(results, HUMAN_DERIVED)
     results["grasp_choices"] = grasp_choices(results)
@@ -477,7 +497,7 @@ def build_study_results(tasks: list[Task], done: dict[str, dict], preset: StudyP
         "backends": list(backends),
         "objects": list(sessions),
         "seed": seed,
-        "seeds": {c: (1 if c.startswith("user-") else preset.seeds) for c in CONDITIONS},
+        "seeds": {c: preset.seeds for c in CONDITIONS},
         "rows": {**{c: c for c in SEEDED_CONDITIONS},
                  **{f"user-{k}": {o: f"replay:{sessions[o][k - 1]}" for o in sessions}
                     for k in range(1, USERS + 1)}},
@@ -645,6 +665,22 @@ def _difference_table(results: dict, first: str, second: str) -> list[str]:
     return lines
 
 
+def _pipeline_check_lines(results: dict) -> list[str]:
+    """The header's warning when the table cannot be read as a result: a smoke preset, or cells
+    whose training had no signal (statistics.no_signal_cells)."""
+    excluded = sorted({key for result in results.get("statistics", {}).get("per_backend", {}).values()
+                       for key in result.get("excluded", {})})
+    if results["preset"] != "smoke" and not excluded:
+        return []
+    why = (["the smoke preset's episode counts are far too small for any figure to mean anything"]
+           if results["preset"] == "smoke" else [])
+    if excluded:
+        why.append(f"{len(excluded)} cell(s) had no training signal (the network never lifted the object in "
+                   f"training, or the adversary never snatched): {', '.join(excluded)}; they read as "
+                   "self-training by construction, and the tests leave them out")
+    return [f"**A pipeline check, not a study:** {'; and '.join(why)}.", ""]
+
+
 def study_markdown(results: dict) -> str:
     """results.md: one table per engine, the engines' difference, seed spread, statistics, figures."""
     s = results["settings"]
@@ -657,12 +693,15 @@ def study_markdown(results: dict) -> str:
              f"lifted grasp pushed in all six directions), then {n_test} test episodes. Each cell: success before "
              "the push / after the episode's one uniformly random push (the study's measure) / after_expected, "
              "the mean over all six pushes of each lifted grasp, each from its saved post-lift state. The "
-             f"pretrained row tests the starting network with no fine-tuning. Non-replay rows pool {s['seeds']} "
-             f"seed(s) ({s['seeds'] * n_test} test episodes); the User rows replay the session named in the row "
-             f"(one per object, in object order) with one seed. {SAME_AS_SELF_TRAINED}k: k seeds' training never "
-             "snatched, so with the shared random streams those runs are the self-trained ones by construction. "
-             "Pretrained start: " + ", ".join(f"{b} `{p['checkpoint']}`"
-                                             for b, p in results.get("pretrained", {}).items()) + ".", ""]
+             f"pretrained row tests the starting network with no fine-tuning. Every row pools {s['seeds']} "
+             f"seed(s) ({s['seeds'] * n_test} test episodes), each seed from its own pretrained network; the User "
+             "rows replay the session named in the row (one per object, in object order). "
+             f"{SAME_AS_SELF_TRAINED}k: k seeds' training never snatched, so with the shared random streams those "
+             "runs are the self-trained ones by construction. Pretrained starts (seed: weights sha256): "
+             + "; ".join(f"{b} " + ", ".join(f"{seed}: {(p.get('weights_sha256') or '?')[:12]}"
+                                             for seed, p in by_seed.items())
+                         for b, by_seed in results.get("pretrained", {}).items()) + ".", ""]
+    lines += _pipeline_check_lines(results)
     if results.get("calibration"):
         lines += ["## Push calibration", "", *calibration_markdown(results["calibration"]), ""]
     if not results.get("complete", True):

@@ -1,25 +1,46 @@
 """Does adversarial training beat self-training? The study's statistics, per engine.
 
-The outcome is binary per test episode: did the robot still hold the object after the push. So
-the model is a binomial GLM (logit link) of that outcome on object and condition, fitted to the
-per-(object, condition) counts, which has the same likelihood as a per-episode logistic
-regression. It was preferred to an OLS ANOVA on rates because the rates sit near 0 and 1 (where
-their variance shrinks and a linear model predicts impossible values) and the cells differ in
-size (three seeds for the non-replay rows, one for the replays); the GLM weights each cell by its
-episodes. Type II likelihood-ratio tests: each main effect is tested by dropping it from the
-additive model, the interaction by comparing the additive model with the saturated one (its
-deviance).
+The unit is the trained network, not the episode. Episodes of one network share its weights,
+so they are not independent trials: how often a network holds varies from one seed (one
+pretraining draw and fine-tuning) to the next far more than its episodes' binomial noise
+(intraclass correlations of 0.01 to 0.74 by object in a standard MuJoCo study). And the
+conditions are paired: every condition of a seed starts from that seed's pretrained network and
+shares its random streams.
 
-Post-hoc, each adversarial condition against self-trained:
-- overall: the condition's odds ratio in the additive model (adjusted for object), Wald 95% CI
-  and p-value, plus the pooled difference in success rate with a Newcombe 95% CI;
-- per object: Fisher's exact test, the difference in success rate (Newcombe CI) and the sample
-  odds ratio.
-p-values are Holm-corrected within each family (the overall comparisons; the per-object ones).
+The method, a paired seed-level analysis:
+- per network (object, condition, seed), its test episodes' held rate after the push;
+- per seed, the difference between a condition's network and the reference's network of the
+  same seed and object; per object, the mean of those differences over seeds;
+- pooled over objects, per seed the mean of its per-object differences, then the mean over seeds;
+- a one-sample t test of the seeds' differences against 0 (scipy.stats.ttest_1samp) gives the
+  p-value and the t 95% interval; Holm's correction runs within each family (the pooled
+  comparisons; the per-object ones).
 
-The human-derived rows (the human-model adversary and the User replays) are also compared with the
-simulated adversary (the learned one) directly, by the same analysis restricted to those rows with
-the learned row as the reference: a family of its own, Holm-corrected on its own.
+Why this one: it needs no model of how episodes correlate within a network, and it uses the
+pairing (the seeds' differences vary little even where their rates vary much). A GEE clustered
+by network has sandwich errors biased low with 5 to 10 clusters, and statsmodels' mixed logistic
+models are Bayesian approximations; the t interval of a mean over seeds is exact for normal
+differences and close for the means of 20 to 50 episodes. benchmarks.study.coverage checks its
+coverage on simulated studies with a known clustered effect and a known null.
+
+Per cell (object, condition): the networks, the episodes per network, the intraclass correlation
+(one-way ANOVA estimator, ICC(1), from scipy.stats.f_oneway's F over the cell's networks) and the
+design effect 1 + (m - 1) ICC: how many episodes count as one independent trial. Per object, how
+much of the networks' variance lies between seeds (each seed its own pretraining draw), from a
+two-way ANOVA of the per-network rates on condition and seed (statsmodels).
+
+A cell whose training had no signal (the condition's networks never lifted the object in
+training, or its adversary never snatched) is shown as "no training signal" and left out of the
+tests.
+
+The earlier, episode-level analysis is kept once beside it (`episode_level`): a binomial GLM
+(logit) of held on object and condition over the pooled counts, Type II likelihood-ratio tests,
+Wald odds ratios, Newcombe differences and per-object Fisher tests, Holm within each family. It
+counts every episode as an independent trial, so its intervals are too narrow.
+
+The human-derived rows (the human-model adversary and the User replays) are also compared with
+the simulated adversary (the learned one) directly, the learned row as the reference: a family of
+its own.
 """
 
 from __future__ import annotations
@@ -34,8 +55,8 @@ import patsy
 import statsmodels.api as sm
 from scipy import stats as scipy_stats
 from statsmodels.stats.multitest import multipletests
-from statsmodels.stats.power import NormalIndPower
-from statsmodels.stats.proportion import confint_proportions_2indep
+from statsmodels.stats.power import NormalIndPower, TTestPower
+from statsmodels.stats.proportion import confint_proportions_2indep, test_proportions_2indep
 
 from benchmarks.learning.train_suite import PRETRAINED
 
@@ -52,6 +73,9 @@ infinity because of separation; its Wald interval and p-value mean nothing then.
 UNBOUNDED_LOG_ODDS = 50.0
 """A Wald interval reaching past this log odds ratio (e^50) is unbounded in practice: too few
 outcomes to estimate the ratio, even when the estimate itself is moderate."""
+
+REFERENCE = "self-trained"
+"""The condition every adversarial condition is compared against."""
 
 SIMULATED = "learned"
 """The simulated adversary, which the human-derived rows are compared with directly."""
@@ -85,6 +109,13 @@ def _p(value: float | None) -> str:
 def _difference(held_a: int, n_a: int, held_b: int, n_b: int) -> dict:
     lo, hi = confint_proportions_2indep(held_a, n_a, held_b, n_b, method="newcomb", compare="diff")
     return {"diff": held_a / n_a - held_b / n_b, "ci95": [float(lo), float(hi)]}
+
+
+def episode_difference(held_a: int, n_a: int, held_b: int, n_b: int) -> dict:
+    """The episode-level pooled difference of two rates: Newcombe's 95% interval, and the two-sided
+    p of a z test of two proportions (statsmodels), every episode counted as independent."""
+    _, p = test_proportions_2indep(held_a, n_a, held_b, n_b, method="score", compare="diff")
+    return {**_difference(held_a, n_a, held_b, n_b), "p": float(p)}
 
 
 def _conclusion(p_holm: float | None, diff: float) -> str:
@@ -230,43 +261,277 @@ def _holm(entries: list[dict]) -> None:
         entry["conclusion"] = _conclusion(entry["p_holm"], entry["diff"])
 
 
-def study_counts(results: dict, backend: str) -> Counts:
-    """One engine's (object, condition) -> (held after the push, episodes), pooled over seeds."""
+def study_counts(results: dict, backend: str, excluded: frozenset = frozenset()) -> Counts:
+    """One engine's (object, condition) -> (held after the push, episodes), pooled over seeds;
+    the `excluded` (object, condition) cells left out."""
     counts = {}
     for condition, by_object in results["conditions"].items():
         for name, by_backend in by_object.items():
             cell = by_backend.get(backend)
-            if cell and cell["after"]["n"]:
+            if cell and cell["after"]["n"] and (name, condition) not in excluded:
                 held = round(cell["after"]["rate"] * cell["after"]["n"])
                 counts[(name, condition)] = (held, cell["after"]["n"])
     return counts
 
 
+# -- the network as the unit ------------------------------------------------------------------
+
+Networks = dict[tuple[str, str, str], list[bool]]
+"""(object, condition, seed) -> that network's test episodes, held after the push or not."""
+
+NO_SIGNAL = "no training signal"
+"""The verdict of a cell whose training could not teach anything: no lift, or no snatch."""
+
+NOT_TESTABLE = "not testable"
+"""The verdict of a comparison with fewer than two paired networks (or no spread between them)."""
+
+
+def study_networks(results: dict, backend: str) -> Networks:
+    """One engine's networks and their test outcomes (after the push), from results.json's runs."""
+    networks = {}
+    for condition, by_object in results["conditions"].items():
+        for name, by_backend in by_object.items():
+            for seed, run in (by_backend.get(backend) or {}).get("runs", {}).items():
+                if run.get("after"):
+                    networks[(name, condition, str(seed))] = [bool(o) for o in run["after"]]
+    return networks
+
+
+def no_signal_cells(results: dict, backend: str, untrained: tuple[str, ...] = (PRETRAINED,),
+                    unpushed: tuple[str, ...] = ("self-trained",)) -> dict[tuple[str, str], str]:
+    """The cells whose training had no signal, with the reason: no network of the cell lifted the
+    object in training, or (for an adversarial row) its adversary never snatched."""
+    found = {}
+    for condition, by_object in results["conditions"].items():
+        if condition in untrained:
+            continue
+        for name, by_backend in by_object.items():
+            runs = list((by_backend.get(backend) or {}).get("runs", {}).values())
+            if not runs:
+                continue
+            lifted = any(row.get("grasp_success") for run in runs for row in run.get("training_curve", []))
+            if not lifted:
+                found[(name, condition)] = "never lifted the object in training"
+            elif condition not in unpushed and not any(run["training"]["snatches"] for run in runs):
+                found[(name, condition)] = "its adversary never snatched in training"
+    return found
+
+
+def _rate(outcomes: list[bool]) -> float:
+    return sum(outcomes) / len(outcomes)
+
+
+def _mean_rate(rate: dict, objects: list[str], condition: str, seeds: list[str]) -> float | None:
+    return float(np.mean([rate[(o, condition, s)] for o in objects for s in seeds])) if seeds else None
+
+
+def paired_test(differences: list[float]) -> dict:
+    """The mean of per-seed paired differences, its t 95% interval and two-sided p (scipy).
+
+    The differences are rounded to 12 decimals first: they are differences of ratios of episode
+    counts, and float noise would otherwise pass for a spread among equal ones."""
+    differences = [round(d, 12) for d in differences]
+    entry: dict = {"networks": len(differences), "diff": float(np.mean(differences)) if differences else None,
+                   "ci95": None, "p": None}
+    if len(differences) < 2:
+        entry["note"] = "fewer than two paired networks"
+        return entry
+    entry["sd"] = float(np.std(differences, ddof=1))
+    if entry["sd"] == 0.0:
+        entry["ci95"] = [entry["diff"], entry["diff"]]
+        if entry["diff"] == 0.0:
+            entry["p"] = 1.0
+        else:
+            entry["note"] = "every seed differs by the same amount: no spread to test against"
+        return entry
+    test = scipy_stats.ttest_1samp(differences, 0.0)
+    interval = test.confidence_interval(0.95)
+    entry["ci95"] = [float(interval.low), float(interval.high)]
+    entry["p"] = float(test.pvalue)
+    return entry
+
+
+def intraclass_correlation(groups: list[list[bool]]) -> dict:
+    """ICC(1) of binary outcomes grouped by network (one-way ANOVA: F from scipy.stats.f_oneway),
+    and the design effect 1 + (m - 1) max(ICC, 0) at the mean group size m."""
+    sizes = [len(g) for g in groups]
+    m = float(np.mean(sizes)) if sizes else 0.0
+    entry = {"networks": len(groups), "episodes_per_network": m, "icc": None, "design_effect": None}
+    values = [o for g in groups for o in g]
+    if len(groups) < 2 or m < 2 or len(set(values)) < 2:
+        return entry
+    within = [g for g in groups if len(set(g)) > 1]
+    if not within:  # every network always or never holds: all the variance is between networks
+        entry["icc"] = 1.0
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            f = float(scipy_stats.f_oneway(*[np.asarray(g, dtype=float) for g in groups]).statistic)
+        entry["icc"] = (f - 1.0) / (f + m - 1.0) if math.isfinite(f) else None
+    if entry["icc"] is not None:
+        entry["design_effect"] = 1.0 + (m - 1.0) * max(entry["icc"], 0.0)
+    return entry
+
+
+def seed_variance(rates: dict[tuple[str, str], float]) -> dict | None:
+    """How much of one object's per-network rates lies between seeds: a two-way ANOVA of rate on
+    condition and seed (statsmodels OLS, Type II), the seed's variance component
+    max(0, (MS_seed - MS_residual) / conditions) against the residual's."""
+    frame = pd.DataFrame([{"condition": c, "seed": s, "rate": r} for (c, s), r in rates.items()])
+    if frame["seed"].nunique() < 2 or frame["condition"].nunique() < 2 or len(frame) <= (
+            frame["seed"].nunique() + frame["condition"].nunique() - 1):
+        return None
+    fit = sm.OLS.from_formula("rate ~ C(condition) + C(seed)", frame).fit()
+    table = sm.stats.anova_lm(fit, typ=2)
+    ms = table["sum_sq"] / table["df"]
+    conditions = frame["condition"].nunique()
+    between = max(0.0, float(ms["C(seed)"] - ms["Residual"]) / conditions)
+    residual = float(ms["Residual"])
+    total = between + residual
+    return {"between_seeds": between, "within_seed": residual,
+            "share_between_seeds": between / total if total > 0 else None}
+
+
+def analyse_networks(networks: Networks, reference: str = "self-trained",
+                     excluded: dict[tuple[str, str], str] | None = None, details: bool = True) -> dict:
+    """The paired seed-level analysis of one engine's networks (see the module's docstring).
+
+    Args:
+        networks: (object, condition, seed) -> test outcomes.
+        reference: The condition the others are compared against.
+        excluded: (object, condition) -> why the cell has no training signal; those cells are
+            shown with that verdict and left out of every test.
+        details: Also the cells' clustering, the seeds' variance share and the power (False: the
+            comparisons only, as benchmarks.study.coverage's thousands of simulated studies need).
+
+    Returns:
+        method; overall: per condition, the pooled paired difference over seeds (networks, diff,
+        ci95, p, p_holm, conclusion, the objects pooled); per_object: the same per object and
+        condition, with the mean rates; cells: per object and condition, networks, episodes per
+        network, ICC and design effect; seed_variance per object; power: per object, the smallest
+        paired difference a t test over its seeds detects with 80% power.
+    """
+    excluded = excluded or {}
+    objects = list(dict.fromkeys(o for o, _, _ in networks))
+    conditions = list(dict.fromkeys(c for _, c, _ in networks))
+    others = [c for c in conditions if c != reference]
+    rate = {key: _rate(outcomes) for key, outcomes in networks.items() if outcomes}
+    seeds_of = {}
+    for o, c, seed in rate:
+        seeds_of.setdefault((o, c), []).append(seed)
+
+    def usable(name: str, condition: str) -> bool:
+        return (name, condition) not in excluded and (name, reference) not in excluded
+
+    per_object: dict[str, dict] = {}
+    differences: dict[tuple[str, str], dict[str, float]] = {}
+    for name in objects:
+        if (name, reference) not in seeds_of:
+            continue
+        per_object[name] = {}
+        for condition in others:
+            if (name, condition) not in seeds_of:
+                continue
+            paired = [s for s in seeds_of[(name, condition)] if (name, reference, s) in rate]
+            if not usable(name, condition):
+                why = excluded.get((name, condition)) or f"{reference}: {excluded[(name, reference)]}"
+                per_object[name][condition] = {"networks": len(paired), "diff": None, "ci95": None, "p": None,
+                                               "excluded": why}
+                continue
+            differences[(name, condition)] = {s: rate[(name, condition, s)] - rate[(name, reference, s)]
+                                              for s in paired}
+            per_object[name][condition] = {
+                "rate": float(np.mean([rate[(name, condition, s)] for s in paired])) if paired else None,
+                "reference_rate": float(np.mean([rate[(name, reference, s)] for s in paired])) if paired else None,
+                **paired_test(list(differences[(name, condition)].values()))}
+    overall = {}
+    for condition in others:
+        pooled = [o for o in per_object if (o, condition) in differences]
+        seeds = sorted(set.intersection(*[set(differences[(o, condition)]) for o in pooled]) if pooled else set())
+        by_seed = [float(np.mean([differences[(o, condition)][s] for o in pooled])) for s in seeds]
+        overall[condition] = {
+            "objects": pooled,
+            "rate": _mean_rate(rate, pooled, condition, seeds),
+            "reference_rate": _mean_rate(rate, pooled, reference, seeds),
+            **paired_test(by_seed)}
+        if not pooled:
+            overall[condition]["excluded"] = "no object with a training signal"
+    _holm_paired(list(overall.values()))
+    _holm_paired([e for by_condition in per_object.values() for e in by_condition.values()])
+    result = {"method": "paired seed-level analysis: per-seed differences of per-network held rates, one-sample "
+                        "t test over seeds (scipy.stats.ttest_1samp), t 95% interval, Holm within each family",
+              "reference": reference, "overall": overall, "per_object": per_object,
+              "excluded": {f"{o}/{c}": why for (o, c), why in excluded.items()}}
+    if not details:
+        return result
+    cells = {name: {c: intraclass_correlation([networks[(name, c, s)] for s in seeds_of[(name, c)]])
+                    for c in conditions if (name, c) in seeds_of} for name in objects}
+    variance = {name: seed_variance({(c, s): rate[(name, c, s)] for c in conditions
+                                     for s in seeds_of.get((name, c), [])}) for name in objects}
+    power = {}
+    for name, by_condition in per_object.items():
+        spreads = [e["sd"] for e in by_condition.values() if e.get("sd")]
+        n = max((e["networks"] for e in by_condition.values()), default=0)
+        power[name] = {"networks": n, "sd_of_differences": float(np.median(spreads)) if spreads else None,
+                       "detectable_difference": (detectable_paired_difference(float(np.median(spreads)), n)
+                                                 if spreads and n >= 2 else None)}
+    return {**result, "cells": cells, "seed_variance": variance,
+            "power": {"alpha": SIGNIFICANCE, "power": POWER, "per_object": power}}
+
+
+def detectable_paired_difference(sd: float, networks: int, alpha: float = SIGNIFICANCE,
+                                 power: float = POWER) -> float:
+    """The smallest mean paired difference a two-sided one-sample t test over `networks` seeds at
+    `alpha` detects with probability `power`, when the seeds' differences have standard deviation
+    `sd` (statsmodels' TTestPower)."""
+    effect = TTestPower().solve_power(effect_size=None, nobs=networks, alpha=alpha, power=power,
+                                      alternative="two-sided")
+    return float(effect) * sd
+
+
+def _holm_paired(entries: list[dict]) -> None:
+    """Holm-corrected p-values and a verdict for each paired comparison (in place)."""
+    _holm(entries)
+    for entry in entries:
+        if entry.get("excluded"):
+            entry["conclusion"] = NO_SIGNAL
+        elif entry["p"] is None:
+            entry["conclusion"] = NOT_TESTABLE
+
+
+def _with_reference(counts: Counts, reference: str) -> Counts:
+    """The cells of the objects whose reference cell is there (not excluded)."""
+    return {key: value for key, value in counts.items() if (key[0], reference) in counts}
+
+
 def analyse_study(results: dict, human_derived: tuple[str, ...] = ()) -> dict:
-    """analyse_counts per engine, a sentence per engine, and where the engines disagree; with
-    human_derived, also those rows against the simulated adversary (SIMULATED), per engine."""
-    analysis = {"per_backend": {b: analyse_counts(study_counts(results, b)) for b in results["backends"]}}
-    analysis["summary"] = {b: summary_sentences(a, b) for b, a in analysis["per_backend"].items()}
-    against = {}
+    """The paired seed-level analysis per engine (and the episode-level one beside it), a sentence
+    per engine, and where the engines disagree; with human_derived, also those rows against the
+    simulated adversary (SIMULATED), per engine."""
+    analysis: dict = {"per_backend": {}, "episode_level": {"per_backend": {}}}
+    against, against_episodes = {}, {}
     for backend in results["backends"]:
-        counts = {key: value for key, value in study_counts(results, backend).items()
-                  if key[1] in human_derived or key[1] == SIMULATED}
-        conditions = {condition for _, condition in counts}
-        if SIMULATED in conditions and len(conditions) > 1:
-            against[backend] = analyse_counts(counts, reference=SIMULATED)
+        networks = study_networks(results, backend)
+        excluded = no_signal_cells(results, backend)
+        analysis["per_backend"][backend] = analyse_networks(networks, excluded=excluded)
+        counts = study_counts(results, backend, frozenset(excluded))
+        analysis["episode_level"]["per_backend"][backend] = analyse_counts(_with_reference(counts, REFERENCE))
+        mine = {key: value for key, value in networks.items() if key[1] in human_derived or key[1] == SIMULATED}
+        if SIMULATED in {c for _, c, _ in mine} and len({c for _, c, _ in mine}) > 1:
+            against[backend] = analyse_networks(mine, reference=SIMULATED, excluded=excluded)
+            mine_counts = {key: value for key, value in counts.items()
+                           if key[1] in human_derived or key[1] == SIMULATED}
+            against_episodes[backend] = analyse_counts(_with_reference(mine_counts, SIMULATED), reference=SIMULATED)
+    analysis["summary"] = {b: summary_sentences(a, b) for b, a in analysis["per_backend"].items()}
     if against:
         analysis["against_simulated"] = against
+        analysis["episode_level"]["against_simulated"] = against_episodes
     if len(results["backends"]) == 2:
         names = tuple(results["backends"])
         first, second = (analysis["per_backend"][b] for b in names)
         disagreements = _disagreements(first, second, names)
         if all(b in against for b in names):
             disagreements += _disagreements(against[names[0]], against[names[1]], names)
-        for effect in ("condition", "object", "condition:object"):
-            tests = [a["anova"][effect]["p"] < SIGNIFICANCE if a["anova"] and a["anova"][effect]["p"] is not None
-                     else None for a in (first, second)]
-            if tests[0] != tests[1]:
-                disagreements.append({"object": "anova", "condition": effect, names[0]: tests[0], names[1]: tests[1]})
         analysis["disagreements"] = disagreements
     return analysis
 
@@ -290,46 +555,113 @@ def _disagreements(first: dict, second: dict, names: tuple[str, str]) -> list[di
     return found
 
 
+def _points(value: float | None) -> str:
+    return "n/a" if value is None else f"{value * 100:+.0f}"
+
+
+def _interval(entry: dict) -> str:
+    ci = entry.get("ci95")
+    return "" if not ci else f" [{_points(ci[0])}, {_points(ci[1])}]"
+
+
 def summary_sentences(analysis: dict, backend: str) -> list[str]:
-    """What the analysis means, in words."""
+    """What the paired analysis means, in words."""
     lines = []
-    anova = analysis["anova"]
-    if anova is None:
-        lines.append(f"In {backend}, {analysis['anova_note']}; nothing can be tested.")
-    else:
-        c, o, i = anova["condition"], anova["object"], anova["condition:object"]
-        verdict = "does" if c["p"] is not None and c["p"] < SIGNIFICANCE else "does not detectably"
-        lines.append(
-            f"In {backend}, the training condition {verdict} change how often the grasp survives the push, "
-            f"once object is accounted for (likelihood-ratio chi2 = {c['chi2']:.2f}, df = {c['df']}, "
-            f"p = {_p(c['p'])}); "
-            f"objects differ with p = {_p(o['p'])}, and the interaction (a condition helping some objects more "
-            f"than others) has p = {_p(i['p'])}.")
+    reference = analysis["reference"]
     better = [k for k, v in analysis["overall"].items() if v["conclusion"] == "better"]
     worse = [k for k, v in analysis["overall"].items() if v["conclusion"] == "worse"]
     for condition, entry in analysis["overall"].items():
-        odds = ("" if entry.get("odds_ratio") is None else
-                f", odds ratio adjusted for object {entry['odds_ratio']:.2f} "
-                f"[{entry['odds_ratio_ci95'][0]:.2f}, {entry['odds_ratio_ci95'][1]:.2f}]")
+        if entry.get("excluded") or entry["rate"] is None:
+            lines.append(f"{condition}: {entry.get('excluded') or 'no paired networks'}; not tested.")
+            continue
         p_holm = "n/a" if entry["p_holm"] is None else f"{entry['p_holm']:.3g}"
         lines.append(
             f"{condition}: held after the push in {entry['rate']:.0%} of test episodes against "
-            f"{entry['reference_rate']:.0%} {analysis['reference']} (difference {entry['diff'] * 100:+.0f} points, "
-            f"95% CI [{entry['ci95'][0] * 100:+.0f}, {entry['ci95'][1] * 100:+.0f}]){odds}; Holm p = {p_holm}: "
-            f"{entry['conclusion']}.")
+            f"{entry['reference_rate']:.0%} {reference} on the same seeds "
+            f"(paired difference {_points(entry['diff'])} points"
+            f"{_interval(entry)} over {entry['networks']} seed(s), {len(entry['objects'])} object(s)); "
+            f"Holm p = {p_holm}: {entry['conclusion']}.")
     if better:
-        lines.append(f"So in {backend}, {_what(better)} gave more robust grasps than "
-                     "self-training, beyond what chance explains.")
+        lines.append(f"So in {backend}, {_what(better)} gave more robust grasps than self-training, beyond what the "
+                     "networks' spread explains.")
     elif not worse:
-        lines.append(f"So in {backend}, no adversarial condition beat self-training by more than chance explains "
-                     "at this sample size.")
+        lines.append(f"So in {backend}, no adversarial condition beat self-training by more than the networks' spread "
+                     "explains at this number of seeds.")
     if worse:
         lines.append(f"In {backend}, {_what(worse)} gave less robust grasps than self-training.")
-    significant = [f"{c} on {o} ({v['diff'] * 100:+.0f} points, Holm p = {v['p_holm']:.3g})"
+    significant = [f"{c} on {o} ({_points(v['diff'])} points, Holm p = {v['p_holm']:.3g})"
                    for o, by_c in analysis["per_object"].items() for c, v in by_c.items()
-                   if v["conclusion"] != "no difference detected"]
+                   if v["conclusion"] in ("better", "worse")]
     lines.append("Per object, the comparisons that survive the Holm correction: "
                  + ("; ".join(significant) if significant else "none") + ".")
+    return lines
+
+
+def _paired_tables(result: dict) -> list[str]:
+    """One family's pooled table and per-object table (paired over seeds, Holm)."""
+    reference = result["reference"]
+    lines = [f"| condition vs {reference} | seeds | rate | {reference} | paired difference [95% CI] | p | Holm p "
+             "| conclusion |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for condition, e in result["overall"].items():
+        rate = "n/a" if e["rate"] is None else f"{e['rate']:.0%}"
+        ref = "n/a" if e["reference_rate"] is None else f"{e['reference_rate']:.0%}"
+        p = "n/a" if e["p"] is None else f"{e['p']:.3g}"
+        p_holm = "n/a" if e["p_holm"] is None else f"{e['p_holm']:.3g}"
+        lines.append(f"| {condition} | {e['networks']} | {rate} | {ref} | {_points(e['diff'])}{_interval(e)} | {p} "
+                     f"| {p_holm} | {e['conclusion']} |")
+    lines += ["", "Per object (paired over seeds, Holm over all object-condition pairs; difference in points "
+              "[95% CI], Holm p):", "", "| condition | " + " | ".join(result["per_object"]) + " |",
+              "| --- |" + " --- |" * len(result["per_object"])]
+    for condition in result["overall"]:
+        cells = []
+        for by_condition in result["per_object"].values():
+            e = by_condition.get(condition)
+            if e is None:
+                cells.append("n/a")
+            elif e.get("excluded"):
+                cells.append(NO_SIGNAL)
+            elif e["p_holm"] is None:
+                cells.append(f"{_points(e['diff'])} ({NOT_TESTABLE})")
+            else:
+                passes = ", passes Holm" if e["p_holm"] < SIGNIFICANCE else ""
+                cells.append(f"{_points(e['diff'])}{_interval(e)} (p {e['p_holm']:.2g}{passes})")
+        lines.append(f"| {condition} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _clustering_lines(result: dict) -> list[str]:
+    """Per cell: networks x episodes per network, ICC and design effect; per object, the seeds' share."""
+    objects = list(result["cells"])
+    conditions = list(dict.fromkeys(c for by_condition in result["cells"].values() for c in by_condition))
+    lines = ["Clustering: per cell, networks x test episodes per network, the intraclass correlation of "
+             "episodes within a network (ICC) and the design effect (how many episodes count as one independent "
+             "trial):", "", "| condition | " + " | ".join(objects) + " |", "| --- |" + " --- |" * len(objects)]
+    for condition in conditions:
+        cells = []
+        for name in objects:
+            e = result["cells"][name].get(condition)
+            if e is None:
+                cells.append("n/a")
+                continue
+            icc = "n/a" if e["icc"] is None else f"{e['icc']:.2f}"
+            effect = "n/a" if e["design_effect"] is None else f"{e['design_effect']:.1f}"
+            cells.append(f"{e['networks']}x{e['episodes_per_network']:.0f}, ICC {icc}, DE {effect}")
+        lines.append(f"| {condition} | " + " | ".join(cells) + " |")
+    shares = [f"{name} {v['share_between_seeds']:.0%}" for name, v in result["seed_variance"].items()
+              if v and v["share_between_seeds"] is not None]
+    lines += ["", "Share of the per-network rates' variance that lies between seeds (each seed its own "
+              "pretraining draw and random streams; two-way ANOVA on condition and seed): "
+              + (", ".join(shares) if shares else "n/a (fewer than two seeds)") + "."]
+    power = result["power"]
+    detectable = [f"{name} {_points(v['detectable_difference'])[1:]} points ({v['networks']} seeds, sd of the "
+                  f"differences {v['sd_of_differences'] * 100:.0f})"
+                  for name, v in power["per_object"].items() if v["detectable_difference"] is not None]
+    lines += ["", f"Power: the smallest paired difference a t test over the seeds detects at alpha = "
+              f"{power['alpha']:g} with {power['power']:.0%} power, per object, at the measured spread of the "
+              "seeds' differences: " + ("; ".join(detectable) if detectable else "n/a") + "."]
+    if result["excluded"]:
+        lines += ["", "No training signal, left out of the tests: "
+                  + "; ".join(f"{key} ({why})" for key, why in result["excluded"].items()) + "."]
     return lines
 
 
@@ -386,42 +718,52 @@ def against_simulated_sentence(result: dict, backend: str) -> str:
 
 
 def statistics_markdown(analysis: dict) -> list[str]:
-    """The statistics section of results.md."""
-    lines = ["## Statistics: adversarial training against self-training (held after the push)", ""]
+    """The statistics section of results.md: the paired analysis, then the episode-level figures once."""
+    lines = ["## Statistics: adversarial training against self-training (held after the push)", "",
+             "The unit is the trained network: per seed, each condition's network is compared with the self-trained "
+             "network of the same seed and object (a paired seed-level analysis, t test over seeds, Holm within "
+             "each family; docs/study-design.md#statistics).", ""]
     for backend, result in analysis["per_backend"].items():
-        lines += [f"### {backend}", "", f"Model: {result['model']}.", ""]
-        if result["anova"]:
-            lines += ["| effect (Type II LR test) | chi2 | df | p |", "| --- | --- | --- | --- |"]
-            lines += [f"| {k} | {v['chi2']:.2f} | {v['df']} | {_p(v['p'])} |" for k, v in result["anova"].items()]
-            lines.append("")
-        lines += _comparison_tables(result)
-        if result.get("power"):
-            lines += _power_lines(result["power"])
-        lines += ["", *analysis["summary"][backend], ""]
+        lines += [f"### {backend}", "", *_paired_tables(result), "", *_clustering_lines(result), "",
+                  *analysis["summary"][backend], ""]
     if analysis.get("against_simulated"):
         lines += ["## Statistics: the human-derived adversaries against the simulated one (held after the push)", ""]
     for backend, result in analysis.get("against_simulated", {}).items():
         lines += [f"### {backend}: the human-derived adversaries against the simulated ({result['reference']}) one",
-                  "", f"The same analysis on the {result['reference']} and human-derived rows only, the "
-                  f"{result['reference']} row as the reference (a family of its own for Holm). Model: "
-                  f"{result['model']}.", ""]
-        lines += _comparison_tables(result)
+                  "", f"The same paired analysis on the {result['reference']} and human-derived rows only, the "
+                  f"{result['reference']} row as the reference (a family of its own for Holm).", ""]
+        lines += _paired_tables(result)
         lines += ["", against_simulated_sentence(result, backend), ""]
     if "disagreements" in analysis:
         if analysis["disagreements"]:
             lines += ["## Where the engines disagree", ""]
             for d in analysis["disagreements"]:
                 engines = [k for k in d if k not in ("object", "condition", "reference")]
-                if d["object"] == "anova":
-                    verdicts = {True: "significant", False: "not significant", None: "not testable"}
-                    lines.append(f"- the {d['condition']} effect (Type II LR test, p < {SIGNIFICANCE}): "
-                                 + "; ".join(f"{k}: {verdicts[d[k]]}" for k in engines))
-                    continue
                 lines.append(f"- {d['condition']} against {d['reference']} on {d['object']}: "
                              + "; ".join(f"{k}: {d[k]}" for k in engines))
         else:
             lines += ["The engines reach the same conclusion on every comparison."]
         lines.append("")
+    episodes = analysis.get("episode_level")
+    if episodes:
+        lines += ["## Episode-level figures (the earlier analysis, for comparison)", "",
+                  "The analysis of earlier results: every test episode counted as an independent trial (a binomial "
+                  "GLM on the pooled counts, Newcombe differences, Fisher tests per object). Episodes of one network "
+                  "are not independent, so these intervals are too narrow and their verdicts too confident; the "
+                  "paired figures above replace them.", ""]
+        for backend, result in episodes["per_backend"].items():
+            lines += [f"### {backend} (episode-level)", "", f"Model: {result['model']}.", ""]
+            if result["anova"]:
+                lines += ["| effect (Type II LR test) | chi2 | df | p |", "| --- | --- | --- | --- |"]
+                lines += [f"| {k} | {v['chi2']:.2f} | {v['df']} | {_p(v['p'])} |" for k, v in result["anova"].items()]
+                lines.append("")
+            lines += _comparison_tables(result)
+            if result.get("power"):
+                lines += _power_lines(result["power"])
+            lines.append("")
+        for backend, result in episodes.get("against_simulated", {}).items():
+            lines += [f"### {backend} (episode-level): against the {result['reference']} adversary", "",
+                      *_comparison_tables(result), ""]
     return lines
 
 

@@ -1,0 +1,68 @@
+"""One numerical path on every x86-64 CPU with AVX2: the settings that keep a network and a camera
+image the same from one machine to the next.
+
+A CPU's instruction set reaches the study's numbers through three libraries, each of which picks
+its code at run time for the CPU it finds:
+
+- ATen (torch's own CPU kernels) dispatches to a default, an AVX2 or an AVX-512 build of each
+  kernel (`ATEN_CPU_CAPABILITY` pins it);
+- MKL (torch's matrix products) picks a code path per CPU (`MKL_CBWR=COMPATIBLE` pins one that
+  gives the same bits on every CPU);
+- Mesa's llvmpipe (MuJoCo's camera images through EGL) compiles its rasterizer for the CPU
+  (`LP_NATIVE_VECTOR_WIDTH` and `GALLIUM_OVERRIDE_CPU_CAPS` hold it to 256-bit AVX vectors).
+
+oneDNN and NNPACK, torch's other convolution paths, are turned off, and torch runs one thread
+(grasp_net.numerics applies those, at import).
+
+`pin_environment` sets the variables. Each library reads its variable once, at its first use, so
+they are set when the project's packages are imported (grasp_net, and the MuJoCo engine before
+its first renderer), not by the user; they override a user's own values, since another value is
+another numerical path. What was measured: docs/determinism.md.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+
+PINNED_ENVIRONMENT: dict[str, str] = {
+    "ATEN_CPU_CAPABILITY": "avx2",
+    "MKL_CBWR": "COMPATIBLE",
+    "LP_NATIVE_VECTOR_WIDTH": "256",
+    "GALLIUM_OVERRIDE_CPU_CAPS": "avx",
+}
+"""What each library reads to choose its code path, and the value that holds every AVX2 CPU to one."""
+
+UNPINNED_VARIABLE = "HAGBENCH_UNPINNED_NUMERICS"
+"""Set to 1, the project leaves torch, MKL and llvmpipe at their defaults: only to measure what
+the pinned path costs (benchmarks.perf) and to show that the pins matter (tests); results from
+such a run are not portable, and results.json says so."""
+
+
+def numerics_pinned() -> bool:
+    """False when UNPINNED_VARIABLE asks for the libraries' defaults."""
+    return os.environ.get(UNPINNED_VARIABLE, "") != "1"
+
+
+def pin_environment() -> None:
+    """Set PINNED_ENVIRONMENT in this process (and so in every process it starts)."""
+    if numerics_pinned():
+        os.environ.update(PINNED_ENVIRONMENT)
+
+
+def cpu_description() -> dict:
+    """This machine's CPU model and instruction-set flags (Linux's /proc/cpuinfo; else the platform's
+    own words), for the record of a trained network."""
+    model, flags = platform.processor() or platform.machine(), []
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and model in ("", platform.machine(), platform.processor()):
+                model = value.strip()
+            if key.strip() == "flags":
+                flags = sorted(value.split())
+                break
+    except OSError:
+        pass
+    return {"model": model, "machine": platform.machine(), "flags": flags}

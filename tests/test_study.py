@@ -16,6 +16,7 @@ from benchmarks.plumbing.cli import long_run_warning
 from benchmarks.plumbing.presets import study_preset
 from benchmarks.study import cli as study_cli
 from benchmarks.study.coverage import SimulatedDesign, coverage
+from benchmarks.study.pilot import choose_design, pilot_figures
 from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, StudyRequest, _run_seconds, run_study, study_tasks
 from benchmarks.study.statistics import (
     analyse_counts,
@@ -81,9 +82,20 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     assert rates["logs"]["pushes"] == 102 and rates["logs"]["snatches"] == 46
     assert set(rates["mujoco"]) == {"replay", "human-model"}
     assert set(rates["logs"]["by_direction"]) == {"left", "outward", "right", "inside", "up", "down"}
-    # Power and Holm per object.
+    # Power per object; per cell the networks, episodes per network, ICC and design effect; the
+    # episode-level figures once beside them.
     power = results["statistics"]["per_backend"]["mujoco"]["power"]
     assert set(power["per_object"]) == set(OBJECTS) and power["power"] == 0.8
+    cell = results["statistics"]["per_backend"]["mujoco"]["cells"]["stick"]["learned"]
+    assert cell["networks"] == 1 and cell["episodes_per_network"] == 2
+    assert set(results["statistics"]["episode_level"]["per_backend"]) == set(BACKENDS)
+    # Every network's sha256, the pretrained ones per seed, and the numerical path with the CPU.
+    for backend in BACKENDS:
+        assert len(results["pretrained"][backend]["0"]["weights_sha256"]) == 64
+        run = results["conditions"]["learned"]["stick"][backend]["runs"]["0"]
+        assert len(run["weights_sha256"]["chosen"]) == len(run["weights_sha256"]["final"]) == 64
+    assert results["numerics"]["pinned"] and results["numerics"]["cpu"]["flags"]
+    assert results["numerics"]["versions"]["torch"].startswith("2.")
     # Which angles each row chose, and their holds, per engine and object.
     choices = results["grasp_choices"]
     assert set(choices) == set(BACKENDS) and set(choices["mujoco"]) == set(OBJECTS)
@@ -105,7 +117,8 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     for section in ("## Push calibration", "The final checkpoint", "## Snatch rates", "| pretrained |",
                     "Power: the smallest difference from self-trained",
                     "### mujoco: the human-derived adversaries against the simulated (learned) one",
-                    "## Which grasps each row chose"):
+                    "## Which grasps each row chose", "**A pipeline check, not a study:**",
+                    "## Episode-level figures (the earlier analysis, for comparison)", "Clustering: per cell"):
         assert section in markdown
     for name in results["figures"].values():
         assert (out / name).stat().st_size > 10_000
@@ -359,3 +372,28 @@ def test_every_row_runs_on_every_seed_each_from_its_own_pretrained_network():
     seeds = {c: sorted(t.seed for t in tasks if t.condition == c) for c in CONDITIONS}
     assert all(found == list(range(3, 3 + preset.seeds)) for found in seeds.values())
     assert {t.start for t in tasks} == {("mujoco", s) for s in range(3, 3 + preset.seeds)}
+
+
+def test_the_pilot_measures_the_a_a_spread_and_the_rule_picks_the_cheapest_powered_design():
+    # Two objects, four seeds, 10 paired test episodes; replicate 1 holds one episode more than
+    # replicate 0 on seeds 0 and 2 and one fewer on seeds 1 and 3, on object A only.
+    outcomes = {}
+    for seed in range(4):
+        for name in ("A", "B"):
+            base = [True] * 5 + [False] * 5
+            outcomes[(name, seed, 0)] = base
+            shift = (1 if seed % 2 == 0 else -1) if name == "A" else 0
+            outcomes[(name, seed, 1)] = [True] * (5 + shift) + [False] * (5 - shift)
+    figures = pilot_figures(outcomes, ("A", "B"))
+    assert figures["seeds"] == 4 and figures["test_episodes"] == 10
+    assert figures["aa_pooled_differences"] == pytest.approx([0.05, -0.05, 0.05, -0.05])
+    assert figures["aa_sd"] == pytest.approx(stats.tstd([0.05, -0.05, 0.05, -0.05]))
+    # v: the paired episodes differ in one of ten on A (variance 0.1 with ddof 1), never on B.
+    assert figures["v_per_object"] == pytest.approx({"A": 0.1, "B": 0.0})
+    assert figures["v_per_episode"] == pytest.approx(0.1 / 4)
+    assert figures["tau2"] == pytest.approx(max(0.0, figures["aa_sd"] ** 2 - 0.1 / 4 / 10))
+    design = choose_design(figures, study_preset("paper"), pretrain_episodes=2000)
+    chosen = design["chosen"]
+    assert chosen["power"] >= 0.8 and design["alpha"] == pytest.approx(0.05 / 9)
+    feasible = [c for c in design["cheapest_per_m"].values() if c is not None]
+    assert chosen["episodes"] == min(c["episodes"] for c in feasible)

@@ -17,7 +17,6 @@ difference the earlier analysis reported (Newcombe, every episode an independent
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from dataclasses import asdict, dataclass
@@ -25,6 +24,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.special import expit
 
+from benchmarks.plumbing.cli import OneLineParser, positive_int, run_main
 from benchmarks.study.statistics import SIGNIFICANCE, analyse_networks, episode_difference
 
 
@@ -95,12 +95,20 @@ def coverage(design: SimulatedDesign, studies: int = 500, seed: int = 0) -> dict
     return out
 
 
+PROG = "python -m benchmarks.study.coverage"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Print the coverage of the default design (or the one given) as JSON."""
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.study.coverage", description=__doc__.splitlines()[0])
-    parser.add_argument("--studies", type=int, default=2000, help="simulated studies per case (default 2000)")
-    parser.add_argument("--seeds", type=int, default=SimulatedDesign.seeds, help="seeds per simulated study")
-    parser.add_argument("--episodes", type=int, default=SimulatedDesign.episodes, help="test episodes per network")
+    """Print the coverage of the default design (or the one given) as JSON; exit 2 on a bad option."""
+    return run_main(PROG, _main, argv)
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument("--studies", type=positive_int, default=2000, help="simulated studies per case (default 2000)")
+    parser.add_argument("--seeds", type=positive_int, default=SimulatedDesign.seeds, help="seeds per simulated study")
+    parser.add_argument("--episodes", type=positive_int, default=SimulatedDesign.episodes,
+                        help="test episodes per network")
     args = parser.parse_args(argv)
     design = SimulatedDesign(seeds=args.seeds, episodes=args.episodes)
     print(json.dumps(coverage(design, args.studies), indent=2))

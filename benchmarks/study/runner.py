@@ -180,6 +180,7 @@ def _summarise_run(entry: dict, runs_dir: Path) -> dict:
         "training": entry["training"],
         "pushes": pushes,
         "push_magnitudes": entry.get("push_magnitudes"),
+        "weights_sha256": entry.get("weights_sha256"),
         "wall_s": entry["wall_s"]["total"],
         "run_dir": entry["run_dir"],
     }

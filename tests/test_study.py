@@ -307,12 +307,13 @@ def test_a_bad_objects_option_is_refused_in_one_line_before_anything_is_written(
 
 
 def test_a_study_estimated_past_an_hour_says_how_long_before_its_runs():
-    # The paper preset in all three engines on two workers: over three hours of runs.
+    # 150 paper runs in each of the three engines on two workers: over three hours of runs.
     work = sum(_run_seconds("paper", backend) * 150 for backend in ("mujoco", "pybullet", "physx"))
+    hours = work / 2 / 3600
     assert long_run_warning(work, 2, "450 runs", "run").startswith(
-        "hagbench: a long run: about 3.3 hours for 450 runs on 2 workers")
-    # MuJoCo's alone (26 minutes of runs measured on two workers): no line.
-    assert long_run_warning(_run_seconds("paper", "mujoco") * 150, 2, "150 runs", "run") is None
+        f"hagbench: a long run: about {hours:.1f} hours for 450 runs on 2 workers")
+    # 60 of MuJoCo's (the pilot: 20 minutes of runs on two workers): no line.
+    assert long_run_warning(_run_seconds("paper", "mujoco") * 60, 2, "60 runs", "run") is None
     assert _run_seconds("smoke", "mujoco") == 1.0
 
 

@@ -242,13 +242,14 @@ STUDY_PRESETS: dict[str, StudyPreset] = {
     # pretraining): the fewest with which the paired analysis over seeds has any spread to test.
     "standard": StudyPreset("standard", 3, 5, 20, 20, 3, 40, 40, 10,
                             "a reduced protocol (B=3, M=5, 20 validation and 20 test episodes, three seeds)"),
-    # The protocol: B=5, M=9, 50 test episodes, 20 validation episodes per checkpoint, 10 seeds
-    # for every row (each seed its own pretraining), every lifted validation and test grasp pushed
-    # in all six directions. 10 seeds is the plan issue 30 states in advance (an exact sign-flip
-    # test over seeds needs 10 to pass Holm over nine comparisons), until a pilot of self-trained
-    # seeds sizes the design (docs/study-design.md#sizing-the-paper-preset).
-    "paper": StudyPreset("paper", 5, 9, 20, 50, 10, 200, 200, 20,
-                         "the study's protocol (B=5, M=9, 20 validation and 50 test episodes, 10 seeds)"),
+    # The protocol: B=5, M=9, 20 validation episodes per checkpoint, every lifted validation and
+    # test grasp pushed in all six directions; 17 seeds for every row (each seed its own
+    # pretraining) and 20 test episodes per network, the design the pilot's rule chose
+    # (docs/study-design.md#sizing-the-paper-preset; the pilot: MuJoCo, 6 seeds, A/A pairs' pooled
+    # differences sd 9.25 points at 50 test episodes, docs/results/2026-12-23-study-statistics-and-
+    # portable-networks.md): a 10-point pooled difference at alpha 0.05 / 9 with 81% power.
+    "paper": StudyPreset("paper", 5, 9, 20, 20, 17, 200, 200, 20,
+                         "the study's protocol (B=5, M=9, 20 validation and 20 test episodes, 17 seeds)"),
 }
 
 

@@ -363,13 +363,16 @@ class StudyRequest:
 
 
 RUN_SECONDS = {
-    "paper": {"mujoco": 20.8, "pybullet": 76.0, "physx": 62.2},
+    "paper": {"mujoco": 39.3, "pybullet": 76.0, "physx": 62.2},
     "standard": {"mujoco": 7.8, "pybullet": 19.7, "physx": 22.1},
 }
 """One core's seconds per study run, by preset and engine: the runs' work summed over the measured
 studies on the project's 2-core VM, over their 150 (paper) or 50 (standard) runs
-(docs/results/2026-12-23-paper-preset-mujoco.md, 2026-12-20-preset-timings.md). For the estimate
-of a long run only; smoke runs take about a second."""
+(docs/results/2026-12-23-paper-preset-mujoco.md, 2026-12-20-preset-timings.md); MuJoCo's paper
+figure is the pilot's 60 runs on the fixed numerical path, at 50 test episodes (an upper bound for
+the preset's 20). The others were measured before that path, which adds about a quarter, and do not
+count the pretraining of each seed. For the estimate of a long run only; smoke runs take about a
+second."""
 
 
 def _run_seconds(preset: str, backend: str) -> float:

@@ -69,10 +69,11 @@ USERS = 5
 """Public sessions per object: the "User 1..5" rows."""
 
 BASE_CONDITIONS: tuple[str, ...] = ("self-trained", "learned", "random", "human-model")
-"""The trained rows that are not replays, in table order; each runs with every seed of the preset."""
+"""The trained rows that are not replays, in table order."""
 
 SEEDED_CONDITIONS: tuple[str, ...] = (PRETRAINED, *BASE_CONDITIONS)
-"""The rows run with every seed: the pretrained network untrained, and the trained non-replay rows."""
+"""The rows that are not replays: the pretrained network untrained, and the trained non-replay rows.
+(Every row, the replays too, runs with every seed of the preset.)"""
 
 CONDITIONS: tuple[str, ...] = SEEDED_CONDITIONS + tuple(f"user-{k}" for k in range(1, USERS + 1))
 """Every row of the table; "user-k" replays the object's k-th public session (by session id)."""
@@ -730,14 +731,14 @@ def study_markdown(results: dict) -> str:
         for backend in results["backends"]:
             lines += [f"### {backend}", "", "| condition | " + " | ".join(results["objects"]) + " |",
                       "| --- |" + " --- |" * len(results["objects"])]
-            for condition in SEEDED_CONDITIONS:
+            for condition in CONDITIONS:
                 cells = []
                 for name in results["objects"]:
                     spread = results["conditions"][condition][name].get(backend, {}).get("spread", {})
                     cells.append("; ".join(f"{e['mean']:.0%} ± {e['sd']:.0%} ({e['min']:.0%}-{e['max']:.0%})"
                                            for e in (spread.get("after"), spread.get("after_expected")) if e)
                                  or "n/a")
-                lines.append(f"| {condition} | " + " | ".join(cells) + " |")
+                lines.append(f"| {_row_label(condition, results)} | " + " | ".join(cells) + " |")
             lines.append("")
     if "statistics" in results:
         lines += statistics_markdown(results["statistics"])

@@ -722,7 +722,7 @@ def statistics_markdown(analysis: dict) -> list[str]:
     lines = ["## Statistics: adversarial training against self-training (held after the push)", "",
              "The unit is the trained network: per seed, each condition's network is compared with the self-trained "
              "network of the same seed and object (a paired seed-level analysis, t test over seeds, Holm within "
-             "each family; docs/study-design.md#statistics).", ""]
+             "each family; docs/study-design.md#the-statistics-in-resultsmd).", ""]
     for backend, result in analysis["per_backend"].items():
         lines += [f"### {backend}", "", *_paired_tables(result), "", *_clustering_lines(result), "",
                   *analysis["summary"][backend], ""]

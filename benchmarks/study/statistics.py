@@ -574,7 +574,7 @@ def summary_sentences(analysis: dict, backend: str) -> list[str]:
         if entry.get("excluded") or entry["rate"] is None:
             lines.append(f"{condition}: {entry.get('excluded') or 'no paired networks'}; not tested.")
             continue
-        p_holm = "n/a" if entry["p_holm"] is None else f"{entry['p_holm']:.3g}"
+        p_holm = _p(entry["p_holm"])
         lines.append(
             f"{condition}: held after the push in {entry['rate']:.0%} of test episodes against "
             f"{entry['reference_rate']:.0%} {reference} on the same seeds "
@@ -605,10 +605,8 @@ def _paired_tables(result: dict) -> list[str]:
     for condition, e in result["overall"].items():
         rate = "n/a" if e["rate"] is None else f"{e['rate']:.0%}"
         ref = "n/a" if e["reference_rate"] is None else f"{e['reference_rate']:.0%}"
-        p = "n/a" if e["p"] is None else f"{e['p']:.3g}"
-        p_holm = "n/a" if e["p_holm"] is None else f"{e['p_holm']:.3g}"
-        lines.append(f"| {condition} | {e['networks']} | {rate} | {ref} | {_points(e['diff'])}{_interval(e)} | {p} "
-                     f"| {p_holm} | {e['conclusion']} |")
+        lines.append(f"| {condition} | {e['networks']} | {rate} | {ref} | {_points(e['diff'])}{_interval(e)} "
+                     f"| {_p(e['p'])} | {_p(e['p_holm'])} | {e['conclusion']} |")
     lines += ["", "Per object (paired over seeds, Holm over all object-condition pairs; difference in points "
               "[95% CI], Holm p):", "", "| condition | " + " | ".join(result["per_object"]) + " |",
               "| --- |" + " --- |" * len(result["per_object"])]
@@ -688,11 +686,9 @@ def _comparison_tables(result: dict) -> list[str]:
     for condition, e in result["overall"].items():
         odds = "n/a" if e.get("odds_ratio") is None else (
             f"{e['odds_ratio']:.2f} [{e['odds_ratio_ci95'][0]:.2f}, {e['odds_ratio_ci95'][1]:.2f}]")
-        p = "n/a" if e["p"] is None else f"{e['p']:.3g}"
-        p_holm = "n/a" if e["p_holm"] is None else f"{e['p_holm']:.3g}"
         lines.append(f"| {condition} | {e['rate']:.0%} | {e['reference_rate']:.0%} | {e['diff'] * 100:+.0f} "
-                     f"[{e['ci95'][0] * 100:+.0f}, {e['ci95'][1] * 100:+.0f}] | {odds} | {p} | {p_holm} "
-                     f"| {e['conclusion']} |")
+                     f"[{e['ci95'][0] * 100:+.0f}, {e['ci95'][1] * 100:+.0f}] | {odds} | {_p(e['p'])} "
+                     f"| {_p(e['p_holm'])} | {e['conclusion']} |")
     lines += ["", "Per object (Fisher's exact test, Holm over all object-condition pairs; difference in "
               "points, Holm p):", "", "| condition | " + " | ".join(result["per_object"]) + " |",
               "| --- |" + " --- |" * len(result["per_object"])]

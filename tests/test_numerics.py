@@ -5,33 +5,12 @@ pins are off, so the check can fail."""
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import pytest
 import torch
 
-from benchmarks.perf.numerics import EMULATED_CPUS, probe
+from benchmarks.perf.numerics import EMULATED_CPUS, in_fresh_process, probe
 from grasp_net.model import build_grasp_net
 from grasp_net.train import RMSProp
-from objects.support.numerics import UNPINNED_VARIABLE
-
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _probe_in(extra: dict[str, str], pinned: bool = True) -> dict:
-    env = {**os.environ, **extra}
-    env.pop(UNPINNED_VARIABLE, None)
-    if not pinned:
-        env[UNPINNED_VARIABLE] = "1"
-    done = subprocess.run([sys.executable, "-m", "benchmarks.perf.numerics", "--probe"], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return json.loads(done.stdout.strip().splitlines()[-1])
-
 
 FINGERPRINT = ("picture_sha256", "pretrained_sha256", "fine_tuned_sha256")
 
@@ -44,15 +23,15 @@ def here(tmp_path_factory) -> dict:
 
 @pytest.mark.parametrize("emulated", sorted(EMULATED_CPUS))
 def test_the_networks_and_pictures_are_bit_identical_under_another_cpus_code_path(here, emulated):
-    other = _probe_in(EMULATED_CPUS[emulated])
+    other = in_fresh_process("--probe", True, EMULATED_CPUS[emulated])
     assert {k: other[k] for k in FINGERPRINT} == {k: here[k] for k in FINGERPRINT}
     assert other["numerics"]["torch_capability"] == "AVX2" and not other["numerics"]["mkldnn"]
 
 
 def test_without_the_pins_another_cpus_code_path_gives_another_network():
     # oneDNN capped at SSE4.1, as on an older CPU: torch's default path trains another network.
-    default = _probe_in({}, pinned=False)
-    capped = _probe_in(EMULATED_CPUS["onednn-sse41"], pinned=False)
+    default = in_fresh_process("--probe", False)
+    capped = in_fresh_process("--probe", False, EMULATED_CPUS["onednn-sse41"])
     assert default["picture_sha256"] == capped["picture_sha256"]
     assert default["pretrained_sha256"] != capped["pretrained_sha256"]
 

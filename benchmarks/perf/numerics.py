@@ -90,13 +90,17 @@ def network_steps() -> dict:
     return {"update_step_ms": step_ms, "decision_ms": (time.perf_counter() - tick) * 1e3 / 20}
 
 
-def _in_fresh_process(argument: str, pinned: bool, extra: dict[str, str] | None = None) -> dict:
+def in_fresh_process(argument: str, pinned: bool, extra: dict[str, str] | None = None) -> dict:
+    """This command with `argument` (--probe or --steps) in a new process, pinned or not, with the
+    `extra` environment (an EMULATED_CPUS entry); its JSON answer."""
     env = {**os.environ, **(extra or {})}
     env.pop(UNPINNED_VARIABLE, None)
     if not pinned:
         env[UNPINNED_VARIABLE] = "1"
     done = subprocess.run([sys.executable, "-m", "benchmarks.perf.numerics", argument], env=env,
-                          capture_output=True, text=True, check=True)
+                          cwd=Path(__file__).resolve().parents[2], capture_output=True, text=True, timeout=600)
+    if done.returncode != 0:
+        raise RuntimeError(f"{argument} exited {done.returncode}: {done.stderr[-2000:]}")
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
@@ -105,7 +109,7 @@ def timing(rounds: int) -> dict:
     runs: dict[str, list[dict]] = {"pinned": [], "unpinned": []}
     for _ in range(rounds):
         for name in runs:
-            runs[name].append(_in_fresh_process("--steps", name == "pinned"))
+            runs[name].append(in_fresh_process("--steps", name == "pinned"))
     medians = {name: {key: statistics.median(r[key] for r in rows) for key in rows[0]} for name, rows in runs.items()}
     return {"rounds": rounds, "runs": runs, "median": medians,
             "pinned_over_unpinned": {key: medians["pinned"][key] / medians["unpinned"][key]

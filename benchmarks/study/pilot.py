@@ -36,9 +36,9 @@ from benchmarks.study.options import check_study_options
 from benchmarks.study.runner import (
     CONDITIONS,
     Task,
-    _pin_pretrained,
-    _recorded_runs,
-    _run_pending,
+    pin_pretrained,
+    recorded_runs,
+    run_pending,
     study_seeds,
 )
 from benchmarks.study.statistics import intraclass_correlation
@@ -159,13 +159,13 @@ def run_pilot(backends: tuple[str, ...], preset_name: str, out: Path, seeds: int
     forces = {(o, b): resolve_push_magnitudes("calibrated", get_spec(o), b, calibration)
               for o in OBJECT_NAMES for b in backends}
     tasks = pilot_tasks(backends, preset, seed, OBJECT_NAMES, forces)
-    pretrained = _pin_pretrained(out, backends, study_seeds(seed, preset), preset.train_settings().pretrain, None,
+    pretrained = pin_pretrained(out, backends, study_seeds(seed, preset), preset.train_settings().pretrain, None,
                                  resume, echo, workers)
-    done = _recorded_runs(runs_dir, preset, pretrained, tasks) if resume else {}
+    done = recorded_runs(runs_dir, preset, pretrained, tasks) if resume else {}
     pending = [t for t in tasks if t.key not in done]
     failed: dict[str, str] = {}
     with tqdm(total=len(tasks), initial=len(tasks) - len(pending), desc="pilot", unit="run") as bar:
-        _run_pending(pending, preset, runs_dir, None, pretrained, LOCAL, workers, done, failed, bar)
+        run_pending(pending, preset, runs_dir, None, pretrained, LOCAL, workers, done, failed, bar)
     result = {"preset": preset_name, "backends": list(backends), "pilot_seeds": seeds, "seed": seed,
               "failed_runs": failed, "per_backend": {}}
     for backend in backends:

@@ -228,7 +228,7 @@ def _land_run(runs_dir: Path, entry: dict, files: dict[str, bytes], start: Pretr
     return _summarise_run(entry, runs_dir)
 
 
-def _run_pending(pending: list[Task], settings: StudyPreset, runs_dir: Path, human_logs: Path | None,
+def run_pending(pending: list[Task], settings: StudyPreset, runs_dir: Path, human_logs: Path | None,
                  pretrained: dict[str, Pretrained], executor: ExecutorChoice, workers: int, done: dict,
                  failed: dict, bar) -> None:
     """The pending runs, here, on a local pool or on a dask cluster; each is recorded as it finishes.
@@ -270,7 +270,7 @@ def _run_pending(pending: list[Task], settings: StudyPreset, runs_dir: Path, hum
         runner.run(run_call, calls, on_result=landed, on_failure=lambda call, exc: fail(call.key, exc))
 
 
-def _pin_pretrained(out: Path, backends: tuple[str, ...], seeds: range, pretrain, pretrain_dir: Path | None,
+def pin_pretrained(out: Path, backends: tuple[str, ...], seeds: range, pretrain, pretrain_dir: Path | None,
                     resume: bool, echo: Callable[[str], None] | None, workers: int,
                     executor: ExecutorChoice = LOCAL) -> dict[tuple[str, int], Pretrained]:
     """The pretrained network of each engine and seed (each seed pretrains its own, from its own
@@ -303,7 +303,7 @@ def _pin_pretrained(out: Path, backends: tuple[str, ...], seeds: range, pretrain
     return pinned
 
 
-def _recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretrained],
+def recorded_runs(runs_dir: Path, preset: StudyPreset, pinned: dict[str, Pretrained],
                    tasks: list[Task]) -> dict[str, dict]:
     """Runs already in conditions/results.json with this preset's settings, pretrained start and
     push magnitudes."""
@@ -433,10 +433,10 @@ def run_study(
     tasks = study_tasks(backends, settings, seed, sessions, forces)
     say(f"pretraining (or reading the cached or recorded network) for {', '.join(backends)}")
     tick = time.perf_counter()
-    pretrained = _pin_pretrained(out, backends, study_seeds(seed, settings), settings.train_settings().pretrain,
+    pretrained = pin_pretrained(out, backends, study_seeds(seed, settings), settings.train_settings().pretrain,
                                  pretrain_dir, resume, echo, workers, executor)
     pretrain_s = round(time.perf_counter() - tick, 2)
-    done = _recorded_runs(runs_dir, settings, pretrained, tasks) if resume else {}
+    done = recorded_runs(runs_dir, settings, pretrained, tasks) if resume else {}
     pending = [] if report_only else [task for task in tasks if task.key not in done]
     long_run = long_run_warning(sum(_run_seconds(preset, task.backend) for task in pending), workers,
                                 f"{len(pending)} runs", "run")
@@ -448,7 +448,7 @@ def run_study(
                disable=not progress, dynamic_ncols=True)
     failed: dict[str, str] = {}
     try:
-        _run_pending(pending, settings, runs_dir, human_logs, pretrained, executor, workers, done, failed, bar)
+        run_pending(pending, settings, runs_dir, human_logs, pretrained, executor, workers, done, failed, bar)
     finally:
         bar.close()
 

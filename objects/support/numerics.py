@@ -52,17 +52,14 @@ def pin_environment() -> None:
 
 
 def cpu_description() -> dict:
-    """This machine's CPU model and instruction-set flags (Linux's /proc/cpuinfo; else the platform's
-    own words), for the record of a trained network."""
-    model, flags = platform.processor() or platform.machine(), []
+    """This machine's CPU model and instruction-set flags (Linux's /proc/cpuinfo; elsewhere the
+    platform's own name and no flags), for the record of a trained network."""
+    fields: dict[str, str] = {}
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             key, _, value = line.partition(":")
-            if key.strip() == "model name" and model in ("", platform.machine(), platform.processor()):
-                model = value.strip()
-            if key.strip() == "flags":
-                flags = sorted(value.split())
-                break
+            fields.setdefault(key.strip(), value.strip())  # the first processor's entry
     except OSError:
         pass
-    return {"model": model, "machine": platform.machine(), "flags": flags}
+    return {"model": fields.get("model name") or platform.processor() or platform.machine(),
+            "machine": platform.machine(), "flags": sorted(fields.get("flags", "").split())}

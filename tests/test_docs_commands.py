@@ -10,52 +10,15 @@ The dated measurements under docs/results/ are records of their day and are not 
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
-import re
-import shlex
 
 import pytest
 
 from objects.support.errors import HagbenchError
-from tests.conftest import REPO_ROOT
-
-PAGES = [REPO_ROOT / "README.md", *sorted(p for p in (REPO_ROOT / "docs").glob("*.md"))]
-COMMAND = re.compile(r"python -m (benchmarks[\w.]*)((?: +[^`|#\n]*)?)")
-PLACEHOLDER = re.compile(r"\b[A-Z][A-Z_]{2,}\b")
-
-
-def _documented() -> list[tuple[str, str, list[str]]]:
-    """(where, module, arguments) of each documented command with nothing left to fill in."""
-    found = []
-    for page in PAGES:
-        text = page.read_text(encoding="utf-8").replace("\\\n", " ")
-        for number, line in enumerate(text.splitlines(), 1):
-            for module, rest in COMMAND.findall(line):
-                rest = rest.strip().rstrip(")`.,;:")
-                # Synopses ("[--objects ...]", "--suite ..."), commands with a placeholder to fill in
-                # (RUN_A, DIR, FILE, HOST) and bare mentions of a module are not commands as written.
-                if not rest or any(mark in rest for mark in ("[", "...", "<", "|")) or rest.startswith(":") \
-                        or PLACEHOLDER.search(rest):
-                    continue
-                try:
-                    args = shlex.split(rest)
-                except ValueError:
-                    continue
-                found.append((f"{page.relative_to(REPO_ROOT)}:{number}", module, args))
-    return found
+from tests.docs_commands import DOCUMENTED, main_of
 
 
 class _Parsed(Exception):
     """Raised once the command's parser has read its arguments: the check stops there."""
-
-
-def _main_of(module: str):
-    name = f"{module}.__main__" if importlib.util.find_spec(module).submodule_search_locations else module
-    return importlib.import_module(name).main
-
-
-DOCUMENTED = _documented()
 
 
 def test_the_docs_show_the_commands():
@@ -74,7 +37,7 @@ def test_a_documented_command_is_one_its_parser_takes(monkeypatch, capsys, where
 
     monkeypatch.setattr(argparse.ArgumentParser, "parse_args", parse_then_stop)
     try:
-        code = _main_of(module)(args)
+        code = main_of(module)(args)
     except _Parsed:
         return
     except SystemExit as stop:  # --help, or argparse's own error

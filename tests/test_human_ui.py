@@ -10,7 +10,6 @@ from __future__ import annotations
 import ctypes
 import json
 import os
-import shutil
 import socket
 import subprocess
 import sys
@@ -224,26 +223,6 @@ def _close_window(display: str, window: int) -> None:
     xlib.XSendEvent(connection, window, 0, 0, ctypes.byref(event))
     xlib.XFlush(connection)
     xlib.XCloseDisplay(connection)
-
-
-@pytest.fixture
-def xvfb():
-    """A private Xvfb server; skips when Xvfb or xdotool is not installed (.ci/run installs both)."""
-    missing = [tool for tool in ("Xvfb", "xdotool") if shutil.which(tool) is None]
-    if missing:
-        pytest.skip(f"{' and '.join(missing)} not installed (apt-get install xvfb xdotool)")
-    read_end, write_end = os.pipe()
-    server = subprocess.Popen(["Xvfb", "-displayfd", str(write_end), "-screen", "0", "1024x768x24", "-nolisten",
-                               "tcp"], pass_fds=(write_end,), stderr=subprocess.DEVNULL)
-    os.close(write_end)
-    with os.fdopen(read_end) as pipe:
-        number = pipe.readline().strip()
-    if not number:
-        server.kill()
-        pytest.skip("Xvfb did not start")
-    yield f":{number}"
-    server.terminate()
-    server.wait(timeout=10)
 
 
 def _start_session(command: list[str], cwd: Path, env: dict) -> tuple[subprocess.Popen, list[str], threading.Event]:

@@ -10,7 +10,9 @@ import pytest
 
 from benchmarks.plumbing.presets import STUDY_PRESETS
 from benchmarks.plumbing.records import read_episodes
-from benchmarks.study.multi_object import MULTI_CONDITIONS, _PerObject
+from benchmarks.study import multi_object
+from benchmarks.study.multi_object import EPISODE_SECONDS, MULTI_CONDITIONS, _PerObject, long_run_line, run_multi_object
+from benchmarks.study.runner import StudyRequest
 from tests.conftest import run_cli, run_here
 
 SMOKE = STUDY_PRESETS["smoke"]
@@ -95,3 +97,29 @@ def test_each_object_keeps_its_own_lift_count():
     adversary = _PerObject("user-1", {"bottle": Echo(), "stick": Echo()})
     seen = [adversary.choose(Obs(99, name), None) for name in ("bottle", "stick", "bottle", "bottle", "stick")]
     assert seen == [0, 0, 1, 2, 1]
+
+
+class _Stopped(Exception):
+    """Raised where the experiment's first run would start its pretraining: the test stops there."""
+
+
+def test_an_experiment_estimated_past_an_hour_says_how_long_before_it_starts(tmp_path, monkeypatch, human_logs_dir):
+    # The paper preset in all three engines on one worker: 27 runs of 400 episodes, about 1.8 hours.
+    per_run = STUDY_PRESETS["paper"].multi_train_episodes + STUDY_PRESETS["paper"].multi_test_episodes
+    engines = ("mujoco", "pybullet", "physx")
+    hours = sum(EPISODE_SECONDS[b] for b in engines) * len(MULTI_CONDITIONS) * per_run / 3600
+    assert hours > 1
+
+    def stop(*args, **kwargs):
+        raise _Stopped
+
+    monkeypatch.setattr(multi_object, "ensure_pretrained", stop)
+    said: list[str] = []
+    request = StudyRequest(engines, "paper", tmp_path / "run", human_logs=human_logs_dir, progress=False, workers=1,
+                           echo=said.append)
+    with pytest.raises(_Stopped):
+        run_multi_object(request)
+    assert said[0].startswith(f"hagbench: a long run: about {hours:.1f} hours for 27 runs of {per_run} episodes "
+                              "on 1 worker")
+    # On two workers it is under an hour: no line.
+    assert long_run_line([b for b in engines for _ in MULTI_CONDITIONS], per_run, 2) is None

@@ -231,6 +231,13 @@ def test_the_statistics_find_a_known_effect_and_none_in_a_null_table():
     assert analysis["anova"]["condition"]["p"] < 1e-6
 
 
+def test_the_episode_level_tables_of_a_study_whose_every_cell_was_left_out_are_empty():
+    # A one-object smoke study whose reference cell had no training signal leaves no cell to count:
+    # its episode-level tables are empty, not a KeyError (as in `--objects bottle --preset smoke`).
+    analysis = analyse_counts({}, reference="self")
+    assert analysis["overall"] == {} and analysis["per_object"] == {} and analysis["anova"] is None
+
+
 def _networks_study(rates: dict[str, dict[str, float]], seeds: int = 6, episodes: int = 20,
                     jitter: tuple[float, ...] = (-0.05, 0.0, 0.05)) -> dict:
     """results.json's shape for given per-engine, per-condition rates: every object and seed gets a

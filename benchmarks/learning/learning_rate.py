@@ -11,6 +11,10 @@ to the smaller rate, then to fewer epochs. The untrained start's test success is
 same episodes, for reference.
 
     python -m benchmarks.learning_rate --backend mujoco [--workers 2] [--out learning_rate.json]
+        [--test-episodes 20]
+
+The rule's figures come from the default 20 test episodes per object; fewer only check that the
+command runs (the documented-command tests run it with one).
 """
 
 from __future__ import annotations
@@ -30,7 +34,7 @@ from benchmarks.learning.algorithm import Algorithm1, Streams, batch_update_seed
 from benchmarks.learning.episodes import Game, evaluate
 from benchmarks.learning.pretrain import ensure_pretrained
 from benchmarks.plumbing.cli import OneLineParser, UsageError, check_output_file, positive_int, run_main
-from benchmarks.plumbing.presets import train_settings
+from benchmarks.plumbing.presets import size_limit, train_settings
 from benchmarks.plumbing.stats import rate
 from grasp_net.checkpoint import load_checkpoint
 from grasp_net.model import GRASP_CONFIG
@@ -52,7 +56,7 @@ RULE = ("the (learning rate, epochs per update) with the highest mean greedy tes
 
 def _session(task: tuple) -> tuple[str, float | None, int | None, list[bool]]:
     """One held-out object's session with one candidate (rate None: the untrained start)."""
-    backend, obj, preset, learning_rate, epochs, weights = task
+    backend, obj, preset, learning_rate, epochs, weights, test_episodes = task
     torch.set_num_threads(1)
     settings = train_settings(preset)
     scene = make_scene("baxter", obj)
@@ -64,20 +68,22 @@ def _session(task: tuple) -> tuple[str, float | None, int | None, list[bool]]:
             Algorithm1(game, model, make_optimizer(model, learning_rate), opponent,
                        Streams.named(SEED, obj.name, "tuning"), (settings.episodes_per_batch,) * settings.batches,
                        epochs, batch_update_seed(SEED)).run()
-        test = evaluate(game, model, SEED, "tuning-test", TEST_EPISODES, random_pose=False)
+        test = evaluate(game, model, SEED, "tuning-test", test_episodes, random_pose=False)
     finally:
         game.close()
     return obj.name, learning_rate, epochs, test.before
 
 
-def choose(backend: str, preset: str = "standard", workers: int = 1, echo=None) -> dict:
+def choose(backend: str, preset: str = "standard", workers: int = 1, echo=None,
+           test_episodes: int = TEST_EPISODES) -> dict:
     """Run every candidate on every held-out object and apply RULE."""
     started = time.perf_counter()
     say = echo or (lambda line: None)
     pretrained = ensure_pretrained(backend, "baxter", train_settings(preset).pretrain, echo=echo, workers=workers)
     built = build_pretrain_objects(HELD_OUT, cache_dir() / "held-out-objects")
     candidates = [(None, None), *product(CANDIDATE_RATES, CANDIDATE_EPOCHS)]
-    tasks = [(backend, obj, preset, lr, epochs, pretrained.path) for lr, epochs in candidates for obj in built.objects]
+    tasks = [(backend, obj, preset, lr, epochs, pretrained.path, test_episodes)
+             for lr, epochs in candidates for obj in built.objects]
     with worker_pool(workers) as pool:
         outcomes = list(pool.map(_session, tasks))
     per_candidate = {}
@@ -91,7 +97,7 @@ def choose(backend: str, preset: str = "standard", workers: int = 1, echo=None) 
     trained = [c for c in per_candidate.values() if c["learning_rate"] is not None]
     best = max(trained, key=lambda c: (round(c["mean_grasp_success"], 9), -c["learning_rate"], -c["epochs"]))
     return {"backend": backend, "preset": preset, "rule": RULE, "held_out": built.describe(),
-            "test_episodes": TEST_EPISODES, "candidates": per_candidate,
+            "test_episodes": test_episodes, "candidates": per_candidate,
             "chosen": {"learning_rate": best["learning_rate"], "epochs": best["epochs"]},
             "wall_s": round(time.perf_counter() - started, 2)}
 
@@ -105,13 +111,19 @@ def _main(argv) -> None:
     parser.add_argument("--preset", default="standard", help="training preset: session size and pretraining")
     parser.add_argument("--workers", type=positive_int, default=1, help="processes (default 1)")
     parser.add_argument("--out", type=Path, default=Path("learning_rate.json"), help="where to write the figures")
+    parser.add_argument("--test-episodes", type=int, default=TEST_EPISODES,
+                        help=f"greedy test episodes per held-out object and candidate, 1 to "
+                             f"{size_limit(TEST_EPISODES)} (default {TEST_EPISODES}, what the rule was run with)")
     args = parser.parse_args(argv)
+    if not 1 <= args.test_episodes <= size_limit(TEST_EPISODES):
+        raise UsageError(f"--test-episodes must be between 1 and {size_limit(TEST_EPISODES)}, got {args.test_episodes}")
     backends = parse_backends(args.backend)
     if len(backends) != 1:
         raise UsageError("--backend names one engine: the choice is measured in one")
     (backend,) = backends
     check_output_file(args.out)  # before the measurement, not after it
-    result = choose(backend, args.preset, args.workers, echo=lambda line: print(line, file=sys.stderr))
+    result = choose(backend, args.preset, args.workers, echo=lambda line: print(line, file=sys.stderr),
+                    test_episodes=args.test_episodes)
     write_json(args.out, result)
     print(f"chose learning rate {result['chosen']['learning_rate']:g} with {result['chosen']['epochs']} epochs; "
           f"wrote {args.out}")

@@ -202,8 +202,9 @@ def long_run_warning(work_s: float, workers: int, what: str, unit: str) -> str |
     seconds = work_s / max(1, workers)
     if seconds <= LONG_RUN_S:
         return None
-    return (f"hagbench: a long run: about {seconds / 3600:.1f} hours for {what} on {workers} workers (at the "
-            f"{unit} speeds measured on a 2-core machine); Ctrl-C stops it and --resume continues")
+    plural = "s" if workers != 1 else ""
+    return (f"hagbench: a long run: about {seconds / 3600:.1f} hours for {what} on {workers} worker{plural} (at "
+            f"the {unit} speeds measured on a 2-core machine); Ctrl-C stops it and --resume continues")
 
 
 def capped_workers(args: argparse.Namespace) -> int:

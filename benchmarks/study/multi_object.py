@@ -37,6 +37,7 @@ from backends.world.scene import make_scene
 from benchmarks.learning.algorithm import Algorithm1, Batch, LoopHooks, Streams
 from benchmarks.learning.episodes import Game, Round, evaluate
 from benchmarks.learning.pretrain import ensure_pretrained
+from benchmarks.plumbing.cli import long_run_warning
 from benchmarks.plumbing.presets import train_settings
 from benchmarks.plumbing.records import EpisodeLog
 from benchmarks.plumbing.shipping import Shipped, pack, unpack
@@ -184,6 +185,22 @@ def _run_condition(game: Game, condition: str, pretrained: Path, train_episodes:
             "training_curve": hooks.curve, "run_dir": run_dir.name, "wall_s": round(time.perf_counter() - started, 2)}
 
 
+EPISODE_SECONDS = {"mujoco": 0.22, "pybullet": 0.45, "physx": 1.1}
+"""One core's seconds per episode of the multi-object experiment (a training or test episode, its
+pushes and its share of the updates), for the estimate of a long run only: MuJoCo's and PyBullet's
+from their standard and paper runs on the project's 2-core VM (75 and 146 s for 720 episodes,
+388 and 808 s for 3600, on two workers: docs/results/2026-12-18-multi-object.md); PhysX's, never
+run here, is PyBullet's scaled by the engines' protocol speeds (benchmarks.protocol_suite.cli's
+EPISODE_SECONDS, 0.9 against 0.37 s)."""
+
+
+def long_run_line(backends: list[str], episodes_per_run: int, workers: int) -> str | None:
+    """The line that opens an experiment estimated at more than an hour (plumbing.cli.long_run_warning),
+    for one run of `episodes_per_run` episodes per entry of `backends`; None for a shorter one."""
+    work_s = sum(EPISODE_SECONDS.get(b, max(EPISODE_SECONDS.values())) * episodes_per_run for b in backends)
+    return long_run_warning(work_s, workers, f"{len(backends)} runs of {episodes_per_run} episodes", "episode")
+
+
 def run_multi_object(request: StudyRequest, *, pretrained: dict[str, Path] | None = None) -> dict:
     """Run the multi-object experiment in each engine and write results.json and results.md.
 
@@ -227,6 +244,9 @@ def run_multi_object(request: StudyRequest, *, pretrained: dict[str, Path] | Non
     train = train_settings(settings.train_preset)
     per_episode = settings.multi_train_episodes + settings.multi_test_episodes
     pending = [(b, c) for b in backends for c in MULTI_CONDITIONS if b not in results["conditions"][c]]
+    long_run = long_run_line([b for b, _ in pending], per_episode, workers)
+    if long_run is not None:
+        say(long_run)
     say(f"multi-object ({preset}): {len(MULTI_CONDITIONS) * len(backends)} runs, "
         f"{len(MULTI_CONDITIONS) * len(backends) - len(pending)} already recorded")
     for backend in sorted({b for b, _ in pending}):

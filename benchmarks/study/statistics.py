@@ -139,7 +139,9 @@ def analyse_counts(counts: Counts, reference: str = "self-trained") -> dict:
         per_object: per object and condition, rates, difference, sample odds ratio, Fisher p and
             Holm p, and a conclusion.
     """
-    frame = pd.DataFrame([{"object": o, "condition": c, "held": k, "n": n} for (o, c), (k, n) in counts.items()])
+    # The columns named: every cell may have been left out (no training signal), and the tables are then empty.
+    frame = pd.DataFrame([{"object": o, "condition": c, "held": k, "n": n} for (o, c), (k, n) in counts.items()],
+                         columns=["object", "condition", "held", "n"])
     objects = list(dict.fromkeys(frame["object"]))
     others = [c for c in dict.fromkeys(frame["condition"]) if c != reference]
     term = f"C(condition, Treatment(reference={reference!r}))"

@@ -94,6 +94,8 @@ class SessionConfig:
         record: Write a Rerun recording of the session beside its sidecar.
         ask: Ask the questions at the end (in the terminal).
         timing: The protocol's phase durations; the recording places its frames by them.
+        session_id: The session's number, claimed beforehand (session_writer.claim_session_id) by a
+            server that runs many; None claims the next free one.
     """
 
     backend: str
@@ -112,6 +114,7 @@ class SessionConfig:
     record: bool = True
     ask: bool = True
     timing: Timing = Timing()
+    session_id: int | None = None
 
 
 @dataclass
@@ -207,7 +210,7 @@ def run_session(
     recorder = None
     ended_by = "interrupted"
     try:
-        writer = SessionWriter(config.out, info)
+        writer = SessionWriter(config.out, info, config.session_id)
         echo(f"session {writer.session_id}: logs under {config.out}, sidecar {writer.sidecar_path}")
         if config.record:
             recorder = _open_recorder(writer, config.backend, obj.name, config.practice + settings.batches
@@ -219,8 +222,8 @@ def run_session(
         if recorder is not None:
             recorder.close()
         view.stop_keys()
-        if ended_by == "window_closed" and view.quit_requested:
-            ended_by = "quit_key"
+        if ended_by == "window_closed":
+            ended_by = "quit_key" if view.quit_requested else view.closed_as
         view.close()
         backend.close()
     questionnaire = None
@@ -394,27 +397,10 @@ def _force_of(push: PushDirection, attempt: Attempt) -> float:
 # -- the command line ---------------------------------------------------------------------------
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The session's options; every help text ends with the option's default (or says it is required)."""
-    default = {f.name: f.default for f in fields(SessionConfig)}
-    parser = OneLineParser(prog=PROG, description=__doc__.split("\n\n")[0])
-    parser.add_argument("--backend", required=True, choices=BACKEND_NAMES, help="the engine (required)")
-    parser.add_argument("--object", required=True, dest="object_name", metavar="O",
-                        help=f"study object: {', '.join(STUDY_OBJECTS)} (required)")
-    parser.add_argument("--ui", choices=UI_NAMES, default=default["ui"],
-                        help="viewer: the engine's window; terminal: keys in the terminal, scene in Rerun "
-                             f"(default {default['ui']})")
-    parser.add_argument("--rerun-viewer", choices=RERUN_VIEWERS, default="web",
-                        help="terminal UI's live view: web (served here, open it in a browser), native "
-                             "(Rerun's desktop viewer; needs a GPU driver) (default web)")
-    parser.add_argument("--web-port", type=int, default=WEB_PORT,
-                        help=f"port of the web viewer (--rerun-viewer web) (default {WEB_PORT})")
-    parser.add_argument("--grpc-port", type=int, default=GRPC_PORT,
-                        help=f"port the live data is served on, or the desktop viewer listens on (default {GRPC_PORT})")
-    parser.add_argument("--bind", default=LIVE_VIEW_BIND, metavar="ADDRESS",
-                        help="IP address the terminal UI's live view listens on: 127.0.0.1 this machine only "
-                             f"(reach it from elsewhere through ssh -L), 0.0.0.0 every interface (default "
-                             f"{LIVE_VIEW_BIND})")
+def add_session_options(parser: argparse.ArgumentParser, out: Path | None = None) -> None:
+    """The options of a session's size, pace, start and output, shared by the keyboard session and
+    the web study (benchmarks.web_study, whose sessions go to `out` by default); session_config reads them."""
+    default = {f.name: f.default for f in fields(SessionConfig)} | ({"out": out} if out is not None else {})
     parser.add_argument("--batches", type=int, default=default["batches"],
                         help=f"B, batches of Algorithm 1 (default {default['batches']}, as in the study)")
     parser.add_argument("--episodes-per-batch", type=int, default=default["episodes_per_batch"],
@@ -440,6 +426,45 @@ def build_parser() -> argparse.ArgumentParser:
                              "~/.cache/hagbench)")
     parser.add_argument("--no-rrd", action="store_true",
                         help="write no Rerun recording of the session (default: write sessions/session_N.rrd)")
+
+
+def session_config(args: argparse.Namespace, **fixed) -> SessionConfig:
+    """The SessionConfig of parsed options (add_session_options, with --backend and --object).
+
+    Raises:
+        UsageError: If --response-s is not a positive number.
+    """
+    if not (math.isfinite(args.response_s) and args.response_s > 0):
+        raise UsageError(f"--response-s must be a positive number of seconds, got {args.response_s}")
+    return SessionConfig(
+        backend=args.backend, object_name=args.object_name, batches=args.batches,
+        episodes_per_batch=args.episodes_per_batch, practice=args.practice, response_s=args.response_s,
+        speed=args.speed, out=args.out, seed=args.seed, preset=args.preset, pretrained=args.pretrained,
+        pretrain_cache=args.pretrain_cache, record=not args.no_rrd, **fixed)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The session's options; every help text ends with the option's default (or says it is required)."""
+    default = {f.name: f.default for f in fields(SessionConfig)}
+    parser = OneLineParser(prog=PROG, description=__doc__.split("\n\n")[0])
+    parser.add_argument("--backend", required=True, choices=BACKEND_NAMES, help="the engine (required)")
+    parser.add_argument("--object", required=True, dest="object_name", metavar="O",
+                        help=f"study object: {', '.join(STUDY_OBJECTS)} (required)")
+    parser.add_argument("--ui", choices=UI_NAMES, default=default["ui"],
+                        help="viewer: the engine's window; terminal: keys in the terminal, scene in Rerun "
+                             f"(default {default['ui']})")
+    parser.add_argument("--rerun-viewer", choices=RERUN_VIEWERS, default="web",
+                        help="terminal UI's live view: web (served here, open it in a browser), native "
+                             "(Rerun's desktop viewer; needs a GPU driver) (default web)")
+    parser.add_argument("--web-port", type=int, default=WEB_PORT,
+                        help=f"port of the web viewer (--rerun-viewer web) (default {WEB_PORT})")
+    parser.add_argument("--grpc-port", type=int, default=GRPC_PORT,
+                        help=f"port the live data is served on, or the desktop viewer listens on (default {GRPC_PORT})")
+    parser.add_argument("--bind", default=LIVE_VIEW_BIND, metavar="ADDRESS",
+                        help="IP address the terminal UI's live view listens on: 127.0.0.1 this machine only "
+                             f"(reach it from elsewhere through ssh -L), 0.0.0.0 every interface (default "
+                             f"{LIVE_VIEW_BIND})")
+    add_session_options(parser)
     # The switch's name before it took benchmarks.run's: old command lines keep working.
     parser.add_argument("--no-recording", action="store_true", dest="no_rrd", help=argparse.SUPPRESS)
     parser.add_argument("--no-questions", action="store_true",
@@ -454,15 +479,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None) -> None:
     args = build_parser().parse_args(argv)
-    if not (math.isfinite(args.response_s) and args.response_s > 0):
-        raise UsageError(f"--response-s must be a positive number of seconds, got {args.response_s}")
     bind = bind_address(args.bind)
-    config = SessionConfig(
-        backend=args.backend, object_name=args.object_name, ui=args.ui, batches=args.batches,
-        episodes_per_batch=args.episodes_per_batch, practice=args.practice, response_s=args.response_s,
-        speed=args.speed, out=args.out, seed=args.seed, preset=args.preset, pretrained=args.pretrained,
-        pretrain_cache=args.pretrain_cache, record=not args.no_rrd, ask=not args.no_questions,
-    )
+    config = session_config(args, ui=args.ui, ask=not args.no_questions)
     run_session(config, view_opener=functools.partial(open_view, rerun_viewer=args.rerun_viewer,
                                                       web_port=args.web_port, grpc_port=args.grpc_port, bind=bind))
 

@@ -112,6 +112,25 @@ def next_session_id(root: Path) -> int:
     return candidate
 
 
+def claim_session_id(root: Path) -> int:
+    """The next free id (next_session_id), claimed: its config file is created exclusively
+    (O_CREAT | O_EXCL), so two writers that start at the same moment, in one process or two, get
+    two ids. The file is empty until the session's writer fills it.
+
+    Raises:
+        OSError: If the folder cannot be made or written.
+    """
+    folder = Path(root) / "logs" / "config"
+    folder.mkdir(parents=True, exist_ok=True)
+    while True:
+        candidate = next_session_id(Path(root))
+        try:
+            os.close(os.open(folder / f"config_log{candidate}.txt", os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644))
+        except FileExistsError:
+            continue  # taken since it was read: the next call sees it
+        return candidate
+
+
 def config_text(session_id: int, info: SessionInfo, begin: dt.datetime) -> str:
     """The config log, laid out as the study's config_logN.txt files are."""
     rows = [(0.0, 0.0, 0.0)] + [
@@ -159,7 +178,7 @@ class SessionWriter:
     Args:
         root: The folder that holds (or will hold) `logs/` and `sessions/`.
         info: The session's set-up.
-        session_id: The N of the file names; None takes next_session_id(root).
+        session_id: The N of the file names (one claim_session_id gave); None claims the next.
 
     Raises:
         SessionLogError: If the files cannot be created there.
@@ -172,7 +191,7 @@ class SessionWriter:
         try:
             for folder in ("logs/config", "logs/human", SIDECAR_DIR):
                 (self.root / folder).mkdir(parents=True, exist_ok=True)
-            self.session_id = next_session_id(self.root) if session_id is None else session_id
+            self.session_id = claim_session_id(self.root) if session_id is None else session_id
             self.config_path = self.root / "logs" / "config" / f"config_log{self.session_id}.txt"
             self.error_path = self.root / "logs" / "human" / f"human_error_log{self.session_id}.txt"
             self.reward_path = self.root / "logs" / "human" / f"human_reward_log{self.session_id}.txt"
@@ -227,7 +246,8 @@ class SessionWriter:
         return reward
 
     def finish(self, ended_by: str, questionnaire: Questionnaire | None) -> None:
-        """Close the session: how it ended ("finished", "window_closed", "quit_key", "interrupted"), the answers."""
+        """Close the session: how it ended ("finished", "window_closed", "quit_key", "interrupted",
+        "disconnected": a web participant's connection was lost), the answers."""
         self.ended_by = ended_by
         self.questionnaire = questionnaire
         self.write_sidecar()

@@ -81,6 +81,8 @@ class SessionView(KeySource):
         self._last_draw = -math.inf
         self._force_n = np.zeros(3)
         self.quit_requested = False
+        self.closed_as = "window_closed"
+        """How a session that this view ended is logged (a web participant's: "disconnected")."""
 
     def press(self, char: str) -> None:
         """A key from the UI: q ends the session, anything else goes to the adversary."""

@@ -49,6 +49,8 @@ SMALLEST: dict[str, list[str]] = {
     "benchmarks.perf.numerics": [],
     "benchmarks.study.coverage": ["--studies", "20"],
     "benchmarks.study.pilot": ["--preset", "smoke", "--seeds", "2"],
+    "benchmarks.web_study": [*HUMAN_SMALLEST[:-1], "--port", "0"],
+    "benchmarks.web_study.load": ["--participants", "1", "--episodes", "1"],
 }
 """The options that make each command (other than benchmarks.run) its smallest."""
 
@@ -126,6 +128,29 @@ def _merged(args: list[str]) -> list[str]:
     return rest[:next((i for i, arg in enumerate(rest) if arg.startswith("--")), len(rest))]
 
 
+def _serve_once(command: list[str], cwd: Path, where: str) -> None:
+    """Start the web study's server, fetch its page, stop it with SIGINT: it must exit 0."""
+    import signal
+    import urllib.request
+
+    server = subprocess.Popen([sys.executable, "-m", "benchmarks.web_study", *command], cwd=cwd, text=True,
+                              env={**os.environ, "PYTHONPATH": str(REPO_ROOT)}, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE)
+    try:
+        line = ""
+        while not line.startswith("participants:"):
+            line = server.stdout.readline()
+            assert line or server.poll() is None, f"{where}: {server.stderr.read()[-2000:]}"
+        url = line.split()[1]
+        with urllib.request.urlopen(url, timeout=10) as page:
+            assert page.status == 200
+        server.send_signal(signal.SIGINT)
+        assert server.wait(timeout=30) == 0, f"{where}: {server.stderr.read()[-2000:]}"
+    finally:
+        if server.poll() is None:
+            server.kill()
+
+
 def _named_outputs(args: list[str]) -> list[str]:
     """The files and folders a command is told to write."""
     return [args[i + 1] for i, arg in enumerate(args[:-1]) if arg in ("--out", "--json")]
@@ -141,6 +166,9 @@ def test_a_documented_command_runs_at_its_smallest_sizes(request, workspace, mon
         display = None if "terminal" in args else request.getfixturevalue("xvfb")
         done = _run(module, command, workspace, display)
         assert done.returncode == 0, f"{where}: {module} {' '.join(command)}: {done.stderr[-2000:]}"
+    elif module == "benchmarks.web_study":
+        # A server: it runs until Ctrl-C. Started, its page fetched, stopped.
+        _serve_once(command, workspace, where)
     else:
         if module == "benchmarks.baseline":
             # --refresh rewrites the committed baseline: here it writes a copy in the workspace.

@@ -18,12 +18,17 @@ pytest.importorskip("starlette", reason="the web extra is not installed (pip ins
 from starlette.testclient import TestClient  # noqa: E402
 from starlette.websockets import WebSocketDisconnect  # noqa: E402
 
+from adversaries.factory import make_adversary  # noqa: E402
 from adversaries.human_logs.log_reader import read_human_logs  # noqa: E402
+from backends.world.scene import make_scene  # noqa: E402
 from benchmarks.human.session import SessionConfig  # noqa: E402
 from benchmarks.learning.pretrain import ensure_pretrained  # noqa: E402
 from benchmarks.plumbing.presets import train_settings  # noqa: E402
+from benchmarks.study.runner import object_sessions  # noqa: E402
+from benchmarks.web_study.limits import Limits  # noqa: E402
 from benchmarks.web_study.page_files import missing_page_files  # noqa: E402
-from benchmarks.web_study.server import CONSENT_VERSION, Limits, StudyServer, StudyServerConfig  # noqa: E402
+from benchmarks.web_study.server import CONSENT_VERSION, StudyServer, StudyServerConfig  # noqa: E402
+from objects.model import load_study_object  # noqa: E402
 
 ORIGIN = {"origin": "http://testserver"}
 TOKEN = "researcher-token"
@@ -223,3 +228,26 @@ def test_the_server_stops_with_no_worker_left_behind(tmp_path, start):
     assert not process.is_alive()
     (sidecar,) = (tmp_path / "out" / "sessions").glob("session_*.json")
     assert json.loads(sidecar.read_text())["ended_by"] == "disconnected"
+
+
+def test_the_study_takes_a_folder_of_online_sessions_as_its_human_rows(tmp_path, start):
+    # Five one-episode sessions on the bottle, played through the server, all at once.
+    out = tmp_path / "out"
+    server = _server(out, start, slots=5)
+    server.config = dataclasses.replace(server.config, session=dataclasses.replace(
+        server.config.session, object_name="bottle", episodes_per_batch=1, record=False))
+    with TestClient(server) as client:
+        sockets = [client.websocket_connect("/ws", headers=_joined(client)) for _ in range(5)]
+        for socket in sockets:
+            socket.__enter__().receive_json()
+            socket.send_json({"type": "consent", "version": CONSENT_VERSION, "agree": True})
+        for socket in sockets:
+            _until(socket, "questions")
+            socket.send_json({"type": "answers", "robot_learned": None, "performance_improved": None, "comment": ""})
+            _until(socket, "done")
+            socket.__exit__(None, None, None)
+    sessions = object_sessions(out, ("bottle",))
+    assert len(sessions["bottle"]) == 5 == len(set(sessions["bottle"]))
+    scene = make_scene("baxter", load_study_object("bottle"))
+    replay = make_adversary(f"replay:{sessions['bottle'][0]}", scene.camera, 0.1, 0, logs_dir=out)
+    assert replay.name.startswith("replay")

@@ -25,6 +25,7 @@ from benchmarks.human.views import bind_address
 from benchmarks.learning.pretrain import ensure_pretrained
 from benchmarks.plumbing.cli import OneLineParser, UsageError, positive_int, run_main
 from benchmarks.plumbing.presets import train_settings
+from benchmarks.web_study.limits import Limits
 from objects.catalog import STUDY_OBJECTS
 
 PROG = "python -m benchmarks.web_study"
@@ -46,7 +47,8 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
                         help="IP address to listen on: 127.0.0.1 this machine only (put a TLS proxy in front for "
                              "participants elsewhere, docs/web-study.md), 0.0.0.0 every interface (default 127.0.0.1)")
-    parser.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT})")
+    parser.add_argument("--port", type=int, default=DEFAULT_PORT,
+                        help=f"port, 0 for any free one (default {DEFAULT_PORT})")
     parser.add_argument("--slots", type=positive_int, default=default_slots(),
                         help=f"sessions at once; later participants wait in a lobby (default: cores - 1, here "
                              f"{default_slots()})")
@@ -55,6 +57,10 @@ def build_parser() -> OneLineParser:
                              "the Host header's, over http)")
     parser.add_argument("--secure-cookie", action="store_true",
                         help="mark the participant's cookie Secure (behind TLS) (default: not)")
+    parser.add_argument("--joins-per-address", type=positive_int, default=Limits().join_burst, metavar="N",
+                        help="new sessions one address may start at once, then one a minute (default "
+                             f"{Limits().join_burst}; behind a proxy, uvicorn reads the client's address from its "
+                             "X-Forwarded-For)")
     add_session_options(parser, out=DEFAULT_OUT)
     return parser
 
@@ -78,8 +84,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _main(argv: Sequence[str] | None) -> None:
     args = build_parser().parse_args(argv)
     _check_installed()
-    if not 0 < args.port < 65536:
-        raise UsageError(f"--port must be between 1 and 65535, got {args.port}")
+    if not 0 <= args.port < 65536:
+        raise UsageError(f"--port must be between 0 (any free port) and 65535, got {args.port}")
     bind = bind_address(args.bind)
     session = session_config(args, ui="web", ask=True)
     train_settings(session.preset, session.batches, session.episodes_per_batch)  # the sizes, checked before serving
@@ -95,11 +101,24 @@ def _main(argv: Sequence[str] | None) -> None:
 
     token = secrets.token_urlsafe(24)
     server = StudyServer(StudyServerConfig(session=session, slots=args.slots, researcher_token=token,
-                                           origin=args.origin, secure_cookie=args.secure_cookie))
+                                           origin=args.origin, secure_cookie=args.secure_cookie,
+                                           limits=Limits(join_burst=args.joins_per_address)))
     host = "localhost" if bind == "127.0.0.1" else bind
-    print(f"participants: http://{host}:{args.port}/", flush=True)
-    print(f"researcher:   http://{host}:{args.port}/researcher?token={token}", flush=True)
-    print(f"sessions are saved under {session.out}; Ctrl-C stops the server (sessions under way are saved as "
-          "disconnected)", flush=True)
-    uvicorn.run(server.app, host=bind, port=args.port, ws_max_size=MAX_MESSAGE_BYTES, log_level="warning",
-                lifespan="on")
+
+    class Listening(uvicorn.Server):
+        """Says where to go once the socket listens (on the port it got, for --port 0), not before."""
+
+        async def startup(self, sockets=None) -> None:
+            await super().startup(sockets)
+            if self.started:
+                port = self.servers[0].sockets[0].getsockname()[1] if self.servers else args.port
+                print(f"participants: http://{host}:{port}/\n"
+                      f"researcher:   http://{host}:{port}/researcher?token={token}\n"
+                      f"sessions are saved under {session.out}; Ctrl-C stops the server (sessions under way are "
+                      "saved as disconnected)", flush=True)
+
+    try:
+        Listening(uvicorn.Config(server.app, host=bind, port=args.port, ws_max_size=MAX_MESSAGE_BYTES,
+                                 log_level="warning", lifespan="on")).run()
+    except KeyboardInterrupt:
+        pass  # uvicorn has shut down (every session saved) and passes Ctrl-C on: stopping is this command's end

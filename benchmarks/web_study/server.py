@@ -48,6 +48,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect, WebSocketState
 
 from benchmarks.human.session import SessionConfig
 from benchmarks.human.session_writer import SIDECAR_DIR, claim_session_id
+from benchmarks.web_study.limits import MAX_MESSAGE_BYTES, PID_CHARS, Limits
 from benchmarks.web_study.page_files import PAGE_DIR, STATIC
 from benchmarks.web_study.participant import COMMENT_CHARS, run_participant
 
@@ -63,21 +64,6 @@ CONSENT_TEXT = (
     "kept unless you ask the researcher to delete it (quote your completion code). The session takes about "
     "15 minutes.")
 """The information and consent text, versioned by CONSENT_VERSION: a change of text is a new version."""
-
-MAX_MESSAGE_BYTES = 4096
-PID_CHARS = 128
-
-
-@dataclass(frozen=True)
-class Limits:
-    """Rate limits. Each is a bucket: `burst` at once, refilled at `per_s` a second."""
-
-    messages_per_s: float = 20.0
-    message_burst: int = 40
-    joins_per_s: float = 1.0 / 60.0
-    join_burst: int = 5
-    close_after_ignored: int = 200
-
 
 @dataclass(frozen=True)
 class StudyServerConfig:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing
 import os
 import stat
 import time
@@ -22,13 +23,17 @@ from adversaries.factory import make_adversary  # noqa: E402
 from adversaries.human_logs.log_reader import read_human_logs  # noqa: E402
 from backends.world.scene import make_scene  # noqa: E402
 from benchmarks.human.session import SessionConfig  # noqa: E402
+from benchmarks.human.session_writer import claim_session_id  # noqa: E402
 from benchmarks.learning.pretrain import ensure_pretrained  # noqa: E402
 from benchmarks.plumbing.presets import train_settings  # noqa: E402
 from benchmarks.study.runner import object_sessions  # noqa: E402
 from benchmarks.web_study.limits import Limits  # noqa: E402
 from benchmarks.web_study.page_files import missing_page_files  # noqa: E402
 from benchmarks.web_study.server import CONSENT_VERSION, StudyServer, StudyServerConfig  # noqa: E402
+from grasp_net.checkpoint import CheckpointInfo, save_checkpoint  # noqa: E402
+from grasp_net.model import build_grasp_net  # noqa: E402
 from objects.model import load_study_object  # noqa: E402
+from tests.conftest import run_here  # noqa: E402
 
 ORIGIN = {"origin": "http://testserver"}
 TOKEN = "researcher-token"
@@ -251,3 +256,51 @@ def test_the_study_takes_a_folder_of_online_sessions_as_its_human_rows(tmp_path,
     scene = make_scene("baxter", load_study_object("bottle"))
     replay = make_adversary(f"replay:{sessions['bottle'][0]}", scene.camera, 0.1, 0, logs_dir=out)
     assert replay.name.startswith("replay")
+
+
+def _claim_many(root: str, count: int) -> list[int]:
+    return [claim_session_id(Path(root)) for _ in range(count)]
+
+
+def test_two_processes_claiming_session_numbers_at_once_never_get_the_same_one(tmp_path):
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        first, second = pool.starmap(_claim_many, [(str(tmp_path), 40), (str(tmp_path), 40)])
+    assert len(set(first) | set(second)) == 80
+
+
+def test_without_the_web_extra_the_command_says_how_to_install_it_in_one_line(capsys, monkeypatch):
+    from benchmarks.web_study import cli
+
+    monkeypatch.setattr(cli, "WEB_MODULES", (*cli.WEB_MODULES, "hagbench_no_such_module"))
+    code, stderr = run_here(capsys, "benchmarks.web_study.cli", "--backend", "pybullet", "--object", "bottle")
+    assert code == 2
+    assert stderr.strip().splitlines() == [
+        "python -m benchmarks.web_study: error: the web study needs the web extra (hagbench_no_such_module not "
+        "installed): pip install -c constraints.txt -e '.[web]'"]
+
+
+@pytest.mark.parametrize("backend", ["mujoco", "physx"])
+def test_a_session_plays_in_the_other_engines_too(tmp_path, backend):
+    # One episode from an untrained start: the scene, frames, the questions and the end, in each engine.
+    out = tmp_path / "out"
+    server = _server(out)
+    server.config = dataclasses.replace(server.config, session=dataclasses.replace(
+        server.config.session, backend=backend, episodes_per_batch=1, record=False,
+        pretrained=_untrained(tmp_path / "start.safetensors", backend)))
+    with TestClient(server) as client:
+        with client.websocket_connect("/ws", headers=_joined(client)) as socket:
+            socket.receive_json()
+            socket.send_json({"type": "consent", "version": CONSENT_VERSION, "agree": True})
+            assert _until(socket, "scene")["links"]
+            frame = _until(socket, "frame")
+            assert len(frame["object"]) == 7 and frame["links"]
+            _until(socket, "questions")
+            socket.send_json({"type": "answers", "robot_learned": 2, "performance_improved": 2, "comment": ""})
+            assert _until(socket, "done")["summary"]["episodes"] == 1
+    (session,) = read_human_logs(out).sessions
+    assert json.loads(next((out / "sessions").glob("session_*.json")).read_text())["backend"] == backend
+
+
+def _untrained(path: Path, backend: str) -> Path:
+    save_checkpoint(path, build_grasp_net(0), CheckpointInfo("none", "untrained", backend, 0, 0))
+    return path

@@ -5,7 +5,7 @@ options appended that make it as small as the command allows (argparse keeps an 
 value, so `--preset standard --preset smoke` runs smoke), in a folder of its own where the
 command's relative paths (`runs/...`, `perf.json`) land. The inputs a page assumes the reader
 has are made first: a mesh `my_part.stl`, the repository's `benchmarks/examples/`, the study
-folders a merge names, the session folder `benchmarks.human_logs` reads. The run must exit 0 and
+folders a merge names, the session folders `benchmarks.human_logs` reads. The run must exit 0 and
 write every file it names.
 
 These runs take minutes even at their smallest (the learning-rate choice alone trains 66 short
@@ -110,9 +110,11 @@ def _prepare(args: list[str], cwd: Path) -> None:
             import trimesh
 
             trimesh.creation.box(extents=(0.05, 0.04, 0.06)).export(target)
-        elif value == "runs/human":
+        elif value in ("runs/human", "runs/web-study"):
+            # A folder of sessions in the public format, as a keyboard session writes it (the web
+            # study's sessions are written by the same code).
             done = _run("benchmarks.human", ["--backend", "pybullet", "--object", "stick", "--ui", "terminal",
-                                             "--no-rrd", *HUMAN_SMALLEST], cwd)
+                                             "--no-rrd", "--out", value, *HUMAN_SMALLEST], cwd)
             assert done.returncode == 0, done.stderr[-2000:]
     if "--merge" in args:  # the engines' own study folders, each from a small study
         for folder in _merged(args):

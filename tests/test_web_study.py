@@ -211,6 +211,7 @@ def test_two_participants_a_lobby_checked_pushes_and_a_lost_connection(tmp_path,
     assert stat.S_IMODE(os.stat(participants).st_mode) == 0o600
     lines = [json.loads(line) for line in participants.read_text().splitlines()]
     assert {line["session_id"] for line in lines} == {first_id, second_id}
+    assert {line["consent_version"] for line in lines} == {CONSENT_VERSION}
     assert "crowd-worker-1234" not in participants.read_text()
     assert all("crowd-worker-1234" not in p.read_text(errors="ignore") for p in out.rglob("*") if p.is_file())
     # The researcher's page lists both.
@@ -263,7 +264,7 @@ def _claim_many(root: str, count: int) -> list[int]:
 
 
 def test_two_processes_claiming_session_numbers_at_once_never_get_the_same_one(tmp_path):
-    with multiprocessing.get_context("spawn").Pool(2) as pool:
+    with multiprocessing.get_context("fork").Pool(2) as pool:  # fork: no engine here, and no import to wait for
         first, second = pool.starmap(_claim_many, [(str(tmp_path), 40), (str(tmp_path), 40)])
     assert len(set(first) | set(second)) == 80
 

@@ -174,11 +174,17 @@ def test_two_participants_play_in_real_browsers(server, tmp_path):
     assert {sidecars[i]["questionnaire"]["robot_learned"] for i in sessions} == {6, 3}
     assert all(str(i) in table for i in sessions)
     assert played_s < 120, f"the browser test took {played_s:.0f} s"
+    # It listened on this machine only (no --bind given).
+    listening = {c.laddr.ip for c in psutil.Process(process.pid).net_connections("inet")
+                 if c.status == psutil.CONN_LISTEN}
+    assert listening == {"127.0.0.1"}, listening
     # Ctrl-C stops the server, with no process left behind.
     children = psutil.Process(process.pid).children(recursive=True)
     process.send_signal(signal.SIGINT)
     assert process.wait(timeout=30) == 0
-    assert not [c for c in children if c.is_running() and c.status() != psutil.STATUS_ZOMBIE]
+    # The workers' fork server ends once the server has gone (it sees its parent's end of a pipe close).
+    _, alive = psutil.wait_procs(children, timeout=10)
+    assert alive == []
     report = {"latency_ms": latencies, "pushes": pushed, "wall_s": round(played_s, 1)}
     (shots / "measured.json").write_text(json.dumps(report, indent=1))
     if keep:

@@ -1,12 +1,13 @@
 """One participant's session, in a process of its own: the keyboard session's code, with the
 browser as its window.
 
-The server (benchmarks.web_study.server) starts `run_participant` in a spawned process for each
-participant it admits, with two queues: `inbox` carries the participant's pushes, answers and a
-disconnect to the session; `outbox` carries what the page shows (the scene once, then frames,
-the status text, the response window's opening and closing, the questions, the end). The session
-itself is benchmarks.human.session.run_session, unchanged: the same Algorithm 1, practice,
-logs in the public format, sidecar and Rerun recording as at the keyboard.
+The server (benchmarks.web_study.server) starts `run_participant` in a process of its own for each
+participant it admits (forked from a fork server that has imported this module), with two
+queues: `inbox` carries the participant's pushes, answers and a disconnect to the session;
+`outbox` carries what the page shows (the scene once, then frames, the status text, the response
+window's opening and closing, the questions, the end). The session itself is
+benchmarks.human.session.run_session, unchanged: the same Algorithm 1, practice, logs in the
+public format, sidecar and Rerun recording as at the keyboard.
 """
 
 from __future__ import annotations

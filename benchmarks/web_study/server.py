@@ -136,7 +136,12 @@ class StudyServer:
         self.lobby: deque[Participant] = deque()
         self.playing: set[Participant] = set()
         self.join_buckets: dict[str, Bucket] = {}
-        self.context = multiprocessing.get_context("spawn")
+        # Workers fork from a server process that has imported the session's code (torch, the
+        # learner) once: a participant's robot starts in a fraction of a second, not after an
+        # interpreter's start and those imports (about 3 CPU-seconds each). That process has run
+        # nothing but imports, so every worker starts from the same state.
+        self.context = multiprocessing.get_context("forkserver")
+        self.context.set_forkserver_preload(["benchmarks.web_study.participant"])
         self.loop: asyncio.AbstractEventLoop | None = None
         self.app = Starlette(routes=[
             Route("/", self.page),
@@ -424,11 +429,11 @@ class StudyServer:
 
     def _record(self, participant: Participant, message: dict) -> None:
         """A line per finished session in the owner-only participants file: the external id's hash,
-        the session, its completion code and how it ended."""
+        the session, its completion code, the consent text's version and how it ended."""
         path = self.out / "participants" / "participants.jsonl"
         descriptor = os.open(path, os.O_CREAT | os.O_APPEND | os.O_WRONLY, 0o600)
         line = {"session_id": participant.session_id, "external_id_sha256": participant.external_hash,
-                "completion_code": participant.code, "ended": message["type"],
+                "completion_code": participant.code, "consent_version": CONSENT_VERSION, "ended": message["type"],
                 "ended_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
         with os.fdopen(descriptor, "a") as handle:
             handle.write(json.dumps(line) + "\n")

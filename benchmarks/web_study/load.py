@@ -87,13 +87,13 @@ async def _participant(base: str, cookie: str, latencies: list[float], reactions
 
 
 def _cpu_s(process: psutil.Process) -> float:
-    """CPU seconds of the server and its workers (those alive now, and those it has waited for)."""
+    """CPU seconds of the server and every process under it: those alive now, and those their
+    parents have waited for (the workers' fork server waits for the workers)."""
     total = 0.0
     for each in [process, *process.children(recursive=True)]:
         try:
             times = each.cpu_times()
-            total += times.user + times.system + (times.children_user + times.children_system if each is process
-                                                  else 0.0)
+            total += times.user + times.system + times.children_user + times.children_system
         except psutil.Error:
             continue
     return total

@@ -142,14 +142,19 @@ def test_new_sessions_per_address_and_messages_are_rate_limited(tmp_path):
                     socket.send_text(json.dumps({"type": "push", "direction": 1}))
                 socket.receive_json()
             assert closed.value.code == 1008
-        # A message over the size limit closes the socket too.
+        # A binary message is ignored; a message over the size limit closes the socket.
         with client.websocket_connect("/ws", headers=_joined(client)) as socket:
             socket.receive_json()
+            socket.send_bytes(b"\x00" * 10)
             socket.send_text("x" * 5000)
             with pytest.raises(WebSocketDisconnect) as closed:
                 socket.receive_json()
             assert closed.value.code == 1009
         assert {p.state for p in server.participants.values()} == {"ended"}
+        assert list(server.participants.values())[-1].ignored == 1
+        # A join's body over the limit is refused.
+        client.cookies.clear()
+        assert client.post("/join", headers=ORIGIN, content=b"x" * 5000).status_code == 413
 
 
 def test_two_participants_a_lobby_checked_pushes_and_a_lost_connection(tmp_path, start):

@@ -216,8 +216,13 @@ class StudyServer:
         if not bucket.take():
             return JSONResponse({"error": "too many new sessions from this address; try again later"},
                                 status_code=429)
+        raw = b""
+        async for chunk in request.stream():  # read no more than a message's limit
+            raw += chunk
+            if len(raw) > MAX_MESSAGE_BYTES:
+                return JSONResponse({"error": "too large"}, status_code=413)
         try:
-            body = json.loads((await request.body())[:MAX_MESSAGE_BYTES] or b"{}")
+            body = json.loads(raw or b"{}")
         except ValueError:
             body = {}
         participant = Participant(secrets.token_urlsafe(32), bucket=Bucket(limits.messages_per_s,
@@ -254,7 +259,13 @@ class StudyServer:
                 await self._send(participant, self._final(participant))
                 return
             while True:
-                text = await websocket.receive_text()
+                received = await websocket.receive()
+                if received["type"] == "websocket.disconnect":
+                    return
+                text = received.get("text")
+                if text is None:  # a binary message: the page sends none
+                    participant.ignored += 1
+                    continue
                 if len(text.encode()) > MAX_MESSAGE_BYTES:
                     await websocket.close(code=1009)
                     return

@@ -67,6 +67,11 @@ from objects.support.seeds import stream
 PROG = "python -m benchmarks.human"
 
 
+HELD_TEXT = "robot held on"
+SNATCHED_TEXT = "you snatched it!"
+"""The status lines of a push's two outcomes (the web study's page and load test read them)."""
+
+
 class SessionError(HagbenchError, ValueError):
     """A session option that cannot be used: what was wrong and what is allowed."""
 
@@ -290,7 +295,7 @@ class _SessionHooks(LoopHooks):
         elif played.push is None:
             self.show("no push")
         else:
-            self.show("robot held on" if played.held else "you snatched it!")
+            self.show(HELD_TEXT if played.held else SNATCHED_TEXT)
         if self.recorder is not None:
             output = _task_output(self.backend.name, self.backend.scene.robot, played, self.recorded,
                                   self.config.timing)

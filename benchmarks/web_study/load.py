@@ -30,11 +30,12 @@ from pathlib import Path
 
 import psutil
 
+from benchmarks.human.session import HELD_TEXT, SNATCHED_TEXT
 from benchmarks.plumbing.cli import OneLineParser, UsageError, check_output_file, run_main
 from objects.support.files import write_json
 
 PROG = "python -m benchmarks.web_study.load"
-OUTCOMES = ("you snatched it!", "robot held on")
+OUTCOMES = (SNATCHED_TEXT, HELD_TEXT)
 
 
 def _free_port() -> int:

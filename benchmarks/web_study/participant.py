@@ -129,21 +129,21 @@ class WebView(SessionView):
         return Questionnaire(**values, comment=comment[:COMMENT_CHARS])
 
 
-def session_summary(writer) -> dict:
-    """What the participant and the researcher's page are told of a session: lifts, pushes, snatches."""
-    episodes = writer.episodes
+def episodes_summary(episodes: list[dict]) -> dict:
+    """A session's episodes (its writer's, or its sidecar's) in the figures the participant and the
+    researcher's page are shown: episodes, lifts, pushes, snatches, and the robot's lifts in its
+    first and last batch (lifted, of how many)."""
     pushed = [e for e in episodes if e["push"] is not None]
     batches = sorted({e.get("batch", 0) for e in episodes})
 
-    def lift_rate(batch: int) -> float | None:
+    def lifted(batch: int) -> list[int]:
         chosen = [e["lifted"] for e in episodes if e.get("batch", 0) == batch]
-        return sum(chosen) / len(chosen) if chosen else None
+        return [sum(chosen), len(chosen)]
 
-    return {"session_id": writer.session_id, "ended_by": writer.ended_by, "episodes": len(episodes),
-            "lifts": sum(e["lifted"] for e in episodes), "pushes": len(pushed),
+    return {"episodes": len(episodes), "lifts": sum(e["lifted"] for e in episodes), "pushes": len(pushed),
             "snatched": sum(e["held"] is False for e in pushed),
-            "first_batch_lift_rate": lift_rate(batches[0]) if batches else None,
-            "last_batch_lift_rate": lift_rate(batches[-1]) if batches else None}
+            "first_batch_lifted": lifted(batches[0]) if batches else None,
+            "last_batch_lifted": lifted(batches[-1]) if batches else None}
 
 
 def run_participant(config: SessionConfig, inbox: multiprocessing.Queue, outbox: multiprocessing.Queue) -> None:
@@ -167,5 +167,6 @@ def run_participant(config: SessionConfig, inbox: multiprocessing.Queue, outbox:
         first = str(error).splitlines()[0] if str(error) else ""
         outbox.put({"type": "failed", "error": f"{type(error).__name__}: {first}"})
         return
-    outbox.put({"type": "ended", "summary": session_summary(writer)})
+    outbox.put({"type": "ended", "summary": {"session_id": writer.session_id, "ended_by": writer.ended_by,
+                                             **episodes_summary(writer.episodes)}})
 

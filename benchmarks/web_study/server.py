@@ -50,7 +50,7 @@ from benchmarks.human.session import SessionConfig
 from benchmarks.human.session_writer import SIDECAR_DIR, claim_session_id
 from benchmarks.web_study.limits import MAX_MESSAGE_BYTES, PID_CHARS, Limits
 from benchmarks.web_study.page_files import PAGE_DIR, STATIC
-from benchmarks.web_study.participant import COMMENT_CHARS, run_participant
+from benchmarks.web_study.participant import COMMENT_CHARS, episodes_summary, run_participant
 
 COOKIE = "hagbench_participant"
 CONSENT_VERSION = "1"
@@ -457,19 +457,14 @@ class StudyServer:
                 sidecar = json.loads(path.read_text())
             except (OSError, ValueError):
                 continue
-            episodes = sidecar.get("episodes", [])
-            pushed = [e for e in episodes if e.get("push") is not None]
-            snatched = sum(e.get("held") is False for e in pushed)
-            batches = sorted({e.get("batch", 0) for e in episodes})
-
-            def lifted(batch: int, episodes: list = episodes) -> str:
-                chosen = [e["lifted"] for e in episodes if e.get("batch", 0) == batch]
-                return f"{sum(chosen)}/{len(chosen)}" if chosen else "-"
-
+            summary = episodes_summary(sidecar.get("episodes", []))
+            first, last = summary["first_batch_lifted"], summary["last_batch_lifted"]
             rows.append("<tr>" + "".join(f"<td>{escape(str(v))}</td>" for v in (
                 sidecar.get("session_id"), sidecar.get("backend"), sidecar.get("object"), sidecar.get("ended_by"),
-                len(episodes), len(pushed), f"{snatched}/{len(pushed)}" if pushed else "-",
-                lifted(batches[0]) if batches else "-", lifted(batches[-1]) if batches else "-")) + "</tr>")
+                summary["episodes"], summary["pushes"],
+                f"{summary['snatched']}/{summary['pushes']}" if summary["pushes"] else "-",
+                "-" if first is None else f"{first[0]}/{first[1]}", "-" if last is None else f"{last[0]}/{last[1]}"))
+                + "</tr>")
         head = "".join(f"<th>{h}</th>" for h in ("session", "engine", "object", "ended", "episodes", "pushes",
                                                   "snatched", "lifted, first batch", "lifted, last batch"))
         return (f"<!doctype html><meta charset=utf-8><title>hagbench web study: sessions</title>"

@@ -10,9 +10,10 @@ write every file it names.
 
 These runs take minutes even at their smallest (the learning-rate choice alone trains 66 short
 sessions), so they are marked `documented` and left out of the suite's default run
-(pyproject.toml's `-m "not documented"`); `.ci/run` runs them as a step of their own:
+(pyproject.toml's `-m "not documented and not browser"`); `.ci/run` runs them as a step of their
+own, with the web study's browser test:
 
-    python -m pytest -q -m documented -n 2 --dist load
+    python -m pytest -q -m "documented or browser" -n 2 --dist load
 """
 
 from __future__ import annotations

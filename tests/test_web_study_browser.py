@@ -31,6 +31,8 @@ if not Path(CHROMIUM).exists():
     pytest.skip("Debian's chromium is not installed (apt-get install chromium; .ci/run installs it)",
                 allow_module_level=True)
 
+pytestmark = pytest.mark.browser  # after the suite, in .ci/run's second step (pyproject.toml)
+
 EPISODES = 4
 PRACTICE = 1
 RESPONSE_S = 2.0

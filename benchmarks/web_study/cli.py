@@ -88,11 +88,11 @@ def _main(argv: Sequence[str] | None) -> None:
         raise UsageError(f"--port must be between 0 (any free port) and 65535, got {args.port}")
     bind = bind_address(args.bind)
     session = session_config(args, ui="web", ask=True)
-    train_settings(session.preset, session.batches, session.episodes_per_batch)  # the sizes, checked before serving
+    settings = train_settings(session.preset, session.batches, session.episodes_per_batch)  # checked before serving
     if session.pretrained is None:
         # Once, here: every participant's worker then starts from the same network without pretraining.
         print(f"pretraining (or reading the cached network) for {session.backend}", file=sys.stderr)
-        pretrained = ensure_pretrained(session.backend, "baxter", train_settings(session.preset).pretrain,
+        pretrained = ensure_pretrained(session.backend, "baxter", settings.pretrain,
                                        session.pretrain_cache, lambda line: print(line, file=sys.stderr)).path
         session = dataclasses.replace(session, pretrained=pretrained)
     import uvicorn

@@ -101,7 +101,9 @@ def test_physx_is_given_no_physics_literal():
 
 # Module-level numbers that are not physics: collision filter bits and the MJCF's gain placeholder.
 NUMERIC_CONSTANTS = {
-    "mujoco": {"ROBOT_CONTYPE", "ROBOT_CONAFFINITY", "WORLD_CONTYPE", "WORLD_CONAFFINITY", "_UNSET_GAIN"},
+    "mujoco": {"OBJECT_BIT", "ROBOT_BIT", "TABLE_BIT", "FINGERTIP_BIT", "OBJECT_CONTYPE", "OBJECT_CONAFFINITY",
+               "ROBOT_CONTYPE", "ROBOT_CONAFFINITY", "TABLE_CONTYPE", "TABLE_CONAFFINITY", "FINGERTIP_CONTYPE",
+               "FINGERTIP_CONAFFINITY", "_UNSET_GAIN"},
     "pybullet": {"_DYNAMIC_FILTER", "_STATIC_FILTER"},
     "physx": {"ROBOT_GROUPS", "WORLD_GROUPS"},
 }

@@ -3,7 +3,10 @@
 MuJoCo specifics handled here, and only here:
 - friction: MuJoCo takes the larger of two geoms' coefficients; the object's geoms get a
   higher `priority`, so every object contact uses the object's friction, as in PyBullet, and
-  its torsional friction (the scene's: condim 4; no rolling friction, as in PyBullet);
+  its torsional friction (the scene's: condim 4; no rolling friction, as in PyBullet), except
+  the fingertips' contacts with the object: explicit contact pairs with the object's sliding
+  friction and no torsional friction (`fingertip_torsional_friction`), since
+  MuJoCo's points along a fingertip's line contact already carry its torsional grip;
 - the arm's servo law (the scene's: velocity (q_target - q) / T, torque-limited) is PyBullet's
   rigid velocity motor; MuJoCo has no such constraint, so each arm joint gets a position actuator
   with damping kv = servo_rigidity times the joint's inertia per step, handled implicitly, and
@@ -38,10 +41,14 @@ pin_environment()  # llvmpipe reads its code path when the process's first GL co
 
 import mujoco  # noqa: E402 - MUJOCO_GL must be set before the import
 
-# Robot geoms collide with the table and the object but not with each other (contype and
-# conaffinity bits: which geoms meet, not how they push).
-ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
-WORLD_CONTYPE, WORLD_CONAFFINITY = 1, 3
+# Which geoms meet (contype and conaffinity bits; not how they push): the object meets the robot
+# and the table, the robot meets the object and the table but not itself, and the fingertips meet
+# the table; their contacts with the object are explicit pairs (scene_to_mjcf).
+OBJECT_BIT, ROBOT_BIT, TABLE_BIT, FINGERTIP_BIT = 1, 2, 4, 8
+OBJECT_CONTYPE, OBJECT_CONAFFINITY = OBJECT_BIT, ROBOT_BIT | TABLE_BIT
+ROBOT_CONTYPE, ROBOT_CONAFFINITY = ROBOT_BIT, OBJECT_BIT | TABLE_BIT
+TABLE_CONTYPE, TABLE_CONAFFINITY = TABLE_BIT, OBJECT_BIT | ROBOT_BIT | FINGERTIP_BIT
+FINGERTIP_CONTYPE, FINGERTIP_CONAFFINITY = FINGERTIP_BIT, TABLE_BIT
 # What the MJCF writes for the arm actuators' gains, which MujocoBackend._set_servo_gains then
 # replaces with kp and kv from the joints' inertias: a placeholder, never simulated with.
 _UNSET_GAIN = 1
@@ -104,6 +111,17 @@ class MujocoSettings:
             below the protocol's closing target, so that it clamps none of its commands.
         finger_target_max_m: Largest finger position target the actuator takes (ctrlrange):
             above the fingers' open limit, so that it clamps none of the protocol's commands.
+        fingertip_torsional_friction: Whether the fingertip cylinders' contacts with the object
+            take the scene's torsional friction: no. MuJoCo resolves a fingertip's line contact
+            into a point at each end of each of its segments, sharing the load equally; their
+            sliding friction alone resists a turn about the contact normal with 5/18 mu N L, 1.11
+            times the line's torsional grip mu N L / 4 (`Scene.torsional_friction_m`), and the
+            scene's coefficient at every point on top of that made it 1.55 times (the twist-out
+            check held the box at 1.5 times its analytic threshold: docs/analytic-checks.md).
+            Off, those contacts are explicit pairs with the object's sliding friction and condim
+            and a torsional coefficient of 0 (MuJoCo's floor, 1e-5 m, in effect none); on, they
+            take the object's condim and torsional friction as its other contacts do (the model
+            before 2026-12-23).
     """
 
     timestep_s: float = timestep(0.002)
@@ -129,6 +147,7 @@ class MujocoSettings:
     finger_kp_n_per_m: float = setting(5000.0, Limits(0.0, low_open=True))
     finger_target_min_m: float = setting(-0.01)
     finger_target_max_m: float = setting(0.03)
+    fingertip_torsional_friction: bool = False
 
 
 def describe_settings(settings: MujocoSettings = MujocoSettings()) -> dict:
@@ -168,17 +187,31 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
     hard_solref = _vec((settings.hard_timeconst_s, settings.hard_dampratio))
     hard_solimp = _vec((settings.hard_impedance_min, settings.hard_impedance_max, settings.hard_impedance_width_m))
     robot_geom = f'contype="{ROBOT_CONTYPE}" conaffinity="{ROBOT_CONAFFINITY}" friction="{robot_friction}"'
+    fingertip_geom = robot_geom if settings.fingertip_torsional_friction else (
+        f'contype="{FINGERTIP_CONTYPE}" conaffinity="{FINGERTIP_CONAFFINITY}" friction="{robot_friction}"')
+    fingertips: list[str] = []
+
+    def geoms(link) -> list[str]:
+        out = []
+        rgba = FINGER_RGBA if link.name in finger_links else ROBOT_RGBA
+        for shape in link.collisions:
+            if link.name in finger_links and shape.kind == "cylinder":
+                name = f"fingertip{len(fingertips)}"
+                fingertips.append(name)
+                out.append(_geom(shape, rgba, f'name="{name}" {fingertip_geom}'))
+            else:
+                out.append(_geom(shape, rgba, robot_geom))
+        return out
 
     def body(name: str, pos: np.ndarray, rotation: np.ndarray, joint_xml: str) -> str:
         link = links[name]
-        rgba = FINGER_RGBA if name in finger_links else ROBOT_RGBA
         parts = [
             f'<body name="{name}" pos="{_vec(pos)}" quat="{_quat(rotation)}" '
             f'gravcomp="{settings.robot_gravcomp:.9g}">',
             joint_xml,
             f'<inertial pos="{_vec(link.com)}" mass="{link.mass:.9g}" diaginertia="{_vec(link.inertia)}"/>',
         ]
-        parts += [_geom(c, rgba, robot_geom) for c in link.collisions]
+        parts += geoms(link)
         for joint in children.get(name, []):
             kind = "slide" if joint.kind == "prismatic" else "hinge"
             # The fingers' limits are as hard as MuJoCo's constraints get (PyBullet's are hard).
@@ -204,12 +237,20 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
             f'face="{" ".join(str(int(v)) for v in np.asarray(part.faces).ravel())}"/>'
         )
         object_geoms.append(
-            f'<geom type="mesh" mesh="part{i}" rgba="{_vec(obj.rgba)}" priority="1" '
+            f'<geom name="part{i}" type="mesh" mesh="part{i}" rgba="{_vec(obj.rgba)}" priority="1" '
             f'condim="{settings.object_condim}" '
             f'friction="{obj.friction:.9g} {scene.torsional_friction_m:.9g} {scene.rolling_friction_m:.9g}" '
-            f'contype="{WORLD_CONTYPE}" '
-            f'conaffinity="{WORLD_CONAFFINITY}" density="0"/>'
+            f'contype="{OBJECT_CONTYPE}" '
+            f'conaffinity="{OBJECT_CONAFFINITY}" density="0"/>'
         )
+    # The fingertips' contacts with the object, where they have no torsional friction of their own.
+    contact_solref = _vec((settings.contact_timeconst_s, settings.contact_dampratio))
+    no_torsion = _vec((obj.friction, obj.friction, 0.0, scene.rolling_friction_m, scene.rolling_friction_m))
+    pairs = [] if settings.fingertip_torsional_friction else [
+        f'<pair geom1="{tip}" geom2="part{i}" condim="{settings.object_condim}" friction="{no_torsion}" '
+        f'solref="{contact_solref}"/>'
+        for tip in fingertips for i in range(len(obj.parts))
+    ]
 
     actuators = []
     for name in robot.arm_joints:
@@ -240,7 +281,7 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
     <global offwidth="{cam.size_px}" offheight="{cam.size_px}"/>
   </visual>
   <default>
-    <geom solref="{_vec((settings.contact_timeconst_s, settings.contact_dampratio))}"/>
+    <geom solref="{contact_solref}"/>
   </default>
   <asset>
     {"".join(assets)}
@@ -251,7 +292,7 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
            diffuse="{light.diffuse} {light.diffuse} {light.diffuse}" specular="0 0 0"/>
     <camera name="top" pos="{_vec(cam.eye)}" xyaxes="1 0 0 0 1 0" fovy="{cam.fovy_deg:.9g}"/>
     <geom name="table" type="box" size="{_vec(table.half_extents)}" pos="0 0 {-table.half_extents[2]:.9g}"
-          rgba="{_vec(table.rgba)}" contype="{WORLD_CONTYPE}" conaffinity="{WORLD_CONAFFINITY}"
+          rgba="{_vec(table.rgba)}" contype="{TABLE_CONTYPE}" conaffinity="{TABLE_CONAFFINITY}"
           friction="{robot_friction}"/>
     <body name="object" pos="{_vec(scene.object_position)}" quat="{_vec(scene.object_quaternion)}">
       <freejoint name="object"/>
@@ -260,6 +301,9 @@ def scene_to_mjcf(scene: Scene, settings: MujocoSettings) -> str:
     </body>
     {robot_xml}
   </worldbody>
+  <contact>
+    {"".join(pairs)}
+  </contact>
   <equality>
     <joint joint1="{robot.right_finger}" joint2="{robot.left_finger}" polycoef="0 -1 0 0 0"
            solref="{hard_solref}" solimp="{hard_solimp}"/>

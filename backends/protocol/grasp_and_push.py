@@ -429,7 +429,8 @@ class Protocol:
         return backend.render()
 
     def grasp(
-        self, grasp: Grasp, plan: GraspPlan | None = None, with_image: bool = False, trace: bool = False
+        self, grasp: Grasp, plan: GraspPlan | None = None, with_image: bool = False, trace: bool = False,
+        lift: bool = True,
     ) -> EpisodeResult:
         """Run one grasp from the scene's initial state; keeps the post-lift snapshot.
 
@@ -439,6 +440,9 @@ class Protocol:
             with_image: Also take the top-down picture (arm parked out of view) first.
             trace: Record frames (link and object poses, force, contacts) at the control rate,
                 in result.trace, for recordings.
+            lift: Lift and hold after the close (a grasp). Without, the episode stops once the
+                fingers have closed, with the object still on the table, and is judged there
+                ("not_lifted", with the close's diagnostics): what the squeeze-out check reads.
         """
         _check_grasp(grasp)
         backend, robot, timing = self.backend, self.backend.scene.robot, self.timing
@@ -462,8 +466,9 @@ class Protocol:
         samples = self._start_sampling()
         self._close(robot.finger_open, timing.close_s)
         samples.mark("close_end")
-        self._follow(plan.descent[-1], plan.lift, timing.lift_s)
-        self._run(timing.hold_s)
+        if lift:
+            self._follow(plan.descent[-1], plan.lift, timing.lift_s)
+            self._run(timing.hold_s)
         self._stop_sampling()
         self._mark()
         success, reason = self._judge()

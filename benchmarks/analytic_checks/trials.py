@@ -1,0 +1,228 @@
+"""The three analytic checks as trials an engine runs: the box slip, the squeeze-out and the twist-out.
+
+Each trial builds its own small scene on the floating gripper (which keeps the arm's control out
+of it), runs the protocol's own grasp (and push), and reports what the object did against the
+threshold of benchmarks/analytic_checks/thresholds.py. What counts as "held" and "lost" was fixed
+with the thresholds, before any engine ran (docs/analytic-checks.md):
+
+- slip: held if the box slid less than SLIP_HELD_M during the push, lost if more than SLIP_LOST_M;
+- squeeze-out: judged at the end of the close, with the cylinder still on the table: held if both
+  fingers touch it and its axis moved less than SQUEEZE_HELD_M across the pads during the close,
+  lost if the pads closed past it (at most one finger touches it) or its axis moved more than
+  SQUEEZE_LOST_M (the fingertip's radius, the mechanisms' squeeze-out bound);
+- twist-out: held if the box turned less than TWIST_HELD_DEG in the hand, lost (turned) if more
+  than TWIST_LOST_DEG.
+
+A trial between the two bounds is "between": neither held nor lost.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from functools import cache
+
+import numpy as np
+
+from backends import make_backend
+from backends.planning.planner import Grasp
+from backends.protocol.grasp_and_push import FINGER_CLOSE_TARGET, EpisodeResult, Protocol, grasp_height
+from backends.protocol.pushes import DIRECTION_BY_NAME
+from backends.world.scene import make_scene
+from benchmarks.analytic_checks.thresholds import slip_force_n, squeeze_out_offset_m, twist_out_threshold
+from objects.catalog import STUDY_OBJECTS
+from objects.meshes.shapes import box_mesh, cylinder_mesh
+from objects.model import ObjectModel, make_object
+
+CHECKS: tuple[str, ...] = ("slip", "squeeze_out", "twist_out")
+FRICTIONS: tuple[float, ...] = (0.5, 0.8)
+"""The two friction coefficients each check runs at: the study's 0.8, and 0.5."""
+BELOW, ABOVE = 0.8, 1.2
+"""The fractions of the threshold at which an engine must hold, and must lose the object."""
+
+# The outcome bounds, fixed with the thresholds before any engine ran.
+SLIP_HELD_M, SLIP_LOST_M = 0.005, 0.03
+SQUEEZE_HELD_M, SQUEEZE_LOST_M = 0.002, 0.008
+TWIST_HELD_DEG, TWIST_LOST_DEG = 2.0, 10.0
+SLIP_PUSH_S = 0.3
+
+# The slip and twist boxes: 50 g, 30 mm along the closing axis and along the pads.
+BOX_MASS_KG = 0.05
+BOX_SIDE_M = 0.03
+# The twist box is 140 mm tall and held with the fingertips' centre TWIST_LEVER_M above its
+# centre of mass, its top above the tips' upper ends, so that the whole tip presses on it.
+TWIST_BOX_HEIGHT_M = 0.14
+TWIST_LEVER_M = 0.05
+TWIST_PUSH = "inside"  # +y: along the pads of a grasp that closes along x
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One engine's run of one check at one friction and one fraction of the threshold.
+
+    Attributes:
+        check: One of CHECKS.
+        engine: The engine.
+        friction: The object's friction coefficient mu.
+        fraction: The load (push, offset) as a fraction of the analytic threshold.
+        load: The load itself: the push in newtons (slip, twist-out) or the offset in metres
+            (squeeze-out).
+        threshold: The analytic threshold, in the same unit.
+        outcome: "held", "lost" or "between" (by the bounds above).
+        measure: What the outcome was read from: the slide in metres (slip), how far the
+            cylinder's axis moved across the pads during the close in metres (squeeze-out), the
+            largest rotation in the hand in degrees (twist-out).
+        detail: Further figures of the trial (the protocol's reason, diagnostics).
+    """
+
+    check: str
+    engine: str
+    friction: float
+    fraction: float
+    load: float
+    threshold: float
+    outcome: str
+    measure: float
+    detail: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+@cache
+def _box(friction: float, height_m: float) -> ObjectModel:
+    return make_object(f"check-box-{height_m * 1000:.0f}mm", box_mesh((BOX_SIDE_M, BOX_SIDE_M, height_m)),
+                       BOX_MASS_KG, friction=friction)
+
+
+@cache
+def squeeze_cylinder(friction: float) -> ObjectModel:
+    """An upright cylinder of the study bottle's radius, height and mass."""
+    bottle = STUDY_OBJECTS["bottle"]
+    extents = bottle.build_mesh().extents
+    return make_object("check-cylinder", cylinder_mesh(float(extents[0]) / 2.0, float(extents[2])),
+                       bottle.mass_kg, friction=friction)
+
+
+def fingertip_radius_m(robot) -> float:
+    """The radius of the fingertip cylinders."""
+    tips = [c for link in robot.links if link.name in robot.finger_links for c in link.collisions
+            if c.kind == "cylinder"]
+    return float(tips[0].size[0])
+
+
+def threshold(check: str, friction: float) -> float:
+    """The check's analytic threshold at this friction: newtons (slip, twist-out) or metres (squeeze-out)."""
+    scene = make_scene("gripper", _box(friction, BOX_SIDE_M * 1.5))
+    grip_n = scene.gripper_force_n / 2.0
+    robot = scene.robot
+    if check == "slip":
+        return slip_force_n(friction, grip_n, BOX_MASS_KG)
+    if check == "squeeze_out":
+        cylinder = squeeze_cylinder(friction)
+        radius = float(cylinder.mesh.extents[0]) / 2.0
+        return squeeze_out_offset_m(radius, fingertip_radius_m(robot), friction, grip_n, cylinder.mass_kg)
+    if check == "twist_out":
+        return twist_out_threshold(friction, grip_n, 2.0 * robot.tip_half_length, TWIST_LEVER_M, BOX_MASS_KG).force_n
+    raise ValueError(f"unknown check {check!r}; the checks are {', '.join(CHECKS)}")
+
+
+def run_trial(check: str, engine: str, friction: float, fraction: float, overrides: dict | None = None,
+              trace: bool = False) -> tuple[Trial, EpisodeResult | None]:
+    """Run one check in one engine at `fraction` of its threshold.
+
+    Returns:
+        The trial, and the protocol's episode (its grasp, and the push where there is one, with
+        their frames when traced), for recordings.
+    """
+    limit = threshold(check, friction)
+    load = fraction * limit
+    if check == "squeeze_out":
+        return _squeeze(engine, friction, fraction, load, limit, overrides, trace)
+    if check == "slip":
+        return _slip(engine, friction, fraction, load, limit, overrides, trace)
+    return _twist(engine, friction, fraction, load, limit, overrides, trace)
+
+
+def _squeeze(engine, friction, fraction, offset, limit, overrides, trace):
+    # The cylinder's axis stands `offset` from the fingertips' axes, across the pads: world y for a
+    # grasp that closes along x, which is the tool frame's x.
+    scene = make_scene("gripper", squeeze_cylinder(friction), xy=(0.0, offset))
+    protocol = Protocol(make_backend(engine, scene, overrides))
+    result = protocol.grasp(Grasp(0.0, 0.0, 0.0, grasp_height(scene.robot)), trace=trace, lift=False)
+    contacts = protocol.backend.contacts()
+    protocol.backend.close()
+    if result.diagnostics is None:
+        raise RuntimeError(f"{engine} did not close on the check's cylinder ({result.reason})")
+    across = abs(result.diagnostics.object_in_tool_mm[0] / 1000.0 - offset)
+    gripped = contacts.left_finger and contacts.right_finger
+    if gripped and across < SQUEEZE_HELD_M:
+        outcome = "held"
+    elif not gripped or across > SQUEEZE_LOST_M:
+        outcome = "lost"
+    else:
+        outcome = "between"
+    detail = {"axis_moved_mm": round(across * 1000.0, 3), "both_fingers_touch": gripped}
+    return Trial("squeeze_out", engine, friction, fraction, offset, limit, outcome, across, detail), result
+
+
+def _held_box(engine, friction, height_m, grasp_z, overrides, trace):
+    scene = make_scene("gripper", _box(friction, height_m))
+    protocol = Protocol(make_backend(engine, scene, overrides))
+    result = protocol.grasp(Grasp(0.0, 0.0, 0.0, grasp_z), trace=trace)  # the pads face +-x
+    if not result.success:
+        protocol.backend.close()
+        raise RuntimeError(f"{engine} did not lift the check's box ({result.reason})")
+    return protocol, result
+
+
+def _slip(engine, friction, fraction, force, limit, overrides, trace):
+    # A box whose centre of mass sits at the fingertips' centres, so the push makes no torque.
+    tip_z = grasp_height(make_scene("gripper", _box(friction, BOX_SIDE_M * 1.5)).robot)
+    protocol, result = _held_box(engine, friction, 2.0 * tip_z, tip_z, overrides, trace)
+    backend = protocol.backend
+    backend.restore_state(result.lift_state)
+    backend.command_arm(result.hold_q)
+    backend.command_fingers(FINGER_CLOSE_TARGET)
+    backend.apply_object_force(np.array([0.0, force, 0.0]))
+    backend.step(round(SLIP_PUSH_S / backend.timestep_s))
+    backend.apply_object_force(np.zeros(3))
+    slide = float(np.linalg.norm(backend.object_pose()[0] - result.lifted_position))
+    backend.close()
+    outcome = "held" if slide < SLIP_HELD_M else "lost" if slide > SLIP_LOST_M else "between"
+    return Trial("slip", engine, friction, fraction, force, limit, outcome, slide,
+                 {"slide_mm": round(slide * 1000.0, 3)}), None
+
+
+def _twist(engine, friction, fraction, force, limit, overrides, trace):
+    protocol, result = _held_box(engine, friction, TWIST_BOX_HEIGHT_M, TWIST_BOX_HEIGHT_M / 2.0 + TWIST_LEVER_M,
+                                 overrides, trace)
+    push = protocol.push(result, DIRECTION_BY_NAME[TWIST_PUSH], force_n=force)
+    protocol.backend.close()
+    result.pushes = [push]
+    turned = push.diagnostics.max_rotation_in_hand_deg
+    outcome = "held" if turned < TWIST_HELD_DEG else "lost" if turned > TWIST_LOST_DEG else "between"
+    detail = {"reason": push.reason, "held_by_protocol": push.held,
+              "end_pivot_deg": round(push.diagnostics.end_pivot_deg, 3),
+              "torque_nm": round(force * TWIST_LEVER_M, 5)}
+    return Trial("twist_out", engine, friction, fraction, force, limit, outcome, float(turned), detail), result
+
+
+def verdict(trials: list[Trial]) -> dict:
+    """Whether one engine passes one check: held at every trial at or below BELOW and lost at
+    every trial at or above ABOVE, at every friction. The trials in between are shown, not judged.
+
+    Returns:
+        {"passes": bool, "failures": [sentences]} for the trials that broke the rule.
+    """
+    failures = []
+    for trial in sorted(trials, key=lambda t: (t.friction, t.fraction)):
+        if trial.fraction <= BELOW + 1e-9 and trial.outcome != "held":
+            failures.append(f"mu {trial.friction:g}: {trial.outcome} at {trial.fraction:g} of the threshold")
+        if trial.fraction >= ABOVE - 1e-9 and trial.outcome != "lost":
+            failures.append(f"mu {trial.friction:g}: {trial.outcome} at {trial.fraction:g} of the threshold")
+    return {"passes": not failures, "failures": failures}
+
+
+def fraction_text(fraction: float) -> str:
+    return f"{fraction:g}" if math.isfinite(fraction) else "-"

@@ -18,7 +18,6 @@ A trial between the two bounds is "between": neither held nor lost.
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from functools import cache
 
@@ -28,7 +27,7 @@ from backends import make_backend
 from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import FINGER_CLOSE_TARGET, EpisodeResult, Protocol, grasp_height
 from backends.protocol.pushes import DIRECTION_BY_NAME
-from backends.world.scene import make_scene
+from backends.world.scene import Scene, make_scene
 from benchmarks.analytic_checks.thresholds import slip_force_n, squeeze_out_offset_m, twist_out_threshold
 from objects.catalog import STUDY_OBJECTS
 from objects.meshes.shapes import box_mesh, cylinder_mesh
@@ -128,12 +127,12 @@ def threshold(check: str, friction: float) -> float:
 
 
 def run_trial(check: str, engine: str, friction: float, fraction: float, overrides: dict | None = None,
-              trace: bool = False) -> tuple[Trial, EpisodeResult | None]:
+              trace: bool = False) -> tuple[Trial, EpisodeResult | None, Scene]:
     """Run one check in one engine at `fraction` of its threshold.
 
     Returns:
-        The trial, and the protocol's episode (its grasp, and the push where there is one, with
-        their frames when traced), for recordings.
+        The trial; the protocol's episode (its grasp, and the push where there is one, with their
+        frames when traced; None for the slip, which steps the engine itself); and the scene.
     """
     limit = threshold(check, friction)
     load = fraction * limit
@@ -163,7 +162,7 @@ def _squeeze(engine, friction, fraction, offset, limit, overrides, trace):
     else:
         outcome = "between"
     detail = {"axis_moved_mm": round(across * 1000.0, 3), "both_fingers_touch": gripped}
-    return Trial("squeeze_out", engine, friction, fraction, offset, limit, outcome, across, detail), result
+    return Trial("squeeze_out", engine, friction, fraction, offset, limit, outcome, across, detail), result, scene
 
 
 def _held_box(engine, friction, height_m, grasp_z, overrides, trace):
@@ -173,13 +172,13 @@ def _held_box(engine, friction, height_m, grasp_z, overrides, trace):
     if not result.success:
         protocol.backend.close()
         raise RuntimeError(f"{engine} did not lift the check's box ({result.reason})")
-    return protocol, result
+    return protocol, result, scene
 
 
 def _slip(engine, friction, fraction, force, limit, overrides, trace):
     # A box whose centre of mass sits at the fingertips' centres, so the push makes no torque.
     tip_z = grasp_height(make_scene("gripper", _box(friction, BOX_SIDE_M * 1.5)).robot)
-    protocol, result = _held_box(engine, friction, 2.0 * tip_z, tip_z, overrides, trace)
+    protocol, result, scene = _held_box(engine, friction, 2.0 * tip_z, tip_z, overrides, trace)
     backend = protocol.backend
     backend.restore_state(result.lift_state)
     backend.command_arm(result.hold_q)
@@ -191,12 +190,12 @@ def _slip(engine, friction, fraction, force, limit, overrides, trace):
     backend.close()
     outcome = "held" if slide < SLIP_HELD_M else "lost" if slide > SLIP_LOST_M else "between"
     return Trial("slip", engine, friction, fraction, force, limit, outcome, slide,
-                 {"slide_mm": round(slide * 1000.0, 3)}), None
+                 {"slide_mm": round(slide * 1000.0, 3)}), None, scene
 
 
 def _twist(engine, friction, fraction, force, limit, overrides, trace):
-    protocol, result = _held_box(engine, friction, TWIST_BOX_HEIGHT_M, TWIST_BOX_HEIGHT_M / 2.0 + TWIST_LEVER_M,
-                                 overrides, trace)
+    protocol, result, scene = _held_box(engine, friction, TWIST_BOX_HEIGHT_M,
+                                        TWIST_BOX_HEIGHT_M / 2.0 + TWIST_LEVER_M, overrides, trace)
     push = protocol.push(result, DIRECTION_BY_NAME[TWIST_PUSH], force_n=force)
     protocol.backend.close()
     result.pushes = [push]
@@ -205,7 +204,7 @@ def _twist(engine, friction, fraction, force, limit, overrides, trace):
     detail = {"reason": push.reason, "held_by_protocol": push.held,
               "end_pivot_deg": round(push.diagnostics.end_pivot_deg, 3),
               "torque_nm": round(force * TWIST_LEVER_M, 5)}
-    return Trial("twist_out", engine, friction, fraction, force, limit, outcome, float(turned), detail), result
+    return Trial("twist_out", engine, friction, fraction, force, limit, outcome, float(turned), detail), result, scene
 
 
 def verdict(trials: list[Trial]) -> dict:
@@ -223,6 +222,3 @@ def verdict(trials: list[Trial]) -> dict:
             failures.append(f"mu {trial.friction:g}: {trial.outcome} at {trial.fraction:g} of the threshold")
     return {"passes": not failures, "failures": failures}
 
-
-def fraction_text(fraction: float) -> str:
-    return f"{fraction:g}" if math.isfinite(fraction) else "-"

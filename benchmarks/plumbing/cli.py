@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from backends import BACKEND_NAMES
+from backends import BACKEND_NAMES, engine_settings, parse_setting
 from objects.catalog import OBJECT_NAMES, get_spec
 from objects.support.errors import HagbenchError
 from objects.support.executors import ExecutorChoice
@@ -230,3 +230,14 @@ def executor_choice(args: argparse.Namespace) -> ExecutorChoice:
     choice = ExecutorChoice(args.executor, args.scheduler)
     choice.check_scheduler()  # a few seconds at most, before any run folder is made
     return choice
+
+
+def engine_overrides(texts: list[str], backends: tuple[str, ...]) -> dict[str, dict]:
+    """The --set overrides per backend, each checked for name, type and range and kept as its checked value."""
+    overrides: dict[str, dict] = {b: {} for b in backends}
+    for text in texts:
+        engine, key, value = parse_setting(text)
+        if engine not in overrides:
+            raise UsageError(f"--set {text}: {engine} is not among the backends of this run")
+        overrides[engine][key] = engine_settings(engine, {key: value})[key]
+    return overrides

@@ -33,6 +33,7 @@ from benchmarks.plumbing.cli import (
     UsageError,
     add_run_options,
     capped_workers,
+    engine_overrides,
     executor_choice,
     given_options,
     long_run_warning,
@@ -120,7 +121,7 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
     check_size("--candidates", candidates, PROTOCOL_PRESETS["paper"].candidates)
     executor_choice(args)
     sources = _object_sources(args)
-    overrides = _overrides(args.set, backends)
+    overrides = engine_overrides(args.set, backends)
     settings = {b: engine_settings(b, overrides[b]) for b in backends}  # validates the overrides
     # Drawn before anything is written: this builds each object's scene, which refuses an object
     # that does not fit the workspace.
@@ -168,17 +169,6 @@ def _new_run(args: argparse.Namespace) -> tuple[dict, Path]:
         run["grasps_file"] = {"path": args.grasps, "sha256": hashlib.sha256(Path(args.grasps).read_bytes()).hexdigest()}
     run["candidate_sets"] = candidate_sets
     return run, out
-
-
-def _overrides(texts: list[str], backends: tuple[str, ...]) -> dict[str, dict]:
-    """The --set overrides per backend, each checked for name, type and range and kept as its checked value."""
-    overrides: dict[str, dict] = {b: {} for b in backends}
-    for text in texts:
-        engine, key, value = parse_setting(text)
-        if engine not in overrides:
-            raise UsageError(f"--set {text}: {engine} is not among the backends of this run")
-        overrides[engine][key] = engine_settings(engine, {key: value})[key]
-    return overrides
 
 
 def _object_sources(args: argparse.Namespace) -> list[ObjectSource]:

@@ -166,7 +166,7 @@ class Recorder:
         recording_id = run.get("recording_id") or str(uuid.uuid5(uuid.NAMESPACE_URL, self.path.resolve().as_uri()))
         self._stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
         first = next(iter(self._objects.values())).scene
-        visuals = _visual_meshes(first.robot)
+        visuals = visual_meshes(first.robot)
         self._stream.save(self._target, default_blueprint=default_blueprint(self.backends, show_collision=not visuals))
         self._closed = False
         self._log_static(first, visuals)
@@ -245,33 +245,18 @@ class Recorder:
         for source in sources:
             if source.name in first:
                 scene = make_scene(self.robot_name, source.load())
-                views[source.name] = _ObjectView(scene, footprint(scene), first[source.name], _parts_mesh(scene))
+                views[source.name] = _ObjectView(scene, footprint(scene), first[source.name], parts_mesh(scene))
         return views
 
     def _log_static(self, scene: Scene, visuals: dict[str, trimesh.Trimesh]) -> None:
-        robot, camera = scene.robot, scene.camera
+        camera = scene.camera
         for backend in self.backends:
             log = self._stream.log
-            log(f"/{backend}", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-            half = scene.table.half_extents
-            log(f"/{backend}/table", rr.Boxes3D(half_sizes=[half], centers=[(0.0, 0.0, -half[2])],
-                                                colors=[scene.table.rgba], fill_mode="solid"), static=True)
-            for link in robot.links:
-                rgba = FINGER_RGBA if link.name in robot.finger_links else ROBOT_RGBA
-                for archetype in collision_archetypes(link.collisions, rgba):
-                    log(f"/{backend}/robot/{link.name}/collision", archetype, static=True)
-                if link.name in visuals:
-                    mesh = visuals[link.name]
-                    log(f"/{backend}/robot/{link.name}/visual", rr.Mesh3D(
-                        vertex_positions=mesh.vertices, triangle_indices=mesh.faces,
-                        vertex_normals=mesh.vertex_normals, albedo_factor=rgba), static=True)
+            log_static_scene(self._stream, f"/{backend}", scene, visuals)
             # Each object's parts from its first episode on: a run's objects come one after another.
             for view in self._objects.values():
                 self._set_time(view.first_episode, 0, 0.0)
                 log(f"/{backend}/object/parts", view.parts_mesh)
-            log(f"/{backend}/contacts", rr.Points3D.from_fields(radii=CONTACT_RADIUS_M, colors=CONTACT_RGBA),
-                static=True)
-            log(f"/{backend}/push", rr.Arrows3D.from_fields(colors=ARROW_RGBA, radii=0.004), static=True)
             # Pinhole convention: x right (world +x), y down (world -y), z forward (world -z).
             log(f"/{backend}/camera", rr.Transform3D(translation=camera.eye, quaternion=[1.0, 0.0, 0.0, 0.0]),
                 static=True)
@@ -286,47 +271,12 @@ class Recorder:
         self._stream.set_time("sim_time", duration=episode * self.episode_window_s + t_s)
 
     def _log_frames(self, backend: str, episode: int, candidate: int, scene: Scene, track: Track | None) -> None:
-        """Link and object poses, contacts and push arrows, from the parked start to the last push.
-
-        The first row is the scene as the camera saw it (arm parked, object at rest), from the
-        robot model's kinematics: an episode whose plan failed has no other frames.
-        """
-        robot = scene.robot
-        names = [link.name for link in robot.links]
+        """Link and object poses, contacts and push arrows, from the parked start to the last push
+        (an episode whose plan failed has no frames of its own: only the parked start)."""
         if track is None:
-            track = pack([], names, self.timing)
-        times = np.concatenate([[0.0], track.times_s]) + episode * self.episode_window_s
-        n = len(times)
-
-        def indexes(rows: slice | np.ndarray = slice(None)) -> list[rr.TimeColumn]:
-            return [rr.TimeColumn("episode", sequence=np.full(n, episode)[rows]),
-                    rr.TimeColumn("candidate", sequence=np.full(n, candidate)[rows]),
-                    rr.TimeColumn("sim_time", duration=times[rows])]
-
-        every_row = indexes()
-
-        def send_poses(path: str, start_position, start_quaternion, positions, quaternions) -> None:
-            translation = np.vstack([start_position, positions])
-            xyzw = np.vstack([start_quaternion, quaternions])[:, [1, 2, 3, 0]]
-            self._stream.send_columns(path, every_row, rr.Transform3D.columns(translation=translation, quaternion=xyzw))
-
-        parked = robot.forward(scene.park_q, scene.base, robot.finger_open)
-        for j, name in enumerate(names):
-            send_poses(f"/{backend}/robot/{name}", parked[name][:3, 3], matrix_to_quat(parked[name][:3, :3]),
-                       track.link_positions[:, j], track.link_quaternions[:, j])
-        send_poses(f"/{backend}/object", scene.object_position, scene.object_quaternion,
-                   track.object_positions, track.object_quaternions)
-        self._stream.send_columns(f"/{backend}/contacts", every_row, rr.Points3D.columns(
-            positions=track.contact_points).partition(np.concatenate([[0], track.contact_counts])))
-
-        # An arrow ending at the object while a push acts; an empty row clears it.
-        pushing = np.flatnonzero(track.push_slots >= 0)
-        acting = pushing[np.any(track.forces_n[pushing] != 0.0, axis=1)]
-        vectors = track.forces_n[acting] * ARROW_M_PER_N
-        labels = [f"{DIRECTION_NAMES[track.push_slots[i]]} {np.linalg.norm(track.forces_n[i]):.1f} N" for i in acting]
-        self._stream.send_columns(f"/{backend}/push", indexes(np.concatenate([[0], pushing + 1])), rr.Arrows3D.columns(
-            vectors=vectors, origins=track.object_positions[acting] - vectors, labels=labels,
-        ).partition(np.concatenate([[0], np.isin(pushing, acting).astype(int)])))
+            track = pack([], [link.name for link in scene.robot.links], self.timing)
+        send_track(self._stream, f"/{backend}", scene, track, episode * self.episode_window_s,
+                   {"episode": episode, "candidate": candidate})
 
     def _mark_disagreements(self, record: dict, episode: int) -> None:
         """Once every engine's episode of this candidate is in, mark each disagreement between two of
@@ -365,6 +315,71 @@ class Recorder:
 
 
 # -- pure helpers ------------------------------------------------------------------------------
+
+
+def log_static_scene(stream: rr.RecordingStream, root: str, scene: Scene, visuals: dict[str, trimesh.Trimesh]) -> None:
+    """What stays put under one engine's root: the view's axes, the table, the robot's shapes (and
+    visual meshes), and the styles of the contacts and the push arrow."""
+    robot = scene.robot
+    log = stream.log
+    log(root, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    half = scene.table.half_extents
+    log(f"{root}/table", rr.Boxes3D(half_sizes=[half], centers=[(0.0, 0.0, -half[2])],
+                                    colors=[scene.table.rgba], fill_mode="solid"), static=True)
+    for link in robot.links:
+        rgba = FINGER_RGBA if link.name in robot.finger_links else ROBOT_RGBA
+        for archetype in collision_archetypes(link.collisions, rgba):
+            log(f"{root}/robot/{link.name}/collision", archetype, static=True)
+        if link.name in visuals:
+            mesh = visuals[link.name]
+            log(f"{root}/robot/{link.name}/visual", rr.Mesh3D(
+                vertex_positions=mesh.vertices, triangle_indices=mesh.faces,
+                vertex_normals=mesh.vertex_normals, albedo_factor=rgba), static=True)
+    log(f"{root}/contacts", rr.Points3D.from_fields(radii=CONTACT_RADIUS_M, colors=CONTACT_RGBA), static=True)
+    log(f"{root}/push", rr.Arrows3D.from_fields(colors=ARROW_RGBA, radii=0.004), static=True)
+
+
+def send_track(stream: rr.RecordingStream, root: str, scene: Scene, track: Track, start_s: float,
+               sequences: dict[str, int]) -> None:
+    """One episode's frames under one engine's root: link and object poses, contacts and push arrows.
+
+    The first row is the scene as the camera saw it (arm parked, object at rest), from the robot
+    model's kinematics; the frames follow on `sim_time` from start_s, each row also at the given
+    sequence timelines' values (the episode and candidate of a run, the trial of a check).
+    """
+    robot = scene.robot
+    names = [link.name for link in robot.links]
+    times = np.concatenate([[0.0], track.times_s]) + start_s
+    n = len(times)
+
+    def indexes(rows: slice | np.ndarray = slice(None)) -> list[rr.TimeColumn]:
+        return [*(rr.TimeColumn(name, sequence=np.full(n, value)[rows]) for name, value in sequences.items()),
+                rr.TimeColumn("sim_time", duration=times[rows])]
+
+    every_row = indexes()
+
+    def send_poses(path: str, start_position, start_quaternion, positions, quaternions) -> None:
+        translation = np.vstack([start_position, positions])
+        xyzw = np.vstack([start_quaternion, quaternions])[:, [1, 2, 3, 0]]
+        stream.send_columns(path, every_row, rr.Transform3D.columns(translation=translation, quaternion=xyzw))
+
+    parked = robot.forward(scene.park_q, scene.base, robot.finger_open)
+    for j, name in enumerate(names):
+        send_poses(f"{root}/robot/{name}", parked[name][:3, 3], matrix_to_quat(parked[name][:3, :3]),
+                   track.link_positions[:, j], track.link_quaternions[:, j])
+    send_poses(f"{root}/object", scene.object_position, scene.object_quaternion,
+               track.object_positions, track.object_quaternions)
+    stream.send_columns(f"{root}/contacts", every_row, rr.Points3D.columns(
+        positions=track.contact_points).partition(np.concatenate([[0], track.contact_counts])))
+
+    # An arrow ending at the object while a push acts; an empty row clears it.
+    pushing = np.flatnonzero(track.push_slots >= 0)
+    acting = pushing[np.any(track.forces_n[pushing] != 0.0, axis=1)]
+    vectors = track.forces_n[acting] * ARROW_M_PER_N
+    labels = [f"{DIRECTION_NAMES[track.push_slots[i]]} {np.linalg.norm(track.forces_n[i]):.1f} N" for i in acting]
+    stream.send_columns(f"{root}/push", indexes(np.concatenate([[0], pushing + 1])), rr.Arrows3D.columns(
+        vectors=vectors, origins=track.object_positions[acting] - vectors, labels=labels,
+    ).partition(np.concatenate([[0], np.isin(pushing, acting).astype(int)])))
 
 
 def default_blueprint(
@@ -446,7 +461,7 @@ def outcome_markdown(record: dict, episode: int) -> str:
     return "\n".join(lines)
 
 
-def _parts_mesh(scene: Scene) -> rr.Mesh3D:
+def parts_mesh(scene: Scene) -> rr.Mesh3D:
     """The object's convex parts as one mesh, each part a shade of the object's colour."""
     base = np.array(scene.obj.rgba[:3])
     vertices, faces, colours = [], [], []
@@ -482,7 +497,7 @@ def _xyzw(transform: np.ndarray) -> np.ndarray:
     return matrix_to_quat(transform[:3, :3])[[1, 2, 3, 0]]
 
 
-def _visual_meshes(robot: RobotModel) -> dict[str, trimesh.Trimesh]:
+def visual_meshes(robot: RobotModel) -> dict[str, trimesh.Trimesh]:
     """Baxter's visual meshes, each in the frame of the robot link it was merged into (the robot
     model's Link.visuals, read with its URDF). Returns {} where the meshes cannot be read (no
     pycollada, or no mesh files); the recording then shows the collision primitives.

@@ -1,0 +1,5 @@
+import sys
+
+from benchmarks.analytic_checks.cli import main
+
+sys.exit(main())

@@ -1,0 +1,109 @@
+"""The analytic checks (docs/analytic-checks.md): thresholds that trust no engine, and each engine's verdict.
+
+The thresholds are checked against closed forms; each engine is run at 0.8 and 1.2 of every
+threshold, at both frictions, and its verdict must be the one docs/analytic-checks.md records
+(VERDICTS). A change that moves an engine across a threshold fails here, whichever way it moves:
+then the docs' verdict and its cause are to be written again.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from backends import BACKEND_NAMES
+from benchmarks.analytic_checks.thresholds import slip_force_n, squeeze_out_offset_m, twist_out_threshold
+from benchmarks.analytic_checks.trials import ABOVE, BELOW, CHECKS, FRICTIONS, run_trial, verdict
+
+GRIP_N, TIP_LENGTH_M = 6.0, 0.037
+
+# Each engine's verdict per check, as docs/analytic-checks.md gives it with its cause.
+VERDICTS = {
+    ("slip", "mujoco"): True, ("slip", "pybullet"): True, ("slip", "physx"): True,
+    ("squeeze_out", "mujoco"): True, ("squeeze_out", "pybullet"): False, ("squeeze_out", "physx"): False,
+    ("twist_out", "mujoco"): False, ("twist_out", "pybullet"): False, ("twist_out", "physx"): True,
+}
+
+
+def test_the_twist_threshold_is_the_line_contacts_torsional_grip_with_no_push_force():
+    # A lever so long that the push's force is nothing beside its torque: 2 pads x mu N L / 4.
+    far = twist_out_threshold(0.8, GRIP_N, TIP_LENGTH_M, 100.0, 1e-9)
+    assert far.torque_nm == pytest.approx(2 * 0.8 * GRIP_N * TIP_LENGTH_M / 4, rel=1e-4)
+    assert far.pure_torque_nm == pytest.approx(2 * 0.8 * GRIP_N * TIP_LENGTH_M / 4)
+    # No lever: the push slides the box, at the pads' 2 mu N.
+    near = twist_out_threshold(0.8, GRIP_N, TIP_LENGTH_M, 1e-6, 1e-9)
+    assert near.force_n == pytest.approx(2 * 0.8 * GRIP_N, rel=1e-3)
+
+
+def test_the_twist_threshold_follows_the_line_contacts_limit_curve():
+    # Weightless, rotation about a point on the line: M / M0 + (F / F0)^2 = 1 per pad, with
+    # M0 = mu N L / 4 and F0 = mu N.
+    mu, lever = 0.5, 0.05
+    force = twist_out_threshold(mu, GRIP_N, TIP_LENGTH_M, lever, 1e-9).force_n
+    per_pad_force, per_pad_moment = force / 2, force * lever / 2
+    assert per_pad_moment / (mu * GRIP_N * TIP_LENGTH_M / 4) + (per_pad_force / (mu * GRIP_N)) ** 2 == \
+        pytest.approx(1.0, abs=2e-3)
+    # Weight to carry leaves less for the push.
+    assert twist_out_threshold(mu, GRIP_N, TIP_LENGTH_M, lever, 0.2).force_n < force
+
+
+def test_the_squeeze_out_offset_is_the_friction_cone_without_the_table():
+    radius, tip = 0.017, 0.008
+    bare = squeeze_out_offset_m(radius, tip, 0.8, GRIP_N, 1e-12)
+    assert bare == pytest.approx((radius + tip) * 0.8 / math.sqrt(1 + 0.8**2))
+    # The table's friction holds a heavier cylinder against a larger offset; a higher mu too.
+    assert squeeze_out_offset_m(radius, tip, 0.8, GRIP_N, 0.15) > bare
+    assert squeeze_out_offset_m(radius, tip, 0.5, GRIP_N, 0.15) < squeeze_out_offset_m(radius, tip, 0.8, GRIP_N, 0.15)
+    with pytest.raises(ValueError):
+        squeeze_out_offset_m(radius, tip, 50.0, GRIP_N, 1e6)
+
+
+def test_the_slip_threshold_shares_the_pads_friction_with_the_weight():
+    assert slip_force_n(0.8, GRIP_N, 0.0) == pytest.approx(2 * 0.8 * GRIP_N)
+    assert slip_force_n(0.8, GRIP_N, 0.05) == pytest.approx(math.sqrt((2 * 0.8 * GRIP_N) ** 2 - (0.05 * 9.81) ** 2))
+
+
+def test_the_verdict_reads_only_the_loads_at_and_beyond_the_margins():
+    from benchmarks.analytic_checks.trials import Trial
+
+    def trial(fraction, outcome):
+        return Trial("slip", "mujoco", 0.8, fraction, 0.0, 1.0, outcome, 0.0)
+
+    assert verdict([trial(0.8, "held"), trial(1.0, "between"), trial(1.2, "lost")])["passes"]
+    failed = verdict([trial(0.8, "between"), trial(1.2, "held")])
+    assert not failed["passes"] and len(failed["failures"]) == 2
+
+
+@pytest.mark.parametrize("engine", BACKEND_NAMES)
+@pytest.mark.parametrize("check", CHECKS)
+def test_each_engine_gets_the_verdict_the_docs_record(check, engine):
+    trials = [run_trial(check, engine, mu, fraction)[0] for mu in FRICTIONS for fraction in (BELOW, ABOVE)]
+    judged = verdict(trials)
+    outcomes = {(t.friction, t.fraction): (t.outcome, round(t.measure, 4)) for t in trials}
+    assert judged["passes"] == VERDICTS[(check, engine)], (judged, outcomes)
+
+
+def test_the_command_writes_its_results_and_refuses_bad_options(tmp_path):
+    out = tmp_path / "checks"
+    command = [sys.executable, "-m", "benchmarks.analytic_checks", "--backend", "mujoco", "--checks", "twist_out",
+               "--fractions", "0.8,1.2", "--out", str(out)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    results = json.loads((out / "results.json").read_text())
+    assert set(results["verdicts"]) == {"twist_out"}
+    assert results["verdicts"]["twist_out"]["mujoco"]["passes"] == VERDICTS[("twist_out", "mujoco")]
+    assert len((out / "trials.jsonl").read_text().splitlines()) == 4
+    assert (out / "recording.rrd").stat().st_size > 0
+    assert "| mujoco | 0.5 |" in (out / "results.md").read_text()
+    for bad, says in ((["--checks", "wobble"], "--checks takes"), (["--fractions", "0.8,-1"], "--fractions must"),
+                      (["--fractions", "x"], "comma-separated numbers")):
+        refused = subprocess.run([*command[:-2], *bad, "--out", str(tmp_path / "fresh")], capture_output=True,
+                                 text=True, timeout=120)
+        assert refused.returncode == 2 and says in refused.stderr and len(refused.stderr.splitlines()) == 1
+        assert not (tmp_path / "fresh").exists()
+    again = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 2 and "not a new or empty folder" in again.stderr

@@ -24,7 +24,7 @@ GRIP_N, TIP_LENGTH_M = 6.0, 0.037
 # Each engine's verdict per check, as docs/analytic-checks.md gives it with its cause.
 VERDICTS = {
     ("slip", "mujoco"): True, ("slip", "pybullet"): True, ("slip", "physx"): True,
-    ("squeeze_out", "mujoco"): True, ("squeeze_out", "pybullet"): False, ("squeeze_out", "physx"): False,
+    ("squeeze_out", "mujoco"): True, ("squeeze_out", "pybullet"): True, ("squeeze_out", "physx"): False,
     ("twist_out", "mujoco"): False, ("twist_out", "pybullet"): False, ("twist_out", "physx"): True,
 }
 

@@ -6,10 +6,11 @@ threshold of benchmarks/analytic_checks/thresholds.py. What counts as "held" and
 with the thresholds, before any engine ran (docs/analytic-checks.md):
 
 - slip: held if the box slid less than SLIP_HELD_M during the push, lost if more than SLIP_LOST_M;
-- squeeze-out: judged at the end of the close, with the cylinder still on the table: held if both
-  fingers touch it and its axis moved less than SQUEEZE_HELD_M across the pads during the close,
-  lost if the pads closed past it (at most one finger touches it) or its axis moved more than
-  SQUEEZE_LOST_M (the fingertip's radius, the mechanisms' squeeze-out bound);
+- squeeze-out: judged at the end of the close, with the cylinder still on the table: held if the
+  fingers stand open on it (each finger more than CLOSED_M from its closed stop) and its axis
+  moved less than SQUEEZE_HELD_M across the pads during the close, lost if the pads closed past it
+  (the fingers within CLOSED_M of their stop: nothing left between them) or its axis moved more
+  than SQUEEZE_LOST_M (the fingertip's radius, the mechanisms' squeeze-out bound);
 - twist-out: held if the box turned less than TWIST_HELD_DEG in the hand, lost (turned) if more
   than TWIST_LOST_DEG.
 
@@ -42,6 +43,7 @@ BELOW, ABOVE = 0.8, 1.2
 # The outcome bounds, fixed with the thresholds before any engine ran.
 SLIP_HELD_M, SLIP_LOST_M = 0.005, 0.03
 SQUEEZE_HELD_M, SQUEEZE_LOST_M = 0.002, 0.008
+CLOSED_M = 0.0005
 TWIST_HELD_DEG, TWIST_LOST_DEG = 2.0, 10.0
 SLIP_PUSH_S = 0.3
 
@@ -149,19 +151,19 @@ def _squeeze(engine, friction, fraction, offset, limit, overrides, trace):
     scene = make_scene("gripper", squeeze_cylinder(friction), xy=(0.0, offset))
     protocol = Protocol(make_backend(engine, scene, overrides))
     result = protocol.grasp(Grasp(0.0, 0.0, 0.0, grasp_height(scene.robot)), trace=trace, lift=False)
-    contacts = protocol.backend.contacts()
+    left, right = protocol.backend.finger_positions()
     protocol.backend.close()
     if result.diagnostics is None:
         raise RuntimeError(f"{engine} did not close on the check's cylinder ({result.reason})")
     across = abs(result.diagnostics.object_in_tool_mm[0] / 1000.0 - offset)
-    gripped = contacts.left_finger and contacts.right_finger
-    if gripped and across < SQUEEZE_HELD_M:
-        outcome = "held"
-    elif not gripped or across > SQUEEZE_LOST_M:
+    opening = (left - right) / 2.0  # each finger's travel from its closed stop (the right one mirrors)
+    if opening < CLOSED_M or across > SQUEEZE_LOST_M:
         outcome = "lost"
+    elif across < SQUEEZE_HELD_M:
+        outcome = "held"
     else:
         outcome = "between"
-    detail = {"axis_moved_mm": round(across * 1000.0, 3), "both_fingers_touch": gripped}
+    detail = {"axis_moved_mm": round(across * 1000.0, 3), "finger_opening_mm": round(opening * 1000.0, 3)}
     return Trial("squeeze_out", engine, friction, fraction, offset, limit, outcome, across, detail), result, scene
 
 

@@ -38,6 +38,7 @@ HUMAN_SMALLEST = ["--preset", "smoke", "--batches", "1", "--episodes-per-batch",
 """A session of one episode, from the smoke pretraining, that ends by itself (no key is pressed)."""
 
 SMALLEST: dict[str, list[str]] = {
+    "benchmarks.analytic_checks": ["--checks", "twist_out", "--fractions", "0.8"],
     "benchmarks.baseline": [],  # the fixed regression sweep: it has no size to choose
     "benchmarks.calibrate": ["--objects", STUDY_OBJECT, "--reference-lifts", "2"],
     "benchmarks.executor_perf": ["--tasks", "10", "--episodes", "2", "--repeats", "1"],

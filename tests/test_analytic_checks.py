@@ -18,6 +18,7 @@ import pytest
 from backends import BACKEND_NAMES
 from benchmarks.analytic_checks.thresholds import slip_force_n, squeeze_out_offset_m, twist_out_threshold
 from benchmarks.analytic_checks.trials import ABOVE, BELOW, CHECKS, FRICTIONS, run_trial, verdict
+from tests.conftest import run_cli
 
 GRIP_N, TIP_LENGTH_M = 6.0, 0.037
 
@@ -97,8 +98,13 @@ def test_the_command_writes_its_results_and_refuses_bad_options(tmp_path):
     assert set(results["verdicts"]) == {"twist_out"}
     assert results["verdicts"]["twist_out"]["mujoco"]["passes"] == VERDICTS[("twist_out", "mujoco")]
     assert len((out / "trials.jsonl").read_text().splitlines()) == 4
-    assert (out / "recording.rrd").stat().st_size > 0
+    assert run_cli("rerun", "rrd", "verify", str(out / "recording.rrd")).returncode == 0
+    printed = run_cli("rerun", "rrd", "print", "-vvv", str(out / "recording.rrd")).stdout
+    for path in ("/mujoco/object/parts", "/mujoco/object", "/mujoco/outcome", "/mujoco/push", "/mujoco/robot/"):
+        assert f"- {path}" in printed, path
+    assert "index_name: trial" in printed
     assert "| mujoco | 0.5 |" in (out / "results.md").read_text()
+    assert (out / "results.png").stat().st_size > 10_000
     for bad, says in ((["--checks", "wobble"], "--checks takes"), (["--fractions", "0.8,-1"], "--fractions must"),
                       (["--fractions", "x"], "comma-separated numbers")):
         refused = subprocess.run([*command[:-2], *bad, "--out", str(tmp_path / "fresh")], capture_output=True,

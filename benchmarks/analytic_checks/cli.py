@@ -5,7 +5,8 @@
 runs the slip, squeeze-out and twist-out checks (docs/analytic-checks.md) at both frictions and
 at each fraction of the analytic threshold in --fractions, and writes to the --out folder:
 trials.jsonl (each trial as it finishes), results.json and results.md (the thresholds, every
-trial, and each engine's verdict per check), and recording.rrd (the squeeze-out and twist-out
+trial, and each engine's verdict per check), results.png (each engine's measure against the load),
+and recording.rrd (the squeeze-out and twist-out
 trials at 0.8, 1 and 1.2 of the threshold, every engine side by side). It exits 0 whatever the
 verdicts: they are findings, written down, not failures of the command.
 """
@@ -92,7 +93,10 @@ def _main(argv: Sequence[str] | None) -> int:
     results = summarise(trials, engines, checks, overrides, time.monotonic() - started)
     write_json(out / "results.json", results)
     write_atomic(out / "results.md", report(results))
-    written = "results.json, results.md" + ("" if recorder is None else " and recording.rrd")
+    from benchmarks.analytic_checks.figure import write_figure
+
+    write_figure(out / "results.png", trials)
+    written = "results.json, results.md, results.png" + ("" if recorder is None else " and recording.rrd")
     print(f"wrote {written} to {out}")
     return 0
 

@@ -14,6 +14,7 @@ import uuid
 from pathlib import Path
 
 import rerun as rr
+import rerun.blueprint as rrb
 
 from backends.protocol.grasp_and_push import EpisodeResult, Timing
 from backends.world.scene import Scene
@@ -21,7 +22,6 @@ from benchmarks.analytic_checks.trials import Trial
 from benchmarks.plumbing.trace import pack
 from benchmarks.protocol_suite.recording import (
     APPLICATION_ID,
-    default_blueprint,
     episode_window_s,
     log_static_scene,
     parts_mesh,
@@ -30,6 +30,8 @@ from benchmarks.protocol_suite.recording import (
 )
 
 UNITS = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0), "twist_out": ("N", 1.0)}
+# The checks happen at the world origin, between the floating gripper's pads: look at them closely.
+EYE, TARGET = (0.28, -0.32, 0.3), (0.0, 0.0, 0.12)
 
 
 class ChecksRecorder:
@@ -40,7 +42,7 @@ class ChecksRecorder:
         self.window_s = episode_window_s(Timing())
         self._stream = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()))
         visuals = visual_meshes(scene.robot)
-        self._stream.save(self.path, default_blueprint=default_blueprint(engines, show_collision=not visuals))
+        self._stream.save(self.path, default_blueprint=blueprint(engines, show_collision=not visuals))
         for engine in engines:
             log_static_scene(self._stream, f"/{engine}", scene, visuals)
 
@@ -57,6 +59,18 @@ class ChecksRecorder:
     def close(self) -> None:
         self._stream.flush()
         self._stream.disconnect()
+
+
+def blueprint(engines: tuple[str, ...], show_collision: bool) -> rrb.Blueprint:
+    """The engines' 3D views side by side, each trial's outcome below its engine."""
+    eye = rrb.EyeControls3D(position=EYE, look_target=TARGET, eye_up=(0.0, 0.0, 1.0))
+    views = [rrb.Spatial3DView(origin=f"/{e}", name=e, eye_controls=eye,
+                               contents=["+ $origin/**", *([] if show_collision else ["- $origin/robot/**/collision"])])
+             for e in engines]
+    outcomes = [rrb.TextDocumentView(origin=f"/{e}/outcome", name=f"{e} outcome") for e in engines]
+    return rrb.Blueprint(rrb.Vertical(rrb.Horizontal(*views), rrb.Horizontal(*outcomes), row_shares=[4, 1]),
+                         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state="expanded", timeline="sim_time"))
 
 
 def outcome_markdown(trial: Trial) -> str:

@@ -81,11 +81,14 @@ class PhysxSettings:
     The rule: of the settings tried, the cheapest whose grasp and push outcomes agree with a finer
     reference on at least 0.97 of candidates and 0.96 of (candidate, push) pairs (the other
     engines' noise floors), on 20 Baxter candidates per object, and that passes the analytic slip
-    check (tests/test_friction_check.py). The reference first named, 1 ms with 64 position
+    check (tests/test_analytic_checks.py). The reference first named, 1 ms with 64 position
     iterations, disagreed with every other setting on 5% of pushes, so 1 ms with 32 is the
     reference; against it 1 ms x 8 and 2 ms x 32 meet the agreement rule (0.98 / 0.973 both), and
     of the two only 2 ms x 32 holds the box below 0.8 of the friction bound (2.3 mm of slide;
     1 ms x 8 let it slide 24.5 mm). PGS at 2 ms with 32 iterations agreed on 0.94 / 0.92 only.
+    Of the later analytic checks (docs/analytic-checks.md), TGS fails the squeeze-out narrowly
+    (at 2 ms, 1 ms and 64/8 iterations alike) and PGS the twist-out badly: no solver tried passes
+    all three, so the rule's choice stands.
 
     Attributes:
         timestep_s: Physics step.

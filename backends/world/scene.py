@@ -112,9 +112,13 @@ class Scene:
         A fingertip is a cylinder along the fingers, so it presses on the object along a line of
         length L (the tip's length). Under a uniform load N, turning the object about the contact
         normal (the closing axis) is resisted by at most the integral of mu * (N / L) * |s| ds
-        over s in [-L/2, L/2], that is mu * N * L / 4. Each engine applies this coefficient at
-        every contact point in proportion to that point's normal force, so the total limit is the
-        same however many points an engine keeps along the line.
+        over s in [-L/2, L/2], that is mu * N * L / 4. PyBullet and PhysX apply this coefficient at
+        every contact point in proportion to that point's normal force, which gives the line's
+        limit however many points they keep, where those points carry no turn of their own.
+        MuJoCo's points span the line with equal loads and their sliding friction alone gives
+        1.11 times it, so its fingertips' contacts take no torsional friction
+        (MujocoSettings.fingertip_torsional_friction). The twist-out check holds each engine to the
+        line's limit (docs/analytic-checks.md).
         """
         return self.obj.friction * 2.0 * self.robot.tip_half_length / 4.0
 

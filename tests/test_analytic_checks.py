@@ -16,7 +16,12 @@ import sys
 import pytest
 
 from backends import BACKEND_NAMES
-from benchmarks.analytic_checks.thresholds import slip_force_n, squeeze_out_offset_m, twist_out_threshold
+from benchmarks.analytic_checks.thresholds import (
+    lifted_squeeze_offset_m,
+    slip_force_n,
+    squeeze_out_offset_m,
+    twist_out_threshold,
+)
 from benchmarks.analytic_checks.trials import ABOVE, BELOW, CHECKS, FRICTIONS, run_trial, verdict
 from tests.conftest import run_cli
 
@@ -26,6 +31,7 @@ GRIP_N, TIP_LENGTH_M = 6.0, 0.037
 VERDICTS = {
     ("slip", "mujoco"): True, ("slip", "pybullet"): True, ("slip", "physx"): True,
     ("squeeze_out", "mujoco"): True, ("squeeze_out", "pybullet"): True, ("squeeze_out", "physx"): False,
+    ("lifted_squeeze", "mujoco"): True, ("lifted_squeeze", "pybullet"): True, ("lifted_squeeze", "physx"): False,
     ("twist_out", "mujoco"): False, ("twist_out", "pybullet"): False, ("twist_out", "physx"): True,
 }
 
@@ -61,6 +67,19 @@ def test_the_squeeze_out_offset_is_the_friction_cone_without_the_table():
     assert squeeze_out_offset_m(radius, tip, 0.5, GRIP_N, 0.15) < squeeze_out_offset_m(radius, tip, 0.8, GRIP_N, 0.15)
     with pytest.raises(ValueError):
         squeeze_out_offset_m(radius, tip, 50.0, GRIP_N, 1e6)
+
+
+def test_the_lifted_squeeze_offset_lies_below_the_friction_cone_and_falls_with_the_weight():
+    radius, tip = 0.017, 0.008
+    # Weightless, nothing turns the cylinder and the pads carry nothing along the line: the cone.
+    bare = lifted_squeeze_offset_m(radius, tip, 0.8, GRIP_N, 1e-9, TIP_LENGTH_M)
+    assert bare == pytest.approx((radius + tip) * 0.8 / math.sqrt(1 + 0.8**2), rel=1e-3)
+    # The weight, carried and turning the cylinder about the contacts, leaves less offset, and less
+    # than the weight alone would (the cone with the weight in the pads' plane).
+    lifted = lifted_squeeze_offset_m(radius, tip, 0.8, GRIP_N, 0.15, TIP_LENGTH_M)
+    w = 0.15 * 9.81 / (2 * GRIP_N)
+    assert lifted < (radius + tip) * math.sqrt((0.8**2 - w**2) / (1 + 0.8**2)) < bare
+    assert lifted_squeeze_offset_m(radius, tip, 0.8, GRIP_N, 0.3, TIP_LENGTH_M) < lifted
 
 
 def test_the_slip_threshold_shares_the_pads_friction_with_the_weight():

@@ -28,7 +28,7 @@ from objects.support.files import write_atomic, write_json
 
 DEFAULT_FRACTIONS = (0.6, 0.8, 1.0, 1.2, 1.4)
 RECORDED_FRACTIONS = (BELOW, 1.0, ABOVE)
-UNITS = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0), "twist_out": ("N", 1.0)}
+UNITS = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0), "lifted_squeeze": ("mm", 1000.0), "twist_out": ("N", 1.0)}
 
 
 def build_parser() -> OneLineParser:

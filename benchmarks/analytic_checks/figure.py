@@ -21,6 +21,7 @@ from benchmarks.analytic_checks.trials import (
 AXES = {
     "slip": ("slide (mm)", 1000.0, SLIP_HELD_M * 1000.0, SLIP_LOST_M * 1000.0),
     "squeeze_out": ("axis moved across the pads (mm)", 1000.0, SQUEEZE_HELD_M * 1000.0, SQUEEZE_LOST_M * 1000.0),
+    "lifted_squeeze": ("largest turn about the closing axis (degrees)", 1.0, TWIST_HELD_DEG, TWIST_LOST_DEG),
     "twist_out": ("largest turn in the hand (degrees)", 1.0, TWIST_HELD_DEG, TWIST_LOST_DEG),
 }
 COLOURS = {"mujoco": "tab:blue", "pybullet": "tab:orange", "physx": "tab:green"}
@@ -28,9 +29,9 @@ COLOURS = {"mujoco": "tab:blue", "pybullet": "tab:orange", "physx": "tab:green"}
 
 def write_figure(path: Path, trials: list[Trial]) -> Path:
     """One panel per check and friction: each engine's measure against the load as a fraction of
-    the threshold, with the held and lost bounds and the 0.8 and 1.2 margins. A squeeze-out whose
-    pads closed to their stop is drawn at the lost bound (its axis may have moved less: the pads
-    passed it)."""
+    the threshold, with the held and lost bounds and the 0.8 and 1.2 margins. A squeeze-out that
+    was lost by another measure than the one drawn (the pads closed to their stop; the lifted
+    cylinder fell, slid or was pushed out) is drawn at the lost bound."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -45,7 +46,7 @@ def write_figure(path: Path, trials: list[Trial]) -> Path:
             for engine in dict.fromkeys(t.engine for t in trials):
                 ours = sorted((t for t in trials if t.check == check and t.engine == engine and t.friction == mu),
                               key=lambda t: t.fraction)
-                values = [max(t.measure * scale, lost * 1.05) if t.outcome == "lost" and check == "squeeze_out"
+                values = [max(t.measure * scale, lost * 1.05) if t.outcome == "lost" and check != "twist_out"
                           else max(t.measure * scale, held * 0.05) for t in ours]
                 ax.plot([t.fraction for t in ours], values, "o-", color=COLOURS.get(engine), label=engine)
             ax.set_yscale("log")

@@ -29,7 +29,7 @@ from benchmarks.protocol_suite.recording import (
     visual_meshes,
 )
 
-UNITS = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0), "twist_out": ("N", 1.0)}
+UNITS = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0), "lifted_squeeze": ("mm", 1000.0), "twist_out": ("N", 1.0)}
 # The checks happen at the world origin, between the floating gripper's pads: look at them closely.
 EYE, TARGET = (0.28, -0.32, 0.3), (0.0, 0.0, 0.12)
 

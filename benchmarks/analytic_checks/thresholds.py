@@ -86,28 +86,84 @@ def twist_out_threshold(mu: float, grip_n: float, tip_length_m: float, lever_m: 
     lambda P h / 2) for a push lambda P at the lever arm h. The threshold is the largest lambda
     that every direction admits, found by minimising over u.
     """
-    p = grip_n / tip_length_m
-    s = np.linspace(-tip_length_m / 2.0, tip_length_m / 2.0, 801)
-    ds = s[1] - s[0]
     push = np.array([0.5, 0.0, 0.5 * lever_m])  # per pad, per newton of push
     weight = np.array([0.0, 0.5 * mass_kg * G, 0.0])
+    line = _LineContact(mu, grip_n, tip_length_m)
 
-    def support(u: np.ndarray) -> float:
-        speed = np.hypot(u[0] - s * u[2], u[1])
-        return mu * p * float(np.sum(speed[1:] + speed[:-1]) * ds / 2.0)
-
-    def ratio(angles: np.ndarray) -> float:
-        a, b = angles
-        u = np.array([math.cos(a) * math.cos(b), math.sin(b), math.sin(a) * math.cos(b) / lever_m])
+    def ratio(u: np.ndarray) -> float:
         along = float(u @ push)
-        if along <= 1e-12:
-            return math.inf
-        return (support(u) - float(u @ weight)) / along
+        return math.inf if along <= 1e-12 else (line.support(u) - float(u @ weight)) / along
 
-    starts = [(a, b) for a in np.linspace(0.05, math.pi / 2 - 0.05, 7) for b in np.linspace(-1.2, 1.2, 7)]
-    best = min(ratio(np.array(x)) for x in starts)
-    best_start = min(starts, key=lambda x: ratio(np.array(x)))
-    refined = minimize(ratio, np.array(best_start), method="Nelder-Mead",
-                       options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
-    force = min(best, float(refined.fun))
+    force = line.minimise(ratio, lever_m)
     return TwistThreshold(force, force * lever_m, 2.0 * mu * grip_n * tip_length_m / 4.0)
+
+
+def lifted_squeeze_offset_m(radius_m: float, tip_radius_m: float, mu: float, grip_n: float, mass_kg: float,
+                            tip_length_m: float) -> float:
+    """The lateral offset beyond which a lifted upright cylinder, gripped off its axis, leaves the
+    pads: squeezed out sideways, slid down, or turned about the closing axis by its weight.
+
+    Off the table, each pad's line contact (normal at theta from the closing axis, sin(theta) =
+    e / (R + r)) carries all of it. Across the pads, the two contacts' pushes must cancel:
+    N_c sin(theta) = f cos(theta) and N_c cos(theta) + f sin(theta) = F, so the normal force is
+    N_c = F cos(theta) and the horizontal friction f = F sin(theta). Each pad also carries half the
+    weight, m g / 2, along the line; and the weight, whose line passes d = e R / (R + r) beside the
+    line through the two contacts, turns the cylinder about it with m g d, which the pads resist
+    with their moments about their normals, M each, whose parts along the closing axis add:
+    2 M cos(theta) = m g d. The cylinder holds while each pad's load (f, m g / 2, M) lies in its
+    line contact's friction set (the support-function test of `twist_out_threshold`, at the normal
+    force N_c); the threshold is the largest offset that does, found by bisection (the load grows
+    and N_c shrinks with e).
+    """
+    weight = mass_kg * G
+
+    def holds(e: float) -> bool:
+        sin_t = e / (radius_m + tip_radius_m)
+        cos_t = math.sqrt(1.0 - sin_t**2)
+        line = _LineContact(mu, grip_n * cos_t, tip_length_m)
+        load = np.array([grip_n * sin_t, weight / 2.0, weight * e * radius_m / (radius_m + tip_radius_m) / (2 * cos_t)])
+        return line.admits(load)
+
+    low, high = 0.0, radius_m + tip_radius_m
+    if not holds(low):
+        raise ValueError(f"a grip of {grip_n} N per pad at mu {mu} cannot lift {mass_kg} kg")
+    for _ in range(40):
+        middle = (low + high) / 2.0
+        low, high = (middle, high) if holds(middle) else (low, middle)
+    return low
+
+
+class _LineContact:
+    """A line contact of length L under the normal force N (uniform pressure N / L) with friction mu:
+    the support function of the loads (F along the pad, F along the line, M about the normal) its
+    friction can give, and the minimisation over directions the thresholds share."""
+
+    def __init__(self, mu: float, normal_n: float, length_m: float):
+        self.length_m = length_m
+        self.scale = mu * normal_n / length_m
+        self.s = np.linspace(-length_m / 2.0, length_m / 2.0, 801)
+        self.ds = self.s[1] - self.s[0]
+
+    def support(self, u: np.ndarray) -> float:
+        speed = np.hypot(u[0] - self.s * u[2], u[1])
+        return self.scale * float(np.sum(speed[1:] + speed[:-1]) * self.ds / 2.0)
+
+    def direction(self, angles: np.ndarray, arm_m: float) -> np.ndarray:
+        a, b = angles
+        return np.array([math.cos(a) * math.cos(b), math.sin(b), math.sin(a) * math.cos(b) / arm_m])
+
+    def minimise(self, objective, arm_m: float) -> float:
+        """The least of objective(u) over directions u (spherical angles, the moment scaled by
+        arm_m), from a grid of starts refined by Nelder-Mead."""
+        starts = [np.array((a, b)) for a in np.linspace(-math.pi + 0.05, math.pi - 0.05, 13)
+                  for b in np.linspace(-1.4, 1.4, 9)]
+        values = [objective(self.direction(x, arm_m)) for x in starts]
+        best = starts[int(np.argmin(values))]
+        refined = minimize(lambda x: objective(self.direction(x, arm_m)), best, method="Nelder-Mead",
+                           options={"xatol": 1e-9, "fatol": 1e-12, "maxiter": 4000})
+        return min(min(values), float(refined.fun))
+
+    def admits(self, load: np.ndarray) -> bool:
+        """Whether friction can give this load: support(u) >= u . load for every direction u."""
+        arm = self.length_m / 4.0
+        return self.minimise(lambda u: (self.support(u) - float(u @ load)) / float(np.linalg.norm(u)), arm) >= -1e-12

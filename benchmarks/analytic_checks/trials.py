@@ -11,6 +11,11 @@ with the thresholds, before any engine ran (docs/analytic-checks.md):
   moved less than SQUEEZE_HELD_M across the pads during the close, lost if the pads closed past it
   (the fingers within CLOSED_M of their stop: nothing left between them) or its axis moved more
   than SQUEEZE_LOST_M (the fingertip's radius, the mechanisms' squeeze-out bound);
+- lifted squeeze-out: the same cylinder, gripped off its axis and lifted by the protocol: held if
+  it lifted and, over the close, lift and hold, turned less than TWIST_HELD_DEG about the closing
+  axis, moved less than SQUEEZE_HELD_M across the pads and slid less than CREEP_HELD_M down them;
+  lost if it did not lift, or turned more than TWIST_LOST_DEG, moved more than SQUEEZE_LOST_M
+  across or slid more than the fingertip's half length down;
 - twist-out: held if the box turned less than TWIST_HELD_DEG in the hand, lost (turned) if more
   than TWIST_LOST_DEG.
 
@@ -29,12 +34,17 @@ from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import FINGER_CLOSE_TARGET, EpisodeResult, Protocol, grasp_height
 from backends.protocol.pushes import DIRECTION_BY_NAME
 from backends.world.scene import Scene, make_scene
-from benchmarks.analytic_checks.thresholds import slip_force_n, squeeze_out_offset_m, twist_out_threshold
+from benchmarks.analytic_checks.thresholds import (
+    lifted_squeeze_offset_m,
+    slip_force_n,
+    squeeze_out_offset_m,
+    twist_out_threshold,
+)
 from objects.catalog import STUDY_OBJECTS
 from objects.meshes.shapes import box_mesh, cylinder_mesh
 from objects.model import ObjectModel, make_object
 
-CHECKS: tuple[str, ...] = ("slip", "squeeze_out", "twist_out")
+CHECKS: tuple[str, ...] = ("slip", "squeeze_out", "lifted_squeeze", "twist_out")
 FRICTIONS: tuple[float, ...] = (0.5, 0.8)
 """The two friction coefficients each check runs at: the study's 0.8, and 0.5."""
 BELOW, ABOVE = 0.8, 1.2
@@ -44,6 +54,7 @@ BELOW, ABOVE = 0.8, 1.2
 SLIP_HELD_M, SLIP_LOST_M = 0.005, 0.03
 SQUEEZE_HELD_M, SQUEEZE_LOST_M = 0.002, 0.008
 CLOSED_M = 0.0005
+CREEP_HELD_M = 0.005
 TWIST_HELD_DEG, TWIST_LOST_DEG = 2.0, 10.0
 SLIP_PUSH_S = 0.3
 
@@ -72,7 +83,8 @@ class Trial:
         outcome: "held", "lost" or "between" (by the bounds above).
         measure: What the outcome was read from: the slide in metres (slip), how far the
             cylinder's axis moved across the pads during the close in metres (squeeze-out), the
-            largest rotation in the hand in degrees (twist-out).
+            largest turn about the closing axis in degrees (lifted squeeze-out; its other measures
+            are in detail), the largest rotation in the hand in degrees (twist-out).
         detail: Further figures of the trial (the protocol's reason, diagnostics).
     """
 
@@ -123,6 +135,11 @@ def threshold(check: str, friction: float) -> float:
         cylinder = squeeze_cylinder(friction)
         radius = float(cylinder.mesh.extents[0]) / 2.0
         return squeeze_out_offset_m(radius, fingertip_radius_m(robot), friction, grip_n, cylinder.mass_kg)
+    if check == "lifted_squeeze":
+        cylinder = squeeze_cylinder(friction)
+        radius = float(cylinder.mesh.extents[0]) / 2.0
+        return lifted_squeeze_offset_m(radius, fingertip_radius_m(robot), friction, grip_n, cylinder.mass_kg,
+                                       2.0 * robot.tip_half_length)
     if check == "twist_out":
         return twist_out_threshold(friction, grip_n, 2.0 * robot.tip_half_length, TWIST_LEVER_M, BOX_MASS_KG).force_n
     raise ValueError(f"unknown check {check!r}; the checks are {', '.join(CHECKS)}")
@@ -140,6 +157,8 @@ def run_trial(check: str, engine: str, friction: float, fraction: float, overrid
     load = fraction * limit
     if check == "squeeze_out":
         return _squeeze(engine, friction, fraction, load, limit, overrides, trace)
+    if check == "lifted_squeeze":
+        return _lifted_squeeze(engine, friction, fraction, load, limit, overrides, trace)
     if check == "slip":
         return _slip(engine, friction, fraction, load, limit, overrides, trace)
     return _twist(engine, friction, fraction, load, limit, overrides, trace)
@@ -165,6 +184,29 @@ def _squeeze(engine, friction, fraction, offset, limit, overrides, trace):
         outcome = "between"
     detail = {"axis_moved_mm": round(across * 1000.0, 3), "finger_opening_mm": round(opening * 1000.0, 3)}
     return Trial("squeeze_out", engine, friction, fraction, offset, limit, outcome, across, detail), result, scene
+
+
+def _lifted_squeeze(engine, friction, fraction, offset, limit, overrides, trace):
+    scene = make_scene("gripper", squeeze_cylinder(friction), xy=(0.0, offset))
+    protocol = Protocol(make_backend(engine, scene, overrides))
+    result = protocol.grasp(Grasp(0.0, 0.0, 0.0, grasp_height(scene.robot)), trace=trace)
+    protocol.backend.close()
+    diagnostics = result.diagnostics
+    if diagnostics is None:
+        raise RuntimeError(f"{engine} did not close on the check's cylinder ({result.reason})")
+    turned, across = diagnostics.max_pivot_deg, diagnostics.max_across_mm / 1000.0
+    down = diagnostics.max_down_mm / 1000.0
+    if (not result.success or turned > TWIST_LOST_DEG or across > SQUEEZE_LOST_M
+            or down > scene.robot.tip_half_length):
+        outcome = "lost"
+    elif turned < TWIST_HELD_DEG and across < SQUEEZE_HELD_M and down < CREEP_HELD_M:
+        outcome = "held"
+    else:
+        outcome = "between"
+    detail = {"lifted": result.success, "reason": result.reason, "max_pivot_deg": round(turned, 3),
+              "max_across_mm": round(across * 1000.0, 3), "max_down_mm": round(down * 1000.0, 3)}
+    return Trial("lifted_squeeze", engine, friction, fraction, offset, limit, outcome, float(turned), detail), \
+        result, scene
 
 
 def _held_box(engine, friction, height_m, grasp_z, overrides, trace):

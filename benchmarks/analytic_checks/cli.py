@@ -1,8 +1,8 @@
-"""python -m benchmarks.analytic_checks: the three analytic checks in every engine, with a verdict each.
+"""python -m benchmarks.analytic_checks: the four analytic checks in every engine, with a verdict each.
 
     python -m benchmarks.analytic_checks --backend all --out runs/checks
 
-runs the slip, squeeze-out and twist-out checks (docs/analytic-checks.md) at both frictions and
+runs the slip, squeeze-out, lifted squeeze-out and twist-out checks (docs/analytic-checks.md) at both frictions and
 at each fraction of the analytic threshold in --fractions, and writes to the --out folder:
 trials.jsonl (each trial as it finishes), results.json and results.md (the thresholds, every
 trial, and each engine's verdict per check), results.png (each engine's measure against the load),

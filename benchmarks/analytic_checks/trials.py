@@ -1,4 +1,4 @@
-"""The three analytic checks as trials an engine runs: the box slip, the squeeze-out and the twist-out.
+"""The analytic checks as trials an engine runs: the box slip, the squeeze-outs and the twist-out.
 
 Each trial builds its own small scene on the floating gripper (which keeps the arm's control out
 of it), runs the protocol's own grasp (and push), and reports what the object did against the

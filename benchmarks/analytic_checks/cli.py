@@ -2,12 +2,12 @@
 
     python -m benchmarks.analytic_checks --backend all --out runs/checks
 
-runs the slip, squeeze-out, lifted squeeze-out and twist-out checks (docs/analytic-checks.md) at both frictions and
-at each fraction of the analytic threshold in --fractions, and writes to the --out folder:
-trials.jsonl (each trial as it finishes), results.json and results.md (the thresholds, every
-trial, and each engine's verdict per check), results.png (each engine's measure against the load),
-and recording.rrd (the squeeze-out and twist-out
-trials at 0.8, 1 and 1.2 of the threshold, every engine side by side). It exits 0 whatever the
+runs the slip, squeeze-out, lifted squeeze-out and twist-out checks (docs/analytic-checks.md) at
+both frictions and at each fraction of the analytic threshold in --fractions, and writes to the
+--out folder: trials.jsonl (each trial as it finishes), results.json and results.md (the
+thresholds, every trial, and each engine's verdict per check), results.png (each engine's measure
+against the load), and recording.rrd (every trial but the slip's at 0.8, 1 and 1.2 of the
+threshold, every engine side by side). It exits 0 whatever the
 verdicts: they are findings, written down, not failures of the command.
 """
 

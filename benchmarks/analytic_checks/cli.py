@@ -74,19 +74,20 @@ def _main(argv: Sequence[str] | None) -> int:
             for check in checks:
                 for friction in FRICTIONS:
                     for fraction in fractions:
+                        # The slip steps the engine itself and has no frames; the others are
+                        # recorded at the margins and the threshold, one trial index for every engine.
+                        traced = (recorder is not None and check != "slip"
+                                  and any(math.isclose(fraction, f) for f in RECORDED_FRACTIONS))
                         for engine in engines:
-                            traced = (recorder is not None and check != "slip"
-                                      and any(math.isclose(fraction, f) for f in RECORDED_FRACTIONS))
                             trial, result, scene = run_trial(check, engine, friction, fraction, overrides[engine],
                                                              trace=traced)
                             trials.append(trial)
                             log.write(json.dumps(trial.to_json()) + "\n")
                             log.flush()
-                            if traced and result is not None:
+                            if traced:
                                 recorder.add(recorded, trial, scene, result)
                             print(_line(trial), flush=True)
-                        recorded += int(recorder is not None and check != "slip"
-                                        and any(math.isclose(fraction, f) for f in RECORDED_FRACTIONS))
+                        recorded += int(traced)
     finally:
         if recorder is not None:
             recorder.close()

@@ -22,13 +22,22 @@ from pathlib import Path
 
 from backends import engine_settings, parse_backends
 from backends.world.scene import make_scene
-from benchmarks.analytic_checks.trials import ABOVE, BELOW, CHECKS, FRICTIONS, Trial, run_trial, threshold, verdict
+from benchmarks.analytic_checks.trials import (
+    ABOVE,
+    BELOW,
+    CHECKS,
+    FRICTIONS,
+    UNITS,
+    Trial,
+    run_trial,
+    threshold,
+    verdict,
+)
 from benchmarks.plumbing.cli import OneLineParser, UsageError, engine_overrides, run_main
 from objects.support.files import write_atomic, write_json
 
 DEFAULT_FRACTIONS = (0.6, 0.8, 1.0, 1.2, 1.4)
 RECORDED_FRACTIONS = (BELOW, 1.0, ABOVE)
-UNITS = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0), "lifted_squeeze": ("mm", 1000.0), "twist_out": ("N", 1.0)}
 
 
 def build_parser() -> OneLineParser:

@@ -18,7 +18,7 @@ import rerun.blueprint as rrb
 
 from backends.protocol.grasp_and_push import EpisodeResult, Timing
 from backends.world.scene import Scene
-from benchmarks.analytic_checks.trials import Trial
+from benchmarks.analytic_checks.trials import UNITS, Trial
 from benchmarks.plumbing.trace import pack
 from benchmarks.protocol_suite.recording import (
     APPLICATION_ID,
@@ -29,7 +29,6 @@ from benchmarks.protocol_suite.recording import (
     visual_meshes,
 )
 
-UNITS = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0), "lifted_squeeze": ("mm", 1000.0), "twist_out": ("N", 1.0)}
 # The checks happen at the world origin, between the floating gripper's pads: look at them closely.
 EYE, TARGET = (0.28, -0.32, 0.3), (0.0, 0.0, 0.12)
 

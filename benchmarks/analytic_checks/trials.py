@@ -31,8 +31,10 @@ import numpy as np
 
 from backends import make_backend
 from backends.planning.planner import Grasp
+from backends.protocol.diagnostics import fingertip_radius
 from backends.protocol.grasp_and_push import FINGER_CLOSE_TARGET, EpisodeResult, Protocol, grasp_height
 from backends.protocol.pushes import DIRECTION_BY_NAME
+from backends.world.robot import get_robot
 from backends.world.scene import Scene, make_scene
 from benchmarks.analytic_checks.thresholds import (
     lifted_squeeze_offset_m,
@@ -66,6 +68,10 @@ BOX_SIDE_M = 0.03
 TWIST_BOX_HEIGHT_M = 0.14
 TWIST_LEVER_M = 0.05
 TWIST_PUSH = "inside"  # +y: along the pads of a grasp that closes along x
+
+UNITS: dict[str, tuple[str, float]] = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0),
+                                       "lifted_squeeze": ("mm", 1000.0), "twist_out": ("N", 1.0)}
+"""Each check's load as results and recordings show it: its unit, and the factor from SI."""
 
 
 @dataclass(frozen=True)
@@ -117,28 +123,19 @@ def squeeze_cylinder(friction: float) -> ObjectModel:
                        bottle.mass_kg, friction=friction)
 
 
-def fingertip_radius_m(robot) -> float:
-    """The radius of the fingertip cylinders."""
-    tips = [c for link in robot.links if link.name in robot.finger_links for c in link.collisions
-            if c.kind == "cylinder"]
-    return float(tips[0].size[0])
-
-
 def threshold(check: str, friction: float) -> float:
-    """The check's analytic threshold at this friction: newtons (slip, twist-out) or metres (squeeze-out)."""
-    scene = make_scene("gripper", _box(friction, BOX_SIDE_M * 1.5))
+    """The check's analytic threshold at this friction: newtons (slip, twist-out) or metres (squeeze-outs)."""
+    cylinder = squeeze_cylinder(friction)
+    scene = make_scene("gripper", cylinder)
     grip_n = scene.gripper_force_n / 2.0
     robot = scene.robot
+    radius = float(cylinder.mesh.extents[0]) / 2.0
     if check == "slip":
         return slip_force_n(friction, grip_n, BOX_MASS_KG)
     if check == "squeeze_out":
-        cylinder = squeeze_cylinder(friction)
-        radius = float(cylinder.mesh.extents[0]) / 2.0
-        return squeeze_out_offset_m(radius, fingertip_radius_m(robot), friction, grip_n, cylinder.mass_kg)
+        return squeeze_out_offset_m(radius, fingertip_radius(robot), friction, grip_n, cylinder.mass_kg)
     if check == "lifted_squeeze":
-        cylinder = squeeze_cylinder(friction)
-        radius = float(cylinder.mesh.extents[0]) / 2.0
-        return lifted_squeeze_offset_m(radius, fingertip_radius_m(robot), friction, grip_n, cylinder.mass_kg,
+        return lifted_squeeze_offset_m(radius, fingertip_radius(robot), friction, grip_n, cylinder.mass_kg,
                                        2.0 * robot.tip_half_length)
     if check == "twist_out":
         return twist_out_threshold(friction, grip_n, 2.0 * robot.tip_half_length, TWIST_LEVER_M, BOX_MASS_KG).force_n
@@ -221,7 +218,7 @@ def _held_box(engine, friction, height_m, grasp_z, overrides, trace):
 
 def _slip(engine, friction, fraction, force, limit, overrides, trace):
     # A box whose centre of mass sits at the fingertips' centres, so the push makes no torque.
-    tip_z = grasp_height(make_scene("gripper", _box(friction, BOX_SIDE_M * 1.5)).robot)
+    tip_z = grasp_height(get_robot("gripper"))
     protocol, result, scene = _held_box(engine, friction, 2.0 * tip_z, tip_z, overrides, trace)
     backend = protocol.backend
     backend.restore_state(result.lift_state)

@@ -24,7 +24,7 @@ from backends.world.scene import make_scene
 from benchmarks.learning.cli import main as train_main
 from benchmarks.learning.pretrain import ensure_pretrained
 from benchmarks.learning.train_suite import SELECTION_CRITERION, TrainRequest, run_train_suite
-from benchmarks.plumbing.outcome_store import OUTCOMES_FOLDER, OutcomeStore
+from benchmarks.plumbing.outcome_store import OUTCOMES_FOLDER, OutcomeStore, StoredOutcome
 from benchmarks.plumbing.presets import TRAIN_PRESETS
 from benchmarks.plumbing.records import read_episodes
 from grasp_net.checkpoint import load_checkpoint
@@ -171,9 +171,9 @@ def test_stored_outcomes_give_the_episodes_a_fresh_simulation_gives(tmp_path, pr
     baseline = _outcomes(read_episodes(tmp_path / "fresh" / fresh["run_dir"]))
     assert _outcomes(first_records) == baseline and _outcomes(again_records) == baseline
     assert (first["test"], again["test"]) == (fresh["test"], fresh["test"])
-    pushed = [r for r in again_records if r["phase"] in ("validation", "test")]
-    assert pushed and all(r.get("stored") for r in pushed), "the rerun simulated nothing it had"
-    assert not any(r.get("stored") for r in again_records if r["phase"] == "train"), "training is always played"
+    assert first["weights_sha256"] == again["weights_sha256"] == fresh["weights_sha256"]
+    assert all(r.get("stored") for r in again_records), "the rerun simulated nothing it had"
+    assert not any(r.get("stored") for r in first_records if r["phase"] == "train")
     # A damaged entry is simulated again, and gives the same outcome.
     entries = sorted((shared / OUTCOMES_FOLDER).glob("*/*.json"))
     assert entries
@@ -184,6 +184,26 @@ def test_stored_outcomes_give_the_episodes_a_fresh_simulation_gives(tmp_path, pr
     third_records = read_episodes(shared / third["run_dir"])
     assert _outcomes(third_records) == baseline
     assert not any(r.get("stored") for r in third_records if r["phase"] == "test" and r["checkpoint"] == 1)
+
+
+def test_a_training_round_whose_push_is_not_stored_gives_the_fresh_simulations_round(tmp_path, pretrain_dir,
+                                                                                       mujoco_cli_run):
+    """Two adversaries of one seed meet the same grasps and push them differently: the second
+    takes the grasps from the store and simulates (grasp again, then push) the pushes it lacks."""
+    shared = tmp_path / "shared"
+    run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=shared), pretrain_dir=pretrain_dir)
+    stored = run_train_suite(TrainRequest("mujoco", "stick", "learned", preset="smoke", out=shared),
+                             pretrain_dir=pretrain_dir)
+    fresh = run_train_suite(TrainRequest("mujoco", "stick", "learned", preset="smoke", out=tmp_path / "fresh",
+                                         store_outcomes=False), pretrain_dir=pretrain_dir)
+    records = read_episodes(shared / stored["run_dir"])
+    assert _outcomes(records) == _outcomes(read_episodes(tmp_path / "fresh" / fresh["run_dir"]))
+    assert stored["weights_sha256"] == fresh["weights_sha256"]
+    train = [r for r in records if r["phase"] == "train"]
+    assert any(r.get("stored") for r in train) and not all(r.get("stored") for r in train)
+    entries = [StoredOutcome.from_json(json.loads(path.read_text()))
+               for path in (shared / OUTCOMES_FOLDER).glob("*/*.json")]
+    assert any(1 < len(entry.pushes) < 6 for entry in entries), "a grasp's entry gained a second push direction"
 
 
 def test_an_outcome_key_holds_every_input_exactly():

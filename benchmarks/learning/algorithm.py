@@ -155,7 +155,7 @@ class Algorithm1:
                 played = play_round(game.protocols[name], policies[name], self.opponent, world, streams.policy,
                                     streams.adversary, game.alphas[name], training=True, episode=episode,
                                     lift_index=lifts, hooks=hooks, trace=self.trace,
-                                    magnitudes=game.magnitudes_of(name))
+                                    magnitudes=game.magnitudes_of(name), store=game.outcomes)
                 if played is None:
                     return None
                 self.records.append(grasp_record(played.attempt.candidates, played.attempt.choice, played.target))

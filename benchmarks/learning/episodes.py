@@ -79,7 +79,8 @@ class Game:
         alphas: Weight of the adversary's reward per object.
         magnitudes: Push magnitudes per object; an object not named has its study magnitudes.
         outcomes: Where evaluate() keeps and looks up the outcomes of episodes pushed in every
-            direction (benchmarks.plumbing.outcome_store); None simulates every episode.
+            direction, and the training loop those of its rounds (benchmarks.plumbing.outcome_store);
+            None simulates every episode.
     """
 
     protocols: Mapping[str, Protocol]
@@ -130,6 +131,8 @@ class Attempt:
     choice: GraspChoice
     result: EpisodeResult
     error: str = ""
+    lifted_quaternion: np.ndarray | None = None
+    """The object's orientation right after a lift (its position is result.lifted_position)."""
 
     @property
     def lifted(self) -> bool:
@@ -208,8 +211,16 @@ class ChosenGrasp:
     def grasp(self) -> Grasp:
         return Grasp(self.choice.x, self.choice.y, self.choice.theta, self.view.grasp_z)
 
-    def attempt(self, result: EpisodeResult, error: str = "") -> Attempt:
-        return Attempt(self.view.world, self.view.image, self.view.candidates, self.choice, result, error)
+    def attempt(self, result: EpisodeResult, error: str = "", lifted_quaternion: np.ndarray | None = None) -> Attempt:
+        return Attempt(self.view.world, self.view.image, self.view.candidates, self.choice, result, error,
+                       lifted_quaternion)
+
+    def stored_attempt(self, stored: StoredOutcome) -> Attempt:
+        """The attempt as the store kept it (stored.serves_grasp): its outcome and lift pose."""
+        position, quaternion = (None, None) if stored.lifted_pose is None else stored.lifted_pose
+        result = EpisodeResult(self.grasp, stored.lifted, stored.reason,
+                               lifted_position=None if position is None else np.array(position, dtype=float))
+        return self.attempt(result, stored.error, None if quaternion is None else np.array(quaternion, dtype=float))
 
 
 def choose_grasp(protocol: Protocol, policy: GraspPolicy, world: WorldState, rng: np.random.Generator,
@@ -228,7 +239,8 @@ def execute(protocol: Protocol, chosen: ChosenGrasp, trace: bool = False) -> Att
         error = ""
     except Exception as exc:  # noqa: BLE001 - an engine failure is an outcome, not a crash
         result, error = EpisodeResult(chosen.grasp, False, "sim_unstable"), f"{type(exc).__name__}: {exc}"
-    return chosen.attempt(result, error)
+    quaternion = np.array(protocol.backend.object_pose()[1], dtype=float) if result.success else None
+    return chosen.attempt(result, error, quaternion)
 
 
 def push_lifted(protocol: Protocol, attempt: Attempt, direction: PushDirection,
@@ -244,11 +256,10 @@ def push_lifted(protocol: Protocol, attempt: Attempt, direction: PushDirection,
 
 def post_lift_observation(protocol: Protocol, attempt: Attempt, lift_index: int) -> PostLiftObservation:
     """What the adversary sees after a successful lift."""
-    _, quaternion = protocol.backend.object_pose()
     return PostLiftObservation(
         image=attempt.image,
         object_position=np.asarray(attempt.result.lifted_position, dtype=float),
-        object_quaternion=np.asarray(quaternion, dtype=float),
+        object_quaternion=np.asarray(attempt.lifted_quaternion, dtype=float),
         grasp_xy=(attempt.choice.x, attempt.choice.y),
         grasp_theta=attempt.choice.theta,
         lift_index=lift_index,
@@ -300,6 +311,7 @@ class Round:
         target: The network's target r = R_R - alpha * R_H (0, 1 or 1 - alpha).
         diagnostics: What the adversary estimated before choosing (Adversary.diagnostics).
         wall_s: Wall-clock seconds the round took.
+        stored: The grasp and the push came from the outcome store; nothing was simulated.
     """
 
     episode: int
@@ -311,6 +323,7 @@ class Round:
     target: float = 0.0
     diagnostics: dict = field(default_factory=dict)
     wall_s: float = 0.0
+    stored: bool = False
 
     @property
     def snatched(self) -> bool:
@@ -320,7 +333,7 @@ class Round:
         """The round as an episodes.jsonl record (the caller adds phase, batch and the like)."""
         return {**self.attempt.record(), "push": None if self.push is None else self.push.name,
                 "held": self.held, "push_reason": self.push_reason, "target": self.target,
-                **self.diagnostics, "wall_s": round(self.wall_s, 4)}
+                **self.diagnostics, **({"stored": True} if self.stored else {}), "wall_s": round(self.wall_s, 4)}
 
 
 def play_round(
@@ -337,6 +350,7 @@ def play_round(
     hooks: RoundHooks = NO_HOOKS,
     trace: bool = False,
     magnitudes: PushMagnitudes | None = None,
+    store: OutcomeStore | None = None,
 ) -> Round | None:
     """The robot grasps; if it lifted the object, the adversary may push once and learns from it.
 
@@ -354,6 +368,8 @@ def play_round(
         hooks: What a live round shows; `hooks.stopped()` ends it early.
         trace: Keep the grasp's and push's frames for a recording.
         magnitudes: The push magnitudes; None takes the object's study magnitudes.
+        store: Where the round's grasp and push outcomes are looked up and kept
+            (benchmarks.plumbing.outcome_store); None (and any traced round) simulates them.
 
     Returns:
         The round, or None if the hooks stopped it before it finished.
@@ -362,7 +378,7 @@ def play_round(
     hooks.grasping()
     chosen = choose_grasp(protocol, policy, world, policy_rng, training=training, episode=episode)
     return play_chosen(protocol, chosen, opponent, adversary_rng, alpha, episode, lift_index, hooks, trace,
-                       magnitudes, started)
+                       magnitudes, started, store)
 
 
 def play_chosen(
@@ -377,9 +393,14 @@ def play_chosen(
     trace: bool = False,
     magnitudes: PushMagnitudes | None = None,
     started: float | None = None,
+    store: OutcomeStore | None = None,
 ) -> Round | None:
     """The rest of play_round once the grasp is chosen (by a policy, or by an agent of its own):
     execute it; if it lifted the object, the adversary may push once and learns from it.
+
+    With a store, a grasp already there is not executed and a push already there is not
+    simulated; a push that is not there yet is, from the grasp executed again (the engines are
+    deterministic: it lifts as the stored one did), and is added.
 
     Args:
         chosen: The grasp and what the robot saw (choose_grasp, or look plus a choice).
@@ -387,7 +408,17 @@ def play_chosen(
         The others: as play_round's.
     """
     started = time.perf_counter() if started is None else started
-    attempt = execute(protocol, chosen, trace)
+    key = entry = None
+    if store is not None and not trace:
+        key = store.key(protocol, chosen.view.position, chosen.view.quaternion, chosen.grasp,
+                        protocol.backend.scene.obj.study_magnitudes if magnitudes is None else magnitudes)
+        entry = store.get(key)
+    simulated = entry is None or not entry.serves_grasp
+    if simulated:
+        attempt = execute(protocol, chosen, trace)
+        entry = _entry(attempt, {})
+    else:
+        attempt = chosen.stored_attempt(entry)
     if hooks.stopped():
         return None
     played = Round(episode, protocol.backend.scene.obj.name, attempt)
@@ -400,14 +431,41 @@ def play_chosen(
             return None
         if played.push is not None:
             hooks.pushing(played.push)
-            played.held, played.push_reason = push_lifted(protocol, attempt, played.push, magnitudes)
+            if played.push.name in entry.pushes:
+                played.held, played.push_reason = entry.pushes[played.push.name]
+            else:
+                pushed_from = attempt if simulated else _executed_again(protocol, chosen)
+                played.held, played.push_reason = push_lifted(protocol, pushed_from, played.push, magnitudes)
+                entry = entry.with_pushes({played.push.name: (played.held, played.push_reason)})
+                simulated = True
             opponent.learn(observation, played.push, not played.held)
             if hooks.stopped():
                 return None
+    if key is not None and simulated:
+        store.put(key, entry)
+    played.stored = not simulated
     played.target = grasp_target(attempt.lifted, played.snatched, alpha)
     played.wall_s = time.perf_counter() - started
     hooks.played(played)
     return played
+
+
+def _executed_again(protocol: Protocol, chosen: ChosenGrasp) -> Attempt:
+    """A stored lifted grasp executed again, to push it in a direction the store does not hold."""
+    attempt = execute(protocol, chosen)
+    if not attempt.lifted:
+        raise RuntimeError(f"a grasp the outcome store holds as lifted did not lift again ({attempt.result.reason} "
+                           f"{attempt.error}): the engine gave another outcome for the same inputs")
+    return attempt
+
+
+def _entry(attempt: Attempt, pushes: dict[str, tuple[bool, str]]) -> StoredOutcome:
+    """What the outcome store keeps of an executed attempt and its pushes so far."""
+    pose = None
+    if attempt.lifted:
+        pose = (tuple(float(v) for v in attempt.result.lifted_position),
+                tuple(float(v) for v in attempt.lifted_quaternion))
+    return StoredOutcome(attempt.lifted, attempt.result.reason, attempt.error, pushes, pose)
 
 
 # -- the test protocol ------------------------------------------------------------------------------
@@ -444,13 +502,12 @@ def _pushed(protocol: Protocol, chosen: ChosenGrasp, directions: tuple[PushDirec
     key = None if store is None else store.key(protocol, chosen.view.position, chosen.view.quaternion,
                                                chosen.grasp, magnitudes)
     stored = None if key is None else store.get(key)
-    if stored is not None:
-        attempt = chosen.attempt(EpisodeResult(chosen.grasp, stored.lifted, stored.reason), stored.error)
-        return attempt, dict(stored.pushes), True
+    if stored is not None and stored.complete:
+        return chosen.stored_attempt(stored), dict(stored.pushes), True
     attempt = execute(protocol, chosen)
     outcomes = {d.name: push_lifted(protocol, attempt, d, magnitudes) for d in directions} if attempt.lifted else {}
     if key is not None:
-        store.put(key, StoredOutcome(attempt.lifted, attempt.result.reason, attempt.error, outcomes))
+        store.put(key, _entry(attempt, outcomes))
     return attempt, outcomes, False
 
 

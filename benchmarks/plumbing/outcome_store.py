@@ -13,17 +13,25 @@ that were fine-tuned differently still often choose the same patch and angle. In
 three in four validation and test episodes repeat one already simulated, so the study keeps
 their outcomes in its own folder (`<out>/outcomes/`) and every worker process looks there first.
 
+Training meets its episodes again too: before the conditions' networks have diverged, every
+condition of a seed chooses the same grasps on the same world states. A training round needs
+less than a test episode, only the grasp's outcome, the object's pose after the lift (what the
+adversary sees) and the one push the adversary chose, so its entry may hold only some of the
+pushes. A round whose push is not there yet is simulated (its grasp again, then the push) and
+adds it. A test episode is served only by an entry with all six pushes.
+
 The store never changes a result, only how often it is computed: the key holds every input
-exactly (floats by their bits), and a missing or unreadable entry is simulated again. Two
-processes that miss the same key at once both simulate it and write the same value, each
-atomically.
+exactly (floats by their bits, the lift pose kept by its bits too), and a missing or unreadable
+entry is simulated again. Two processes that miss the same key at once both simulate it and
+write the same value, each atomically (one may then lack the other's added push: it is
+simulated again when next needed).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -41,23 +49,57 @@ OUTCOMES_FOLDER = "outcomes"
 
 @dataclass(frozen=True)
 class StoredOutcome:
-    """A grasp's outcome and, if it lifted, each push direction's (held, reason)."""
+    """A grasp's outcome and, if it lifted, the (held, reason) of each push direction simulated
+    so far (all six for an episode of the test protocol).
+
+    Attributes:
+        lifted, reason, error: The grasp's outcome (EpisodeResult.success, .reason; the engine's
+            error for a sim_unstable grasp).
+        pushes: (held, reason) by push direction name.
+        lifted_pose: The object's position and quaternion right after a lift, exactly; None for
+            a failed grasp and in entries from before the training rounds were kept.
+    """
 
     lifted: bool
     reason: str
     error: str
     pushes: dict[str, tuple[bool, str]]
+    lifted_pose: tuple[tuple[float, ...], tuple[float, ...]] | None = None
+
+    @property
+    def complete(self) -> bool:
+        """Whether it holds everything a test episode needs: every push of a lifted grasp."""
+        return not self.lifted or set(self.pushes) == {d.name for d in PUSH_DIRECTIONS}
+
+    @property
+    def serves_grasp(self) -> bool:
+        """Whether it holds everything a training round needs before its push: the outcome and,
+        after a lift, the pose the adversary sees."""
+        return not self.lifted or self.lifted_pose is not None
+
+    def with_pushes(self, pushes: dict[str, tuple[bool, str]]) -> StoredOutcome:
+        """The same entry with `pushes` added."""
+        return replace(self, pushes={**self.pushes, **pushes})
 
     def to_json(self) -> dict:
-        return {"lifted": self.lifted, "reason": self.reason, "error": self.error,
-                "pushes": {name: [held, why] for name, (held, why) in self.pushes.items()}}
+        fields = {"lifted": self.lifted, "reason": self.reason, "error": self.error,
+                  "pushes": {name: [held, why] for name, (held, why) in self.pushes.items()}}
+        if self.lifted_pose is not None:
+            fields["lifted_pose"] = [[_exact(v) for v in part] for part in self.lifted_pose]
+        return fields
 
     @classmethod
     def from_json(cls, fields: dict) -> StoredOutcome:
         pushes = {name: (bool(held), str(why)) for name, (held, why) in fields["pushes"].items()}
-        if fields["lifted"] and set(pushes) != {d.name for d in PUSH_DIRECTIONS}:
-            raise ValueError("a lifted grasp's entry lacks a push direction")
-        return cls(bool(fields["lifted"]), str(fields["reason"]), str(fields["error"]), pushes)
+        if not set(pushes) <= {d.name for d in PUSH_DIRECTIONS}:
+            raise ValueError("an entry names an unknown push direction")
+        pose = fields.get("lifted_pose")
+        if pose is not None:
+            position, quaternion = (tuple(float.fromhex(v) for v in part) for part in pose)
+            if (len(position), len(quaternion)) != (3, 4):
+                raise ValueError("an entry's lift pose is not a position and a quaternion")
+            pose = (position, quaternion)
+        return cls(bool(fields["lifted"]), str(fields["reason"]), str(fields["error"]), pushes, pose)
 
 
 def _exact(value: float) -> str:

@@ -158,52 +158,39 @@ def _outcomes(records: list[dict]) -> list[dict]:
 
 def test_stored_outcomes_give_the_episodes_a_fresh_simulation_gives(tmp_path, pretrain_dir, mujoco_cli_run):
     """The outcome store changes how often an episode is simulated, never what it gives."""
-    fresh = run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=tmp_path / "fresh",
-                                         store_outcomes=False), pretrain_dir=pretrain_dir)
+
+    def run(adversary: str, out: Path, store: bool = True) -> tuple[dict, list[dict]]:
+        entry = run_train_suite(TrainRequest("mujoco", "stick", adversary, preset="smoke", out=out,
+                                             store_outcomes=store), pretrain_dir=pretrain_dir)
+        return entry, read_episodes(out / entry["run_dir"])
+
+    fresh, fresh_records = run("random", tmp_path / "fresh", store=False)
     assert not (tmp_path / "fresh" / OUTCOMES_FOLDER).exists()
     shared = tmp_path / "shared"
-    first = run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=shared),
-                            pretrain_dir=pretrain_dir)
-    first_records = read_episodes(shared / first["run_dir"])
-    again = run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=shared),
-                            pretrain_dir=pretrain_dir)
-    again_records = read_episodes(shared / again["run_dir"])
-    baseline = _outcomes(read_episodes(tmp_path / "fresh" / fresh["run_dir"]))
+    first, first_records = run("random", shared)
+    again, again_records = run("random", shared)
+    baseline = _outcomes(fresh_records)
     assert _outcomes(first_records) == baseline and _outcomes(again_records) == baseline
     assert (first["test"], again["test"]) == (fresh["test"], fresh["test"])
     assert first["weights_sha256"] == again["weights_sha256"] == fresh["weights_sha256"]
     assert all(r.get("stored") for r in again_records), "the rerun simulated nothing it had"
     assert not any(r.get("stored") for r in first_records if r["phase"] == "train")
-    # A damaged entry is simulated again, and gives the same outcome.
+    # Another adversary of the same seed meets the same grasps and pushes some of them another way:
+    # it takes the grasps from the store and simulates (the grasp again, then the push) the pushes
+    # the store lacks. Every other entry damaged: those are simulated again. Neither changes a round.
     entries = sorted((shared / OUTCOMES_FOLDER).glob("*/*.json"))
-    assert entries
-    for entry in entries:
+    damaged = entries[::2]
+    for entry in damaged:
         entry.write_text("{")
-    third = run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=shared),
-                            pretrain_dir=pretrain_dir)
-    third_records = read_episodes(shared / third["run_dir"])
-    assert _outcomes(third_records) == baseline
-    assert not any(r.get("stored") for r in third_records if r["phase"] == "test" and r["checkpoint"] == 1)
-
-
-def test_a_training_round_whose_push_is_not_stored_gives_the_fresh_simulations_round(tmp_path, pretrain_dir,
-                                                                                       mujoco_cli_run):
-    """Two adversaries of one seed meet the same grasps and push them differently: the second
-    takes the grasps from the store and simulates (grasp again, then push) the pushes it lacks."""
-    shared = tmp_path / "shared"
-    run_train_suite(TrainRequest("mujoco", "stick", "random", preset="smoke", out=shared), pretrain_dir=pretrain_dir)
-    stored = run_train_suite(TrainRequest("mujoco", "stick", "learned", preset="smoke", out=shared),
-                             pretrain_dir=pretrain_dir)
-    fresh = run_train_suite(TrainRequest("mujoco", "stick", "learned", preset="smoke", out=tmp_path / "fresh",
-                                         store_outcomes=False), pretrain_dir=pretrain_dir)
-    records = read_episodes(shared / stored["run_dir"])
-    assert _outcomes(records) == _outcomes(read_episodes(tmp_path / "fresh" / fresh["run_dir"]))
-    assert stored["weights_sha256"] == fresh["weights_sha256"]
-    train = [r for r in records if r["phase"] == "train"]
+    learned, learned_records = run("learned", shared)
+    fresh_learned, fresh_learned_records = run("learned", tmp_path / "fresh", store=False)
+    assert _outcomes(learned_records) == _outcomes(fresh_learned_records)
+    assert learned["weights_sha256"] == fresh_learned["weights_sha256"]
+    train = [r for r in learned_records if r["phase"] == "train"]
     assert any(r.get("stored") for r in train) and not all(r.get("stored") for r in train)
-    entries = [StoredOutcome.from_json(json.loads(path.read_text()))
-               for path in (shared / OUTCOMES_FOLDER).glob("*/*.json")]
-    assert any(1 < len(entry.pushes) < 6 for entry in entries), "a grasp's entry gained a second push direction"
+    kept = [StoredOutcome.from_json(json.loads(path.read_text())) for path in entries if path not in damaged]
+    assert any(1 < len(entry.pushes) < 6 for entry in kept), "a grasp's entry gained a second push direction"
+    assert any(path.read_text() != "{" for path in damaged), "a damaged entry met again is written again"
 
 
 def test_an_outcome_key_holds_every_input_exactly():

@@ -416,7 +416,7 @@ def play_chosen(
     simulated = entry is None or not entry.serves_grasp
     if simulated:
         attempt = execute(protocol, chosen, trace)
-        entry = _entry(attempt, {})
+        entry = _entry(attempt, {} if entry is None else dict(entry.pushes))  # an entry without the lift pose
     else:
         attempt = chosen.stored_attempt(entry)
     if hooks.stopped():

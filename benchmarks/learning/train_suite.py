@@ -116,8 +116,8 @@ class TrainRequest:
         push_magnitudes: The pushes' forces in training, validation and test; None takes the
             object's study magnitudes.
         store_outcomes: Keep the training rounds' and the validation and test episodes' outcomes
-            in out/outcomes/ (or in the folder given) and reuse those already there (benchmarks.plumbing.outcome_store: the
-            results are the same); False keeps none.
+            in out/outcomes/ (or in the folder given) and reuse those already there
+            (benchmarks.plumbing.outcome_store: the results are the same); False keeps none.
         replicate: 0, the study's fine-tuning; k > 0 draws the policy's exploration and the
             updates' shuffles and dropout from streams of their own, keeping the seed's world
             states, adversary stream, pretrained start and test episodes: two networks of one

@@ -248,13 +248,12 @@ def time_decision_runs(
     return times_ms
 
 
-DECISION_BUDGET_MS = 80.0
-"""The most one grasp decision (128 patches, one CPU thread) may take. Issue 5 set 50 ms, met at
-15 ms on torch's default kernels; the fixed numerical path every machine now shares
-(grasp_net.numerics: oneDNN and NNPACK off) takes 49-55 ms (median of 20) on the project's 2-core
-VM, so the budget is the measured cost with half again for a loaded machine. The test reads it
-against the fastest of ten decisions' CPU time: under the test suite's load the wall median
-reached 89 ms."""
+DECISION_BUDGET_MS = 50.0
+"""The most one grasp decision (128 patches, one CPU thread) may take: issue 5's 50 ms. The fixed
+numerical path every machine shares (grasp_net.numerics: oneDNN and NNPACK off, MKL's AVX2 branch)
+takes 19-26 ms (median of 20) on the project's 2-core VM; MKL's SSE2 branch, pinned before, took
+45-55 ms, and the budget was 80 ms while it was. The test reads it against the fastest of ten
+decisions' CPU time, since under the test suite's load the wall median can be far above it."""
 
 
 def decision_timing(n_patches: int = N_PATCHES, threads: int = 1, repeats: int = 10) -> dict:

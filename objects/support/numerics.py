@@ -6,8 +6,11 @@ its code at run time for the CPU it finds:
 
 - ATen (torch's own CPU kernels) dispatches to a default, an AVX2 or an AVX-512 build of each
   kernel (`ATEN_CPU_CAPABILITY` pins it);
-- MKL (torch's matrix products) picks a code path per CPU (`MKL_CBWR=COMPATIBLE` pins one that
-  gives the same bits on every CPU);
+- MKL (torch's matrix products) picks a code path per CPU (`MKL_CBWR=AVX2,STRICT` pins its AVX2
+  branch: MKL's conditional numerical reproducibility documents it as the same results on every
+  CPU that has AVX2, and STRICT as bitwise matrix products whatever the alignment and threads. The
+  SSE2 branch, `COMPATIBLE`, would also cover CPUs without AVX2, which ATen's pin leaves out
+  anyway, at twice the cost of a training step and 2.4 times that of a decision);
 - Mesa's llvmpipe (MuJoCo's camera images through EGL) compiles its rasterizer for the CPU
   (`LP_NATIVE_VECTOR_WIDTH` and `GALLIUM_OVERRIDE_CPU_CAPS` hold it to 256-bit AVX vectors).
 
@@ -28,7 +31,7 @@ from pathlib import Path
 
 PINNED_ENVIRONMENT: dict[str, str] = {
     "ATEN_CPU_CAPABILITY": "avx2",
-    "MKL_CBWR": "COMPATIBLE",
+    "MKL_CBWR": "AVX2,STRICT",
     "LP_NATIVE_VECTOR_WIDTH": "256",
     "GALLIUM_OVERRIDE_CPU_CAPS": "avx",
 }

@@ -251,7 +251,7 @@ def time_decision_runs(
 DECISION_BUDGET_MS = 50.0
 """The most one grasp decision (128 patches, one CPU thread) may take: issue 5's 50 ms. The fixed
 numerical path every machine shares (grasp_net.numerics: oneDNN and NNPACK off, MKL's AVX2 branch)
-takes 19-26 ms (median of 20) on the project's 2-core VM; MKL's SSE2 branch, pinned before, took
+takes 19-29 ms on the project's 2-core VM (20 decisions, their mean or median); MKL's SSE2 branch, pinned before, took
 45-55 ms, and the budget was 80 ms while it was. The test reads it against the fastest of ten
 decisions' CPU time, since under the test suite's load the wall median can be far above it."""
 

@@ -16,22 +16,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
-LONG_FILES_FIRST = (
-    "test_run_cli.py", "test_dask.py", "test_learning.py", "test_study.py", "test_numerics.py",
-    "test_human_ui.py", "test_determinism.py", "test_recording.py", "test_protocol.py",
-    "test_multi_object.py", "test_regression.py", "test_analytic_checks.py",
-)
-"""The test files that take longest (the durations the test command prints), run before the rest.
-pytest-xdist's --dist loadfile hands the files out in collection order; a long file collected last
-kept one worker busy for a minute after the other had run out of files."""
-
-
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Collect LONG_FILES_FIRST first, in that order; every other file after them, as before."""
-    rank = {name: i for i, name in enumerate(LONG_FILES_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
-
-
 def run_cli(*args: str, timeout: float = 600, env: dict | None = None) -> subprocess.CompletedProcess:
     """Run `python -m <args>` from the repository root, as a user would."""
     return subprocess.run(

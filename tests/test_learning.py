@@ -175,22 +175,26 @@ def test_stored_outcomes_give_the_episodes_a_fresh_simulation_gives(tmp_path, pr
     assert first["weights_sha256"] == again["weights_sha256"] == fresh["weights_sha256"]
     assert all(r.get("stored") for r in again_records), "the rerun simulated nothing it had"
     assert not any(r.get("stored") for r in first_records if r["phase"] == "train")
+    # A damaged entry is simulated again, gives the same outcome, and is written again.
+    entries = sorted((shared / OUTCOMES_FOLDER).glob("*/*.json"))
+    assert entries
+    for entry in entries:
+        entry.write_text("{")
+    third, third_records = run("random", shared)
+    assert _outcomes(third_records) == baseline
+    assert not any(r.get("stored") for r in third_records if r["phase"] == "test" and r["checkpoint"] == 1)
+    assert all(path.read_text() != "{" for path in entries), "every damaged entry met again is written again"
     # Another adversary of the same seed meets the same grasps and pushes some of them another way:
     # it takes the grasps from the store and simulates (the grasp again, then the push) the pushes
-    # the store lacks. Every other entry damaged: those are simulated again. Neither changes a round.
-    entries = sorted((shared / OUTCOMES_FOLDER).glob("*/*.json"))
-    damaged = entries[::2]
-    for entry in damaged:
-        entry.write_text("{")
+    # the store lacks. Neither changes a round.
     learned, learned_records = run("learned", shared)
     fresh_learned, fresh_learned_records = run("learned", tmp_path / "fresh", store=False)
     assert _outcomes(learned_records) == _outcomes(fresh_learned_records)
     assert learned["weights_sha256"] == fresh_learned["weights_sha256"]
     train = [r for r in learned_records if r["phase"] == "train"]
     assert any(r.get("stored") for r in train) and not all(r.get("stored") for r in train)
-    kept = [StoredOutcome.from_json(json.loads(path.read_text())) for path in entries if path not in damaged]
+    kept = [StoredOutcome.from_json(json.loads(path.read_text())) for path in entries]
     assert any(1 < len(entry.pushes) < 6 for entry in kept), "a grasp's entry gained a second push direction"
-    assert any(path.read_text() != "{" for path in damaged), "a damaged entry met again is written again"
 
 
 def test_an_outcome_key_holds_every_input_exactly():

@@ -217,10 +217,12 @@ class ChosenGrasp:
 
     def stored_attempt(self, stored: StoredOutcome) -> Attempt:
         """The attempt as the store kept it (stored.serves_grasp): its outcome and lift pose."""
-        position, quaternion = (None, None) if stored.lifted_pose is None else stored.lifted_pose
-        result = EpisodeResult(self.grasp, stored.lifted, stored.reason,
-                               lifted_position=None if position is None else np.array(position, dtype=float))
-        return self.attempt(result, stored.error, None if quaternion is None else np.array(quaternion, dtype=float))
+        result = EpisodeResult(self.grasp, stored.lifted, stored.reason)
+        if stored.lifted_pose is None:
+            return self.attempt(result, stored.error)
+        position, quaternion = (np.array(part, dtype=float) for part in stored.lifted_pose)
+        result.lifted_position = position
+        return self.attempt(result, stored.error, quaternion)
 
 
 def choose_grasp(protocol: Protocol, policy: GraspPolicy, world: WorldState, rng: np.random.Generator,
@@ -416,7 +418,8 @@ def play_chosen(
     simulated = entry is None or not entry.serves_grasp
     if simulated:
         attempt = execute(protocol, chosen, trace)
-        entry = _entry(attempt, {} if entry is None else dict(entry.pushes))  # an entry without the lift pose
+        # An entry from before the lift pose was kept still holds good pushes: keep them.
+        entry = _entry(attempt, {} if entry is None else dict(entry.pushes))
     else:
         attempt = chosen.stored_attempt(entry)
     if hooks.stopped():

@@ -3,7 +3,9 @@ human logs (HAGBENCH_HUMAN_LOGS)."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import io
 import os
 import shutil
 import subprocess
@@ -24,20 +26,33 @@ def run_cli(*args: str, timeout: float = 600, env: dict | None = None) -> subpro
     )
 
 
-def run_here(capsys, module: str, *args: str) -> tuple[int, str]:
-    """Run `python -m <module> <args>`'s main() in this process: (exit code, what it wrote to stderr).
+def run_inline(module: str, *args: str) -> subprocess.CompletedProcess:
+    """Run `python -m <module> <args>`'s main() in this process: its exit code and what it wrote
+    to stdout and stderr, as run_cli gives them.
 
-    For the refusals, which end before any work: the same parser, checks and one-line report as
-    the command, without starting an interpreter for each (a second per refusal). What only a
-    real process shows (its exit status, warnings printed at import) is checked by the tests that
-    keep run_cli."""
+    The same parser, checks, run and one-line report as the command, without starting an
+    interpreter and importing the project for each (3 to 5 CPU-seconds a command; the engines,
+    torch and the statistics are imported in this process already). For the runs whose test reads
+    their files and their words; what only a process of its own shows (its exit status, warnings
+    printed at import, what an engine prints to the terminal, signals) is checked by the tests that
+    keep run_cli. A result must not depend on what ran before in the process, so running here also
+    tests that."""
     main = importlib.import_module(module).main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as stop:  # argparse's own errors exit
+            code = stop.code
+    return subprocess.CompletedProcess([module, *args], code, out.getvalue(), err.getvalue())
+
+
+def run_here(capsys, module: str, *args: str) -> tuple[int, str]:
+    """run_inline's exit code and stderr, for the refusals (which end before any work); what the
+    test printed before is dropped."""
     capsys.readouterr()
-    try:
-        code = main(list(args))
-    except SystemExit as stop:  # argparse's own errors exit
-        code = stop.code
-    return code, capsys.readouterr().err
+    done = run_inline(module, *args)
+    return done.returncode, done.stderr
 
 
 @pytest.fixture(scope="session")

@@ -20,7 +20,7 @@ from benchmarks.plumbing.run_folder import LOCK_FILE
 from benchmarks.protocol_suite.cli import long_run_line
 from benchmarks.run import SUITE_MODULES
 from objects.catalog import OBJECT_NAMES
-from tests.conftest import REPO_ROOT, run_cli, run_here
+from tests.conftest import REPO_ROOT, run_cli, run_here, run_inline
 
 RATE_KEYS = {"rate", "ci95", "n"}
 
@@ -28,7 +28,7 @@ RATE_KEYS = {"rate", "ci95", "n"}
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "smoke"
-    done = run_cli("benchmarks.run", "--backend", "all", "--preset", "smoke", "--out", str(out), "--workers", "2")
+    done = run_inline("benchmarks.run", "--backend", "all", "--preset", "smoke", "--out", str(out), "--workers", "2")
     assert done.returncode == 0, done.stderr
     return out, done
 
@@ -69,7 +69,7 @@ def test_a_smoke_run_writes_the_results_shape(smoke_run):
 def test_a_study_resume_of_a_protocol_run_is_refused_and_writes_nothing(smoke_run, human_logs_dir):
     out, _ = smoke_run
     before = {path: path.stat().st_mtime_ns for path in out.rglob("*")}
-    done = run_cli("benchmarks.run", "--suite", "study", "--resume", str(out), "--human-logs", str(human_logs_dir))
+    done = run_inline("benchmarks.run", "--suite", "study", "--resume", str(out), "--human-logs", str(human_logs_dir))
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert "holds a protocol run (run.json), not a study run" in done.stderr
     assert {path: path.stat().st_mtime_ns for path in out.rglob("*")} == before
@@ -81,8 +81,8 @@ def test_a_new_run_among_a_users_files_is_refused_and_writes_nothing(tmp_path, s
     folder.mkdir()
     (folder / "notes.txt").write_text("my own file\n")
     logs = ("--human-logs", str(human_logs_dir)) if suite == "study" else ()
-    done = run_cli("benchmarks.run", "--suite", suite, "--backend", "mujoco", "--preset", "smoke", "--out", str(folder),
-                   *logs, "--no-rrd")
+    done = run_inline("benchmarks.run", "--suite", suite, "--backend", "mujoco", "--preset", "smoke", "--out",
+                      str(folder), *logs, "--no-rrd")
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert "holds files that are not a run's (notes.txt)" in done.stderr
     assert [p.name for p in folder.iterdir()] == ["notes.txt"]
@@ -121,19 +121,19 @@ def test_resume_runs_only_what_is_missing(tmp_path):
     # No recording: how a resumed run's recording merges is test_recording.py's.
     args = ("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "3", "--workers", "1",
             "--no-rrd")
-    assert run_cli(*args, "--out", str(out)).returncode == 0
+    assert run_inline(*args, "--out", str(out)).returncode == 0
     log = out / "episodes.jsonl"
     lines = log.read_text().splitlines()
     assert len(lines) == 3
     # A run killed mid-write: one episode lost, half a line left behind.
     log.write_text("\n".join(lines[:2]) + "\n" + lines[2][:25])
-    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
+    resumed = run_inline("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
     assert resumed.returncode == 0, resumed.stderr
     assert "1 episodes to run" in resumed.stderr
     after = [json.loads(line) for line in log.read_text().splitlines()]
     assert sorted(r["candidate"] for r in after) == [0, 1, 2]
     assert after[2] == json.loads(lines[2]) | {"wall_s": after[2]["wall_s"], "worker": after[2]["worker"]}
-    again = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
+    again = run_inline("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
     assert "0 episodes to run" in again.stderr and len(log.read_text().splitlines()) == 3
 
 
@@ -212,16 +212,15 @@ def _box(path) -> str:
 def test_resume_refuses_options_that_differ_from_the_run(tmp_path):
     out = tmp_path / "run"
     args = ("--backend", "pybullet", "--objects", "stick", "--candidates", "1", "--workers", "1", "--no-rrd")
-    assert run_cli("benchmarks.run", *args, "--out", str(out)).returncode == 0
-    conflicting = run_cli("benchmarks.run", "--resume", str(out), "--backend", "mujoco", "--objects", "bottle",
-                          "--candidates", "5", "--seed", "7", "--set", "pybullet.solver_iterations=20", timeout=120)
+    assert run_inline("benchmarks.run", *args, "--out", str(out)).returncode == 0
+    conflicting = run_inline("benchmarks.run", "--resume", str(out), "--backend", "mujoco", "--objects",
+                             "bottle", "--candidates", "5", "--seed", "7", "--set", "pybullet.solver_iterations=20")
     assert conflicting.returncode == 2 and len(conflicting.stderr.strip().splitlines()) == 1
     for part in ("--backend mujoco (the run has pybullet)", "--objects bottle (the run has stick)",
                  "--candidates 5 (the run has 1)", "--seed 7 (the run has 0)",
                  "--set pybullet.solver_iterations=20 (the run has 150)"):
         assert part in conflicting.stderr
-    same = run_cli("benchmarks.run", "--resume", str(out), *args, "--set", "pybullet.solver_iterations=150",
-                   timeout=120)
+    same = run_inline("benchmarks.run", "--resume", str(out), *args, "--set", "pybullet.solver_iterations=150")
     assert same.returncode == 0, same.stderr
     assert "0 episodes to run" in same.stderr
 
@@ -321,7 +320,7 @@ def test_every_suite_checks_workers_and_seed_where_they_are_parsed(tmp_path, cap
 def test_an_unwritable_out_is_refused_before_any_simulation(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--out", str(blocker / "run"), timeout=120)
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--out", str(blocker / "run"))
     assert done.returncode == 2 and "cannot write to --out" in done.stderr
     assert "episodes to run" not in done.stderr
 
@@ -330,8 +329,8 @@ def test_a_user_mesh_runs_through_the_cli(tmp_path):
     mesh = tmp_path / "block.stl"
     trimesh.creation.box(extents=(0.025, 0.06, 0.03)).export(mesh)
     out = tmp_path / "run"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--object-mesh", str(mesh), "--object-mass", "0.1",
-                   "--candidates", "2", "--workers", "1", "--out", str(out))
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--object-mesh", str(mesh), "--object-mass",
+                      "0.1", "--candidates", "2", "--workers", "1", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert list(json.loads((out / "results.json").read_text())["objects"]) == ["block"]
 
@@ -392,7 +391,7 @@ def test_ctrl_c_stops_cleanly_and_the_run_resumes(tmp_path):
     assert "continue with --resume" in stderr and "Traceback" not in stderr
     finished = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert 2 <= len(finished) < 16
-    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
+    resumed = run_inline("benchmarks.run", "--resume", str(out), "--workers", "1", "--no-rrd")
     assert resumed.returncode == 0, resumed.stderr
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert len(records) == 16 and len({(r["object"], r["candidate"]) for r in records}) == 16
@@ -400,11 +399,12 @@ def test_ctrl_c_stops_cleanly_and_the_run_resumes(tmp_path):
 
 def test_an_engine_setting_can_be_overridden_and_a_wrong_one_is_refused(tmp_path):
     out = tmp_path / "run"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1", "--no-rrd",
-                   "--workers", "1", "--set", "mujoco.timestep_s=0.001", "--out", str(out))
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1",
+                      "--no-rrd", "--workers", "1", "--set", "mujoco.timestep_s=0.001", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert json.loads((out / "results.json").read_text())["settings"]["mujoco"]["timestep_s"] == 0.001
-    bad = run_cli("benchmarks.run", "--backend", "mujoco", "--set", "mujoco.step=1", "--out", str(tmp_path / "b"))
+    bad = run_inline("benchmarks.run", "--backend", "mujoco", "--set", "mujoco.step=1", "--out",
+                     str(tmp_path / "b"))
     assert bad.returncode == 2 and "mujoco has no setting 'step'; choose from timestep_s" in bad.stderr
     assert not (tmp_path / "b").exists()
 
@@ -415,9 +415,9 @@ def test_the_train_suite_runs_through_benchmarks_run(tmp_path, engine):
     in PhysX; the whole study table runs in MuJoCo and PyBullet in test_study.py."""
     out = tmp_path / "train"
     # Every phase at its least: one batch of two episodes, one validation and two test episodes.
-    done = run_cli("benchmarks.run", "--suite", "train", "--backend", engine, "--object", "stick",
-                   "--adversary", "random", "--preset", "smoke", "--batches", "1", "--episodes-per-batch", "2",
-                   "--validation-episodes", "1", "--test-episodes", "2", "--workers", "1", "--out", str(out))
+    done = run_inline("benchmarks.run", "--suite", "train", "--backend", engine, "--object", "stick",
+                      "--adversary", "random", "--preset", "smoke", "--batches", "1", "--episodes-per-batch", "2",
+                      "--validation-episodes", "1", "--test-episodes", "2", "--workers", "1", "--out", str(out))
     assert done.returncode == 0, done.stderr
     results = json.loads((out / "results.json").read_text())
     entry = results["conditions"][f"{engine}/stick/random/seed0"]
@@ -429,8 +429,9 @@ def test_a_simulation_that_blows_up_is_a_sim_unstable_episode_and_the_run_goes_o
     # absurd impratio (1e12) make MuJoCo diverge for real: no mock, no injected fault.
     out = tmp_path / "run"
     settings = ("mujoco.timestep_s=0.02", "mujoco.integrator=Euler", "mujoco.cone=pyramidal", "mujoco.impratio=1e12")
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2", "--no-rrd",
-                   "--workers", "1", *(arg for text in settings for arg in ("--set", text)), "--out", str(out))
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2",
+                      "--no-rrd", "--workers", "1", *(arg for text in settings for arg in ("--set", text)), "--out",
+                      str(out))
     assert done.returncode == 0, done.stderr
     records = [json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()]
     assert [r["reason"] for r in records] == ["sim_unstable", "sim_unstable"]
@@ -441,7 +442,7 @@ def test_a_simulation_that_blows_up_is_a_sim_unstable_episode_and_the_run_goes_o
 def test_every_suite_name_has_its_command_line():
     """benchmarks.run dispatches every suite the help names, and no other."""
     assert tuple(SUITE_MODULES) == SUITE_NAMES
-    done = run_cli("benchmarks.run", "--suite", "sweep", "--backend", "mujoco")
+    done = run_inline("benchmarks.run", "--suite", "sweep", "--backend", "mujoco")
     assert done.returncode == 2
     assert done.stderr.strip().splitlines()[-1] == (
         "python -m benchmarks.run: error: unknown suite 'sweep'; choose from protocol, train, study, multi-object")

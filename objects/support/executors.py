@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import os
 import socket
+import sys
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor
 from contextlib import contextmanager
@@ -128,6 +129,10 @@ def scheduler_host_port(address: str) -> tuple[str, int]:
 
 def worker_name() -> str:
     """Who runs the current task: the dask worker's name and host, else this host and process."""
+    # A dask worker has imported distributed; any other process is not one, and need not pay the
+    # import (0.4 s, in every process that records an episode).
+    if "distributed" not in sys.modules:
+        return f"{socket.gethostname()}:{os.getpid()}"
     try:
         from distributed import get_worker
 

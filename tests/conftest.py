@@ -37,11 +37,13 @@ def run_inline(module: str, *args: str) -> subprocess.CompletedProcess:
     printed at import, what an engine prints to the terminal, signals) is checked by the tests that
     keep run_cli. A result must not depend on what ran before in the process, so running here also
     tests that."""
-    main = importlib.import_module(module).main
+    command = importlib.import_module(module)
+    if hasattr(command, "__path__"):  # a package: `python -m` runs its __main__
+        command = importlib.import_module(f"{module}.__main__")
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         try:
-            code = main(list(args))
+            code = command.main(list(args))
         except SystemExit as stop:  # argparse's own errors exit
             code = stop.code
     return subprocess.CompletedProcess([module, *args], code, out.getvalue(), err.getvalue())

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 
 import pytest
 
@@ -23,7 +21,7 @@ from benchmarks.analytic_checks.thresholds import (
     twist_out_threshold,
 )
 from benchmarks.analytic_checks.trials import ABOVE, BELOW, CHECKS, FRICTIONS, run_trial, verdict
-from tests.conftest import run_cli
+from tests.conftest import run_cli, run_inline
 
 GRIP_N, TIP_LENGTH_M = 6.0, 0.037
 
@@ -109,9 +107,9 @@ def test_each_engine_gets_the_verdict_the_docs_record(check, engine):
 
 def test_the_command_writes_its_results_and_refuses_bad_options(tmp_path):
     out = tmp_path / "checks"
-    command = [sys.executable, "-m", "benchmarks.analytic_checks", "--backend", "mujoco", "--checks", "twist_out",
-               "--fractions", "0.8,1.2", "--out", str(out)]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    command = ["benchmarks.analytic_checks", "--backend", "mujoco", "--checks", "twist_out", "--fractions", "0.8,1.2",
+               "--out", str(out)]
+    done = run_inline(*command)
     assert done.returncode == 0, done.stderr
     results = json.loads((out / "results.json").read_text())
     assert set(results["verdicts"]) == {"twist_out"}
@@ -126,9 +124,8 @@ def test_the_command_writes_its_results_and_refuses_bad_options(tmp_path):
     assert (out / "results.png").stat().st_size > 10_000
     for bad, says in ((["--checks", "wobble"], "--checks takes"), (["--fractions", "0.8,-1"], "--fractions must"),
                       (["--fractions", "x"], "comma-separated numbers")):
-        refused = subprocess.run([*command[:-2], *bad, "--out", str(tmp_path / "fresh")], capture_output=True,
-                                 text=True, timeout=120)
+        refused = run_inline(*command[:-2], *bad, "--out", str(tmp_path / "fresh"))
         assert refused.returncode == 2 and says in refused.stderr and len(refused.stderr.splitlines()) == 1
         assert not (tmp_path / "fresh").exists()
-    again = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    again = run_inline(*command)
     assert again.returncode == 2 and "not a new or empty folder" in again.stderr

@@ -22,7 +22,7 @@ from benchmarks.protocol_suite.calibrate import (
 )
 from objects.catalog import PushMagnitudes
 from objects.model import load_study_object
-from tests.conftest import run_cli, run_here
+from tests.conftest import run_here, run_inline
 
 
 def test_the_bisection_lands_within_tolerance_of_the_target():
@@ -98,8 +98,8 @@ def test_every_engine_collects_a_reference_set(engine):
 
 def test_the_cli_writes_the_calibration_and_refuses_bad_input(tmp_path, fresh_cache, capsys):
     out = tmp_path / "calibration.json"
-    done = run_cli("benchmarks.calibrate", "--backend", "mujoco", "--objects", "stick", "--robot", "gripper",
-                   "--reference-lifts", "2", "--out", str(out))
+    done = run_inline("benchmarks.calibrate", "--backend", "mujoco", "--objects", "stick", "--robot", "gripper",
+                      "--reference-lifts", "2", "--out", str(out))
     assert done.returncode == 0, done.stderr
     written = json.loads(out.read_text())
     assert list(written["calibration"]) == ["stick"] and list(written["calibration"]["stick"]) == ["mujoco"]
@@ -121,6 +121,6 @@ def test_the_cli_writes_the_calibration_and_refuses_bad_input(tmp_path, fresh_ca
 
 
 def test_the_learning_rate_choice_names_one_engine(tmp_path):
-    bad = run_cli("benchmarks.learning_rate", "--backend", "all", "--out", str(tmp_path / "lr.json"))
+    bad = run_inline("benchmarks.learning_rate", "--backend", "all", "--out", str(tmp_path / "lr.json"))
     assert bad.returncode == 2 and "--backend names one engine" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1 and not (tmp_path / "lr.json").exists()

@@ -16,7 +16,7 @@ from benchmarks.gym.env import GraspGameEnv, GraspGameError
 from benchmarks.gym.registration import ENV_ID, register_envs
 from grasp_net.patches import N_PATCHES
 from objects.support.errors import HagbenchError
-from tests.conftest import run_cli
+from tests.conftest import run_inline
 
 
 def _central_patch(observation: dict) -> int:
@@ -95,8 +95,8 @@ def test_the_environments_outcome_is_the_protocol_suites_for_the_same_grasp(tmp_
     grasps = tmp_path / "grasps.jsonl"
     grasps.write_text("".join(json.dumps({"object": "stick", **o["grasp"]}) + "\n" for o in outcomes))
     out = tmp_path / "run"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(grasps), "--out", str(out), "--no-rrd",
-                   "--workers", "1")
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--grasps", str(grasps), "--out", str(out), "--no-rrd",
+                      "--workers", "1")
     assert done.returncode == 0, done.stderr
     records = sorted((json.loads(line) for line in (out / "episodes.jsonl").read_text().splitlines()),
                      key=lambda r: r["candidate"])

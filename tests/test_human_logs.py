@@ -30,7 +30,7 @@ from adversaries.human_logs.sessions import (
 )
 from adversaries.replay import HumanModelAdversary, ReplayAdversary
 from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
-from tests.conftest import run_here
+from tests.conftest import run_here, run_inline
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -372,7 +372,7 @@ def test_cli_writes_the_json_and_one_plot_per_session(tmp_path: Path, raw: dict[
     out = tmp_path / "out" / "human_logs.json"
     plots = tmp_path / "plots"
 
-    result = run_cli(str(human_logs_dir), "--json", str(out), "--plots", str(plots))
+    result = run_inline("benchmarks.human_logs", str(human_logs_dir), "--json", str(out), "--plots", str(plots))
 
     assert result.returncode == 0, result.stderr
     assert "Per object" in result.stdout and "Read issues: none" in result.stdout

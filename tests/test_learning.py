@@ -31,7 +31,7 @@ from grasp_net.checkpoint import load_checkpoint
 from grasp_net.model import DECISION_BUDGET_MS, GRASP_CONFIG, decision_timing
 from objects.catalog import PushMagnitudes
 from objects.model import load_study_object
-from tests.conftest import run_cli, run_here
+from tests.conftest import run_here, run_inline
 
 SMOKE = TRAIN_PRESETS["smoke"]
 TRAIN_PROG = "python -m benchmarks.train_cli"
@@ -60,8 +60,8 @@ def mujoco_cli_run(tmp_path_factory, pretrain_dir) -> Path:
     out = tmp_path_factory.mktemp("train") / "mujoco"
     # One worker: the pretraining runs in the command's own process (the two-worker pretraining is
     # test_pretraining_gives_the_same_network_on_one_and_on_two_workers's).
-    done = run_cli("benchmarks.train_cli", "--backend", "mujoco", "--object", "bottle", "--adversary", "learned",
-                   "--preset", "smoke", "--out", str(out), "--pretrain-cache", str(pretrain_dir), "--workers", "1")
+    done = run_inline("benchmarks.train_cli", "--backend", "mujoco", "--object", "bottle", "--adversary", "learned",
+                      "--preset", "smoke", "--out", str(out), "--pretrain-cache", str(pretrain_dir), "--workers", "1")
     assert done.returncode == 0, done.stderr
     return out
 

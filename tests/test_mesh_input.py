@@ -11,7 +11,7 @@ from backends.world.scene import Workspace
 from objects.meshes.decompose import CoacdParams, cache_key
 from objects.model import load_mesh_object
 from objects.support.errors import ObjectError
-from tests.conftest import run_cli
+from tests.conftest import run_inline
 
 EXTENTS = (0.03, 0.04, 0.05)
 MASS_KG = 0.2
@@ -120,7 +120,7 @@ def test_an_unreadable_file_is_refused_saying_what_is_wrong_with_it(tmp_path, na
 def test_the_cli_reports_a_garbage_stl_in_one_line(tmp_path):
     path = tmp_path / "noise.stl"
     path.write_bytes(np.random.default_rng(0).bytes(1000))
-    done = run_cli("benchmarks.run", "--object-mesh", str(path), "--out", str(tmp_path / "out"), timeout=120)
+    done = run_inline("benchmarks.run", "--object-mesh", str(path), "--out", str(tmp_path / "out"))
     assert done.returncode == 2
     assert done.stderr == (
         f"python -m benchmarks.run: error: cannot read mesh {path}: it is not a readable STL file "

@@ -13,7 +13,7 @@ from benchmarks.plumbing.records import read_episodes
 from benchmarks.study import multi_object
 from benchmarks.study.multi_object import EPISODE_SECONDS, MULTI_CONDITIONS, _PerObject, long_run_line, run_multi_object
 from benchmarks.study.runner import StudyRequest
-from tests.conftest import run_cli, run_here
+from tests.conftest import run_here, run_inline
 
 SMOKE = STUDY_PRESETS["smoke"]
 
@@ -21,8 +21,8 @@ SMOKE = STUDY_PRESETS["smoke"]
 @pytest.fixture(scope="module")
 def smoke_run(tmp_path_factory, human_logs_dir) -> Path:
     out = tmp_path_factory.mktemp("multi") / "run"
-    done = run_cli("benchmarks.run", "--suite", "multi-object", "--backend", "mujoco", "--preset", "smoke",
-                   "--out", str(out), "--human-logs", str(human_logs_dir), "--workers", "1")
+    done = run_inline("benchmarks.run", "--suite", "multi-object", "--backend", "mujoco", "--preset", "smoke",
+                      "--out", str(out), "--human-logs", str(human_logs_dir), "--workers", "1")
     assert done.returncode == 0, done.stderr
     return out
 
@@ -55,8 +55,8 @@ def test_resume_keeps_finished_conditions(smoke_run, human_logs_dir):
     # The run's own options (options.json) are kept: without --backend and --preset a resume would
     # otherwise run the default engines (27 runs) at the default preset.
     assert json.loads((smoke_run / "options.json").read_text())["backends"] == ["mujoco"]
-    done = run_cli("benchmarks.run", "--suite", "multi-object", "--resume", str(smoke_run),
-                   "--human-logs", str(human_logs_dir), "--workers", "1")
+    done = run_inline("benchmarks.run", "--suite", "multi-object", "--resume", str(smoke_run),
+                      "--human-logs", str(human_logs_dir), "--workers", "1")
     assert done.returncode == 0, done.stderr
     assert "9 runs, 8 already recorded" in done.stderr
     again = json.loads((smoke_run / "results.json").read_text())

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import json
 
-from tests.conftest import run_cli, run_here
+from tests.conftest import run_here, run_inline
 
 
 def test_perf_writes_every_figure(tmp_path):
     out = tmp_path / "perf.json"
-    done = run_cli("benchmarks.perf", "--backend", "mujoco", "--json", str(out), "--episodes", "1",
-                   "--workers", "2", "--scaling-candidates", "2", "--scaling-repeats", "1")
+    done = run_inline("benchmarks.perf", "--backend", "mujoco", "--json", str(out), "--episodes", "1",
+                      "--workers", "2", "--scaling-candidates", "2", "--scaling-repeats", "1")
     assert done.returncode == 0, done.stderr
     figures = json.loads(out.read_text())
     for robot in ("baxter", "gripper"):
@@ -30,7 +30,7 @@ def test_perf_writes_every_figure(tmp_path):
 
 
 def test_perf_refuses_bad_options(tmp_path):
-    done = run_cli("benchmarks.perf", "--backend", "ode", "--json", str(tmp_path / "x.json"))
+    done = run_inline("benchmarks.perf", "--backend", "ode", "--json", str(tmp_path / "x.json"))
     assert done.returncode == 2 and "unknown backend 'ode'" in done.stderr
 
 

@@ -13,7 +13,7 @@ from backends import BACKEND_NAMES
 from backends.protocol.grasp_and_push import Timing
 from benchmarks.plumbing.records import RECORDING_FILE
 from benchmarks.protocol_suite.recording import Recorder, episode_window_s
-from tests.conftest import run_cli, run_here
+from tests.conftest import run_cli, run_here, run_inline
 
 ENGINES = BACKEND_NAMES
 CHUNK_LINE = re.compile(r"^Chunk\(\S+\) with (\d+) rows \([^)]*\) - (\S+) - ")
@@ -49,8 +49,8 @@ def _seconds(iso_duration: str) -> float:
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "smoke"
-    done = run_cli("benchmarks.run", "--backend", "all", "--preset", "smoke", "--objects", "stick",
-                   "--out", str(out), "--workers", "2")
+    done = run_inline("benchmarks.run", "--backend", "all", "--preset", "smoke", "--objects", "stick",
+                      "--out", str(out), "--workers", "2")
     assert done.returncode == 0, done.stderr
     printed = run_cli("rerun", "rrd", "print", "-vvv", str(out / RECORDING_FILE))
     assert printed.returncode == 0, printed.stderr
@@ -101,8 +101,8 @@ def test_pushes_are_arrows_shown_while_they_act(recorded):
 
 def test_no_rrd_writes_no_recording_and_its_resume_none_either(tmp_path, capsys):
     out = tmp_path / "run"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1",
-                   "--workers", "1", "--no-rrd", "--out", str(out))
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1",
+                      "--workers", "1", "--no-rrd", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert (out / "episodes.jsonl").exists() and not list(out.glob("*.rrd"))
     (out / "episodes.jsonl").write_text("")
@@ -117,7 +117,7 @@ def test_a_resumed_run_merges_into_one_recording(recorded, tmp_path):
     shutil.copytree(recorded[0], out)
     log = out / "episodes.jsonl"
     log.write_text("".join(line + "\n" for line in log.read_text().splitlines()[:-1]))
-    resumed = run_cli("benchmarks.run", "--resume", str(out), "--workers", "1")
+    resumed = run_inline("benchmarks.run", "--resume", str(out), "--workers", "1")
     assert resumed.returncode == 0, resumed.stderr
     assert "1 episodes to run" in resumed.stderr
     assert sorted(p.name for p in out.glob("*.rrd")) == [RECORDING_FILE]
@@ -131,15 +131,15 @@ def test_an_unwritable_recording_is_refused_before_any_simulation(tmp_path):
     # (which records) must stop before simulating anything. (A new run's --out may not hold a
     # stranger's files at all.)
     out = tmp_path / "run"
-    first = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2",
-                    "--workers", "1", "--out", str(out), timeout=120)
+    first = run_inline("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "2",
+                       "--workers", "1", "--out", str(out))
     assert first.returncode == 0, first.stderr
     log = out / "episodes.jsonl"
     kept = log.read_text().splitlines()[:1]
     log.write_text(kept[0] + "\n")
     (out / RECORDING_FILE).unlink()
     (out / RECORDING_FILE).mkdir()
-    done = run_cli("benchmarks.run", "--resume", str(out), timeout=120)
+    done = run_inline("benchmarks.run", "--resume", str(out))
     assert done.returncode == 2, done.stderr
     assert f"cannot write the recording {out / RECORDING_FILE}" in done.stderr
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1

@@ -11,7 +11,7 @@ import pytest
 from backends.protocol.grasp_and_push import Frame, Timing
 from benchmarks.plumbing.trace import JUDGED_PAUSE_S, pack, push_slot_s
 from benchmarks.protocol_suite.recording import episode_window_s
-from tests.conftest import run_cli
+from tests.conftest import run_inline
 
 
 def _frame(segment: str, t_s: float) -> Frame:
@@ -31,8 +31,8 @@ def test_pushes_are_placed_by_the_run_s_timing():
 
 def test_run_json_records_the_timing(tmp_path):
     out = tmp_path / "run"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1",
-                   "--preset", "smoke", "--workers", "1", "--no-rrd", "--out", str(out))
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--objects", "stick", "--candidates", "1",
+                      "--preset", "smoke", "--workers", "1", "--no-rrd", "--out", str(out))
     assert done.returncode == 0, done.stderr
     run = json.loads((out / "run.json").read_text())
     assert run["timing"] == Timing().to_json()

@@ -10,7 +10,7 @@ import pytest
 
 from benchmarks.plumbing.records import read_episodes
 from benchmarks.protocol_suite.grasps_file import GraspsFileError, read_grasps
-from tests.conftest import REPO_ROOT, run_cli
+from tests.conftest import REPO_ROOT, run_inline
 
 EXAMPLE = REPO_ROOT / "benchmarks" / "examples" / "grasps.csv"
 Z = {"stick": 0.02, "bottle": 0.02}
@@ -54,7 +54,7 @@ def test_rows_keep_their_order_and_an_absent_z_takes_the_grasp_height(tmp_path):
 def test_a_bad_grasps_file_stops_the_cli_before_anything_runs(tmp_path):
     out = tmp_path / "out"
     bad = _file(tmp_path, "grasps.csv", "object,x,y,theta\nstick,0,0,1.0\nstick,0,0,4\n")
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(bad), "--out", str(out), timeout=120)
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--grasps", str(bad), "--out", str(out))
     assert done.returncode == 2, done.stderr
     assert f"{bad} line 3: theta 4 is out of range" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
@@ -63,8 +63,8 @@ def test_a_bad_grasps_file_stops_the_cli_before_anything_runs(tmp_path):
 
 def test_grasps_written_from_a_runs_episodes_give_its_outcomes_again(tmp_path):
     first = tmp_path / "first"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--objects", "stick,bottle", "--preset", "smoke",
-                   "--out", str(first), "--no-rrd", "--workers", "1")
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--objects", "stick,bottle", "--preset", "smoke",
+                      "--out", str(first), "--no-rrd", "--workers", "1")
     assert done.returncode == 0, done.stderr
     records = sorted(read_episodes(first), key=lambda r: (r["object"], r["candidate"]))
     grasps = tmp_path / "grasps.csv"
@@ -74,8 +74,8 @@ def test_grasps_written_from_a_runs_episodes_give_its_outcomes_again(tmp_path):
         for r in records:
             writer.writerow([r["object"], *(repr(r["grasp"][k]) for k in ("x", "y", "theta", "z"))])
     again = tmp_path / "again"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(grasps), "--out", str(again),
-                   "--workers", "1")
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--grasps", str(grasps), "--out", str(again),
+                      "--workers", "1")
     assert done.returncode == 0, done.stderr
     rerun = sorted(read_episodes(again), key=lambda r: (r["object"], r["candidate"]))
 
@@ -93,7 +93,7 @@ def test_grasps_written_from_a_runs_episodes_give_its_outcomes_again(tmp_path):
 
 def test_the_example_grasps_file_runs(tmp_path):
     out = tmp_path / "example"
-    done = run_cli("benchmarks.run", "--backend", "mujoco", "--grasps", str(EXAMPLE), "--out", str(out), "--no-rrd",
-                   "--workers", "1")
+    done = run_inline("benchmarks.run", "--backend", "mujoco", "--grasps", str(EXAMPLE), "--out", str(out), "--no-rrd",
+                      "--workers", "1")
     assert done.returncode == 0, done.stderr
     assert len(read_episodes(out)) == len(EXAMPLE.read_text().strip().splitlines()) - 1

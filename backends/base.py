@@ -155,6 +155,12 @@ class Backend(ABC):
     def contacts(self) -> Contacts:
         """Contacts between the object and the fingers and table."""
 
+    def finger_normals(self) -> tuple[tuple[float, float, float], ...]:
+        """contacts().finger_normals: what the descent asks at every control interval (does a
+        finger come down on top of the object?). An engine may answer with less work, never with
+        another answer."""
+        return self.contacts().finger_normals
+
     @abstractmethod
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """World pose (position, quaternion w x y z) of every robot link, by URDF link name."""

@@ -476,6 +476,20 @@ class MujocoBackend(Backend):
             finger_normals=tuple(map(tuple, contact.frame[:n, :3][mine][on_finger].tolist())),
         )
 
+    def finger_normals(self) -> tuple[tuple[float, float, float], ...]:
+        # contacts()'s finger normals, in its order, without its points and flags.
+        data = self.data
+        n = data.ncon
+        if n == 0:
+            return ()
+        contact = data.contact
+        bodies = self.model.geom_bodyid[contact.geom[:n]]
+        on_finger = ((bodies == self._left_body) | (bodies == self._right_body)).any(axis=1)
+        chosen = on_finger & (bodies == self._object_body).any(axis=1) & (contact.dist[:n] <= 0.0)
+        if not chosen.any():
+            return ()
+        return tuple(map(tuple, contact.frame[:n, :3][chosen].tolist()))
+
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         kinematics = self._kinematics
         kinematics.qpos[:] = self.data.qpos

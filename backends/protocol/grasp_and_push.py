@@ -389,8 +389,7 @@ class Protocol:
         Brushing the object's side on the way down is part of grasping; coming down on top of
         it is not.
         """
-        normals = self.backend.contacts().finger_normals
-        return any(abs(n[2]) > LANDING_NORMAL_Z for n in normals)
+        return any(abs(n[2]) > LANDING_NORMAL_Z for n in self.backend.finger_normals())
 
     def _close(self, opening: float, duration_s: float) -> None:
         updates = self._updates(duration_s)

@@ -3,6 +3,7 @@ human logs (HAGBENCH_HUMAN_LOGS)."""
 
 from __future__ import annotations
 
+import compileall
 import contextlib
 import importlib
 import io
@@ -17,6 +18,22 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+
+PROJECT_PACKAGES = ("objects", "backends", "grasp_net", "adversaries", "benchmarks", "tests")
+
+
+def pytest_sessionstart(session) -> None:
+    """Compile the project's modules once, before the workers start.
+
+    pytest-xdist's workers run with PYTHONDONTWRITEBYTECODE=1 (execnet sets it), and every process a
+    test starts inherits it, so on a clean checkout no process would write the bytecode and each
+    would compile the project's modules from source again. The controller (the one process without
+    xdist's `workerinput`) writes it, where it is missing or stale, as any import would."""
+    if hasattr(session.config, "workerinput"):
+        return
+    for package in PROJECT_PACKAGES:
+        compileall.compile_dir(REPO_ROOT / package, quiet=1)
+
 
 def run_cli(*args: str, timeout: float = 600, env: dict | None = None) -> subprocess.CompletedProcess:
     """Run `python -m <args>` from the repository root, as a user would."""

@@ -19,7 +19,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
-PROJECT_PACKAGES = ("objects", "backends", "grasp_net", "adversaries", "benchmarks", "tests")
+PACKAGES = ("objects", "backends", "grasp_net", "adversaries", "benchmarks")
+"""The project's packages, lowest layer first."""
 
 
 def pytest_sessionstart(session) -> None:
@@ -31,7 +32,7 @@ def pytest_sessionstart(session) -> None:
     xdist's `workerinput`) writes it, where it is missing or stale, as any import would."""
     if hasattr(session.config, "workerinput"):
         return
-    for package in PROJECT_PACKAGES:
+    for package in (*PACKAGES, "tests"):
         compileall.compile_dir(REPO_ROOT / package, quiet=1)
 
 

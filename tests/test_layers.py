@@ -16,8 +16,7 @@ from pathlib import Path
 import pytest
 import tomllib
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("objects", "backends", "grasp_net", "adversaries", "benchmarks")
+from tests.conftest import PACKAGES, REPO_ROOT
 
 
 def _lint_imports(cwd: Path) -> subprocess.CompletedProcess:

@@ -197,6 +197,10 @@ class _LiveBackend:
             self.view.after_step(n_steps * self.timestep_s, self._shown_force, position)  # type: ignore[attr-defined]
 
 
+VIEWER_CLOSE_TIMEOUT_S = 10.0
+"""How long closing the MuJoCo viewer waits for its thread to destroy the window."""
+
+
 # -- MuJoCo: the passive viewer ------------------------------------------------------------------
 
 
@@ -218,9 +222,12 @@ def _mujoco_view_classes():
         def __init__(self, backend: MujocoBackend, speed: float) -> None:
             super().__init__(speed)
             self.backend = backend
+            running = set(threading.enumerate())
             self.handle = mujoco.viewer.launch_passive(
                 backend.model, backend.data, key_callback=self._on_key, show_left_ui=False, show_right_ui=False
             )
+            # The viewer's own (daemon) thread, which destroys its window when it ends.
+            self._viewer_threads = [t for t in threading.enumerate() if t not in running]
             with self.handle.lock():
                 self.handle.cam.lookat[:] = VIEW_LOOKAT
                 self.handle.cam.distance = VIEW_DISTANCE_M
@@ -254,7 +261,12 @@ def _mujoco_view_classes():
             handle.sync()
 
         def close(self) -> None:
+            # close() only asks the viewer to end. Its thread then destroys the window; a process
+            # that exits before that has GLFW torn down under it (at exit, a segfault after
+            # everything was saved: seen once under a loaded CI). So wait for it.
             self.handle.close()
+            for thread in self._viewer_threads:
+                thread.join(timeout=VIEWER_CLOSE_TIMEOUT_S)
 
     def open_mujoco(scene: Scene, speed: float) -> tuple[Backend, SessionView]:
         backend = LiveMujocoBackend(scene, MujocoSettings())

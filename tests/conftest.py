@@ -49,8 +49,9 @@ def run_inline(module: str, *args: str) -> subprocess.CompletedProcess:
     to stdout and stderr, as run_cli gives them.
 
     The same parser, checks, run and one-line report as the command, without starting an
-    interpreter and importing the project for each (3 to 5 CPU-seconds a command; the engines,
-    torch and the statistics are imported in this process already). For the runs whose test reads
+    interpreter and importing the project for each (2.4 CPU-seconds of imports for a MuJoCo
+    protocol run, 5 to 6 for a study's; the engines, torch and the statistics are imported in this
+    process already). For the runs whose test reads
     their files and their words; what only a process of its own shows (its exit status, warnings
     printed at import, what an engine prints to the terminal, signals) is checked by the tests that
     keep run_cli. A result must not depend on what ran before in the process, so running here also

@@ -15,12 +15,24 @@ import pytest
 
 from backends import BACKEND_NAMES
 from benchmarks.analytic_checks.thresholds import (
+    WALK_SUPPORTS,
     lifted_squeeze_offset_m,
     slip_force_n,
     squeeze_out_offset_m,
     twist_out_threshold,
+    walk_m,
+    walk_reach_m,
 )
-from benchmarks.analytic_checks.trials import ABOVE, BELOW, CHECKS, FRICTIONS, run_trial, verdict
+from benchmarks.analytic_checks.trials import (
+    ABOVE,
+    BELOW,
+    CHECKS,
+    FRICTIONS,
+    WALK_FRACTIONS,
+    fractions_for,
+    run_trial,
+    verdict,
+)
 from tests.conftest import run_cli, run_inline
 
 GRIP_N, TIP_LENGTH_M = 6.0, 0.037
@@ -31,6 +43,7 @@ VERDICTS = {
     ("squeeze_out", "mujoco"): True, ("squeeze_out", "pybullet"): True, ("squeeze_out", "physx"): False,
     ("lifted_squeeze", "mujoco"): True, ("lifted_squeeze", "pybullet"): True, ("lifted_squeeze", "physx"): False,
     ("twist_out", "mujoco"): False, ("twist_out", "pybullet"): False, ("twist_out", "physx"): True,
+    ("walk", "mujoco"): True, ("walk", "pybullet"): True, ("walk", "physx"): True,
 }
 
 
@@ -85,6 +98,38 @@ def test_the_slip_threshold_shares_the_pads_friction_with_the_weight():
     assert slip_force_n(0.8, GRIP_N, 0.05) == pytest.approx(math.sqrt((2 * 0.8 * GRIP_N) ** 2 - (0.05 * 9.81) ** 2))
 
 
+def test_the_walk_follows_its_closed_forms_and_orders_the_supports():
+    # Small offsets: dy/dx = y / (k (R + r)) with k = 4 (front rim), 2 (opposite rim), 1 (centre).
+    radius, tip, start, along = 0.017, 0.008, 1e-5, 0.01
+    for support, k in (("front_rim", 4.0), ("opposite_rim", 2.0), ("centre", 1.0)):
+        assert walk_m(radius, tip, start, along, support) == pytest.approx(
+            start * (math.exp(along / (k * (radius + tip))) - 1.0), rel=1e-4)
+    # A base spinning freely is pushed along the line of centres: dy/dx = tan(theta) exactly, so
+    # x = integral of sqrt(g^2 - y^2) / y dy from the start to the end.
+    gap, end = radius + tip, 0.008 + walk_m(radius, tip, 0.008, 0.008, "centre")
+
+    def primitive(y):
+        root = math.sqrt(gap**2 - y**2)
+        return root - gap * math.log((gap + root) / y)
+
+    assert primitive(end) - primitive(0.008) == pytest.approx(0.008, rel=1e-6)
+    walks = [walk_m(radius, tip, 0.008, 0.006, s) for s in ("front_rim", "opposite_rim", "centre")]
+    assert 0.0 < walks[0] < walks[1] < walks[2]
+    assert set(WALK_SUPPORTS) == {"front_rim", "opposite_rim", "centre"}
+    # The reach: the open finger's axis at the half span, the contact at R + r.
+    assert walk_reach_m(radius, tip, 0.0, 0.03) == pytest.approx(0.03 - gap)
+    assert walk_reach_m(radius, tip, 0.008, 0.03) == pytest.approx(0.03 - math.sqrt(gap**2 - 0.008**2))
+
+
+def test_pybullets_table_spinning_friction_keeps_the_cylinder_from_walking():
+    # The model until 2026-12-24 (the object's spinning friction on its table contacts too): the
+    # cylinder slid without turning, the walk check's failure that the change mended.
+    old = {"table_spinning_friction": True}
+    trial, _, _ = run_trial("walk", "pybullet", 0.8, WALK_FRACTIONS[-1], old)
+    assert trial.outcome == "stayed" and trial.measure < 0.3e-3, trial
+    assert not verdict([trial])["passes"]
+
+
 def test_the_verdict_reads_only_the_loads_at_and_beyond_the_margins():
     from benchmarks.analytic_checks.trials import Trial
 
@@ -99,7 +144,8 @@ def test_the_verdict_reads_only_the_loads_at_and_beyond_the_margins():
 @pytest.mark.parametrize("engine", BACKEND_NAMES)
 @pytest.mark.parametrize("check", CHECKS)
 def test_each_engine_gets_the_verdict_the_docs_record(check, engine):
-    trials = [run_trial(check, engine, mu, fraction)[0] for mu in FRICTIONS for fraction in (BELOW, ABOVE)]
+    trials = [run_trial(check, engine, mu, fraction)[0] for mu in FRICTIONS
+              for fraction in fractions_for(check, (BELOW, ABOVE))]
     judged = verdict(trials)
     outcomes = {(t.friction, t.fraction): (t.outcome, round(t.measure, 4)) for t in trials}
     assert judged["passes"] == VERDICTS[(check, engine)], (judged, outcomes)

@@ -27,9 +27,11 @@ PyBullet specifics handled here, and only here:
 - a blow-up leaves non-finite bounds in PyBullet's broadphase that restoreState does not mend
   (the object then falls through the table in every later episode), so after one the world is
   built again, which loses the saved states: restoring one of them raises BackendError;
-- torsional friction (the scene's, as in MuJoCo) is the object's spinning friction: PyBullet
-  combines it as spin_object * friction_robot + friction_object * spin_robot, and the robot's
-  friction is 1 and its spinning friction 0.
+- torsional friction (the scene's, as in MuJoCo) is spinning friction on the object's contacts
+  with the robot and none on its contacts with the table (`table_spinning_friction`): PyBullet
+  combines spinning friction as spin_a * friction_b + spin_b * friction_a, so the object gets
+  none, each robot link torsional_friction_m / mu (with the object's friction mu, the robot's 1,
+  that gives the scene's coefficient exactly), and the table none.
 
 Every number PyBullet's physics takes here is a `PybulletSettings` field or a fact of the scene
 (docs/engine-settings.md lists them).
@@ -99,9 +101,19 @@ class PybulletSettings:
         friction_anchor: Positional friction correction on the object and the robot. Without it,
             a held object creeps down between the pads under loads far below 2 mu N, and creeps
             more the smaller the step (3.5 cm over a lift at 1/480 s).
-        spinning_friction_robot_m: Spinning friction of robot and table: 0, since PyBullet
-            combines spinning friction as spin_object * friction_robot + friction_object *
-            spin_robot, so that the object's contacts have the scene's torsional friction exactly.
+        spinning_friction_robot_m: Spinning friction of robot and table beyond what the object's
+            contacts need: 0. PyBullet combines spinning friction as spin_object * friction_robot
+            + friction_object * spin_robot; the robot's links get torsional_friction_m / mu on
+            top of this, so that the object's contacts with the robot have the scene's torsional
+            friction exactly.
+        table_spinning_friction: Whether the object's contacts with the table take the scene's
+            torsional friction too: no. Bullet solves spinning friction apart from sliding
+            friction, each to its own limit, so a base that slides on the table still resists
+            turning with the whole of it, and a cylinder one finger pushes across the table
+            slid without turning, where any rigid base must turn (the walk check,
+            docs/analytic-checks.md); a flat face on the table resists turning by the spread of
+            its contact points. On, the object itself takes the coefficient, on every contact
+            (the model until 2026-12-24).
         rolling_friction_robot_m: Rolling friction of robot and table: 0, since PyBullet combines
             rolling friction as it does spinning friction, so that the object's contacts have the
             scene's rolling friction (none).
@@ -123,6 +135,7 @@ class PybulletSettings:
     angular_damping: float = setting(0.0, Limits(0.0))
     friction_anchor: bool = True
     spinning_friction_robot_m: float = setting(0.0, Limits(0.0))
+    table_spinning_friction: bool = False
     rolling_friction_robot_m: float = setting(0.0, Limits(0.0))
     object_collision_margin_m: float = setting(0.0, Limits(0.0))
     coupling_force_n: float = setting(1000.0, Limits(0.0, low_open=True))
@@ -237,8 +250,14 @@ class PybulletBackend(Backend):
         self.object = call(pybullet.createMultiBody, obj.mass_kg, shape, visual,
                            list(scene.object_position), wxyz_to_xyzw(scene.object_quaternion))
         call(pybullet.changeVisualShape, self.object, -1, rgbaColor=obj.rgba)
+        # The torsional friction: the object's own (every contact), or the robot's alone (its
+        # contacts with the robot only; see table_spinning_friction).
+        object_spin = scene.torsional_friction_m if settings.table_spinning_friction else 0.0
+        robot_spin = settings.spinning_friction_robot_m + (
+            0.0 if settings.table_spinning_friction or obj.friction <= 0.0
+            else scene.torsional_friction_m / obj.friction)
         call(pybullet.changeDynamics, self.object, -1, mass=obj.mass_kg, localInertiaDiagonal=list(obj.inertia_diag),
-             lateralFriction=obj.friction, spinningFriction=scene.torsional_friction_m,
+             lateralFriction=obj.friction, spinningFriction=object_spin,
              rollingFriction=scene.rolling_friction_m, linearDamping=settings.linear_damping,
              angularDamping=settings.angular_damping, frictionAnchor=int(settings.friction_anchor),
              collisionMargin=settings.object_collision_margin_m)
@@ -261,7 +280,7 @@ class PybulletBackend(Backend):
         # drop the whole call, friction included, without a word. The robot's base is fixed.
         for index in self._link_index.values():
             call(pybullet.changeDynamics, self.robot, index, lateralFriction=settings.lateral_friction_robot,
-                 spinningFriction=settings.spinning_friction_robot_m, rollingFriction=settings.rolling_friction_robot_m,
+                 spinningFriction=robot_spin, rollingFriction=settings.rolling_friction_robot_m,
                  frictionAnchor=int(settings.friction_anchor))
         for index in self._link_index.values():
             if call(pybullet.getDynamicsInfo, self.robot, index)[1] != settings.lateral_friction_robot:

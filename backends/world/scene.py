@@ -115,6 +115,9 @@ class Scene:
         over s in [-L/2, L/2], that is mu * N * L / 4. PyBullet and PhysX apply this coefficient at
         every contact point in proportion to that point's normal force, which gives the line's
         limit however many points they keep, where those points carry no turn of their own.
+        It is the pads' coefficient: PyBullet's contacts of the object with the table take none
+        (PybulletSettings.table_spinning_friction), since its spinning friction, solved apart
+        from sliding, kept a sliding base from turning (the walk check).
         MuJoCo's points span the line with equal loads and their sliding friction alone gives
         1.11 times it, so its fingertips' contacts take no torsional friction
         (MujocoSettings.fingertip_torsional_friction). The twist-out check holds each engine to the

@@ -1,13 +1,14 @@
-"""python -m benchmarks.analytic_checks: the four analytic checks in every engine, with a verdict each.
+"""python -m benchmarks.analytic_checks: the five analytic checks in every engine, with a verdict each.
 
     python -m benchmarks.analytic_checks --backend all --out runs/checks
 
 runs the slip, squeeze-out, lifted squeeze-out and twist-out checks (docs/analytic-checks.md) at
-both frictions and at each fraction of the analytic threshold in --fractions, and writes to the
+both frictions and at each fraction of the analytic threshold in --fractions, and the walk check
+at its own fractions of its reach, and writes to the
 --out folder: trials.jsonl (each trial as it finishes), results.json and results.md (the
 thresholds, every trial, and each engine's verdict per check), results.png (each engine's measure
 against the load), and recording.rrd (every trial but the slip's at 0.8, 1 and 1.2 of the
-threshold, every engine side by side). It exits 0 whatever the
+threshold, and every walk trial, every engine side by side). It exits 0 whatever the
 verdicts: they are findings, written down, not failures of the command.
 """
 
@@ -29,6 +30,7 @@ from benchmarks.analytic_checks.trials import (
     FRICTIONS,
     UNITS,
     Trial,
+    fractions_for,
     run_trial,
     threshold,
     verdict,
@@ -82,11 +84,12 @@ def _main(argv: Sequence[str] | None) -> int:
         with open(out / "trials.jsonl", "a", encoding="utf-8") as log:
             for check in checks:
                 for friction in FRICTIONS:
-                    for fraction in fractions:
+                    for fraction in fractions_for(check, fractions):
                         # The slip steps the engine itself and has no frames; the others are
-                        # recorded at the margins and the threshold, one trial index for every engine.
+                        # recorded at the margins and the threshold (the walk at each of its
+                        # fractions), one trial index for every engine.
                         traced = (recorder is not None and check != "slip"
-                                  and any(math.isclose(fraction, f) for f in RECORDED_FRACTIONS))
+                                  and (check == "walk" or any(math.isclose(fraction, f) for f in RECORDED_FRACTIONS)))
                         for engine in engines:
                             trial, result, scene = run_trial(check, engine, friction, fraction, overrides[engine],
                                                              trace=traced)
@@ -137,6 +140,10 @@ def _any_object():
 
 def _line(trial: Trial) -> str:
     unit, scale = UNITS[trial.check]
+    if trial.check == "walk":
+        return (f"walk {trial.engine} mu {trial.friction:g} at {trial.fraction:g} x reach "
+                f"({trial.load * scale:.3g} {unit} along): {trial.outcome} {trial.measure * scale:.2f} {unit} "
+                f"(least {trial.detail['front_rim_mm']:.2f})")
     return (f"{trial.check} {trial.engine} mu {trial.friction:g} at {trial.fraction:g} x threshold "
             f"({trial.load * scale:.3g} {unit}): {trial.outcome}")
 
@@ -158,13 +165,17 @@ def report(results: dict) -> str:
     lines = ["# Analytic checks", "",
              "Each engine against a threshold derived from the shared contact model before any engine ran "
              "(docs/analytic-checks.md). An engine passes a check if it holds the object at every load up to "
-             f"{BELOW:g} of the threshold and loses it at every load from {ABOVE:g}, at both frictions.", ""]
+             f"{BELOW:g} of the threshold and loses it at every load from {ABOVE:g}, at both frictions; the walk "
+             f"if the cylinder walked at least {BELOW:g} of the least walk a rigid base gives, at every offset.", ""]
     trials = [Trial(**t) for t in results["trials"]]
     for check, thresholds in results["thresholds"].items():
         unit, scale = UNITS[check]
         shown = ", ".join(f"mu {mu}: {value * scale:.4g} {unit}" for mu, value in thresholds.items())
-        lines += [f"## {check.replace('_', '-')}", "", f"Threshold: {shown}.", ""]
         ours = [t for t in trials if t.check == check]
+        if check == "walk":
+            lines += _walk_report(ours, results["verdicts"][check], shown)
+            continue
+        lines += [f"## {check.replace('_', '-')}", "", f"Threshold: {shown}.", ""]
         fractions = sorted({t.fraction for t in ours})
         lines += ["| engine | mu | " + " | ".join(f"{f:g}" for f in fractions) + " | verdict |",
                   "|---|---|" + "---|" * len(fractions) + "---|"]
@@ -177,6 +188,25 @@ def report(results: dict) -> str:
         lines.append("")
     lines.append(f"Wall time {results['wall_s']:.0f} s.")
     return "\n".join(lines) + "\n"
+
+
+def _walk_report(trials: list[Trial], verdicts: dict, reach: str) -> list[str]:
+    """The walk's section of results.md: each engine's walk beside the analytic ones, per trial."""
+    lines = ["## walk", "", f"Reach (the offset along the closing axis that the open finger clears): {reach}. "
+             "Walk of the cylinder's axis across the pads by the time the other finger met it, mm; the least "
+             "walk a rigid base gives (its front rim), the base bearing opposite the contact, a base spinning "
+             "freely.", "",
+             "| engine | mu | along (mm) | walk | least | opposite rim | spinning freely | outcome |",
+             "|---|---|---|---|---|---|---|---|"]
+    for trial in sorted(trials, key=lambda t: (t.engine, t.friction, t.fraction)):
+        d = trial.detail
+        lines.append(f"| {trial.engine} | {trial.friction:g} | {trial.load * 1000.0:.2f} | {d['walk_mm']:.2f} | "
+                     f"{d['front_rim_mm']:.2f} | {d['opposite_rim_mm']:.2f} | {d['centre_mm']:.2f} | {trial.outcome} |")
+    lines.append("")
+    for engine, judged in verdicts.items():
+        say = "passes" if judged["passes"] else "fails: " + "; ".join(judged["failures"])
+        lines.append(f"- {engine}: {say}")
+    return lines + [""]
 
 
 if __name__ == "__main__":

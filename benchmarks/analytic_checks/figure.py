@@ -1,4 +1,5 @@
-"""results.png of the analytic checks: what each engine did at each fraction of each threshold."""
+"""results.png of the analytic checks: what each engine did at each fraction of each threshold, and
+how far it walked the cylinder against the analytic walks."""
 
 from __future__ import annotations
 
@@ -27,6 +28,26 @@ AXES = {
 COLOURS = {"mujoco": "tab:blue", "pybullet": "tab:orange", "physx": "tab:green"}
 
 
+def _walk_panel(ax, trials: list[Trial], mu: float) -> None:
+    """The walk against the offset along the closing axis: each engine's, and the analytic walks."""
+    ours = [t for t in trials if t.check == "walk" and t.friction == mu]
+    for engine in dict.fromkeys(t.engine for t in ours):
+        mine = sorted((t for t in ours if t.engine == engine), key=lambda t: t.load)
+        ax.plot([t.load * 1000.0 for t in mine], [t.measure * 1000.0 for t in mine], "o-", color=COLOURS.get(engine),
+                label=engine)
+    by_load = sorted({t.load: t for t in ours}.values(), key=lambda t: t.load)
+    along = [t.load * 1000.0 for t in by_load]
+    for key, style, label in (("front_rim_mm", "k-", "least (front rim)"), ("opposite_rim_mm", "k--", "opposite rim"),
+                              ("centre_mm", "k:", "spinning freely")):
+        ax.plot(along, [t.detail[key] for t in by_load], style, lw=0.9, label=label)
+    ax.plot(along, [BELOW * t.detail["front_rim_mm"] for t in by_load], color="tab:red", lw=0.8, ls="-.",
+            label=f"{BELOW:g} x least")
+    ax.set_title(f"walk, mu {mu:g}")
+    ax.set_xlabel("offset along the closing axis (mm)")
+    ax.set_ylabel("walk across the pads (mm)")
+    ax.legend(loc="upper left", fontsize=7)
+
+
 def write_figure(path: Path, trials: list[Trial]) -> Path:
     """One panel per check and friction: each engine's measure against the load as a fraction of
     the threshold, with the held and lost bounds and the 0.8 and 1.2 margins. A squeeze-out that
@@ -37,9 +58,13 @@ def write_figure(path: Path, trials: list[Trial]) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    checks = [c for c in AXES if any(t.check == c for t in trials)]
+    checks = [c for c in (*AXES, "walk") if any(t.check == c for t in trials)]
     figure, axes = plt.subplots(len(checks), len(FRICTIONS), figsize=(10, 3.2 * len(checks)), squeeze=False)
     for row, check in enumerate(checks):
+        if check == "walk":
+            for column, mu in enumerate(FRICTIONS):
+                _walk_panel(axes[row][column], trials, mu)
+            continue
         label, scale, held, lost = AXES[check]
         for column, mu in enumerate(FRICTIONS):
             ax = axes[row][column]

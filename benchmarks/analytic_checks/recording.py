@@ -74,6 +74,17 @@ def blueprint(engines: tuple[str, ...], show_collision: bool) -> rrb.Blueprint:
 
 def outcome_markdown(trial: Trial) -> str:
     unit, scale = UNITS[trial.check]
+    if trial.check == "walk":
+        return "\n".join([
+            f"**walk**, {trial.engine}, mu {trial.friction:g}",
+            "",
+            f"{trial.load * scale:.3g} {unit} along the closing axis = {trial.fraction:g} x the reach "
+            f"({trial.threshold * scale:.3g} {unit})",
+            "",
+            f"walked **{trial.measure * scale:.2f} {unit}** across (least for a rigid base "
+            f"{trial.detail['front_rim_mm']:.2f}, spinning freely {trial.detail['centre_mm']:.2f}): "
+            f"**{trial.outcome}**",
+        ])
     return "\n".join([
         f"**{trial.check.replace('_', '-')}**, {trial.engine}, mu {trial.friction:g}",
         "",

@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 
 from backends.world.scene import GRAVITY
@@ -167,3 +168,66 @@ class _LineContact:
         """Whether friction can give this load: support(u) >= u . load for every direction u."""
         arm = self.length_m / 4.0
         return self.minimise(lambda u: (self.support(u) - float(u @ load)) / float(np.linalg.norm(u)), arm) >= -1e-12
+
+
+# -- the walk: one finger meets a standing cylinder first ----------------------------------------
+
+WALK_SUPPORTS: dict[str, tuple[float, float]] = {
+    "front_rim": (1.0, 0.0),
+    "opposite_rim": (1.0, 1.0),
+    "centre": (0.0, 0.0),
+}
+"""Where the cylinder's base bears on the table, for walk_m: (distance from the axis in base
+radii, angle as a multiple of theta from the push's direction). The front rim (the base's point
+straight ahead of the push) is the least walk any support ahead of the axis gives; the rim point
+opposite the contact (where the horizontal force's line leaves the base) and the centre (a base
+that spins freely) are shown beside it."""
+
+
+def walk_m(radius_m: float, tip_radius_m: float, across_m: float, along_m: float,
+           support: str = "front_rim") -> float:
+    """How far sideways one closing finger rolls an upright cylinder that it meets first, while it
+    pushes the cylinder `along_m` along the closing axis to where the other finger meets it.
+
+    The finger (a vertical cylinder of radius r) touches the cylinder (radius R) with the normal n
+    at theta from the closing axis, sin(theta) = y / (R + r), y the cylinder's axis across the
+    fingertips' axes. The cylinder slides on the table, whose friction acts at the support point
+    p of its base. Quasi-statically the finger's force and the table's are equal and opposite and
+    share one line, which passes through the contact c and p; p moves along that line (its
+    friction opposes its velocity), and while that line lies inside the friction cone about n the
+    contact rolls: the cylinder's material at c moves with the finger. Those two conditions give
+    its turn rate, omega = V d_y / |p - c| for the line's unit direction d (V the finger's speed),
+    and its axis's velocity, V x + omega R (-sin(theta), cos(theta)). The walk is the integral of
+    dy/dx = omega R cos(theta) / (V - omega R sin(theta)) over the cylinder's travel along the
+    axis. Small theta: front rim dy/dx = theta / 4, the rim opposite the contact theta / 2, the
+    centre theta (exact: tan(theta)). Friction does not enter while the contact rolls, which it
+    does for every support here while theta / 2 < atan(mu).
+
+    Raises:
+        ValueError: If the support is unknown.
+    """
+    if support not in WALK_SUPPORTS:
+        raise ValueError(f"unknown support {support!r}; the supports are {', '.join(WALK_SUPPORTS)}")
+    reach, turns = WALK_SUPPORTS[support]
+    gap = radius_m + tip_radius_m
+
+    def slope(_x: float, y: np.ndarray) -> np.ndarray:
+        theta = math.asin(min(float(y[0]) / gap, 1.0))
+        n = np.array([math.cos(theta), math.sin(theta)])
+        contact = -radius_m * n
+        point = reach * radius_m * np.array([math.cos(turns * theta), math.sin(turns * theta)])
+        line = point - contact
+        spin_r = radius_m * line[1] / float(line @ line)  # omega R / V
+        return np.array([spin_r * n[0] / (1.0 - spin_r * n[1])])
+
+    solved = solve_ivp(slope, (0.0, along_m), [across_m], rtol=1e-10, atol=1e-13)
+    return float(solved.y[0, -1]) - across_m
+
+
+def walk_reach_m(radius_m: float, tip_radius_m: float, across_m: float, open_half_span_m: float) -> float:
+    """The largest offset along the closing axis at which the open finger still clears a cylinder
+    standing `across_m` across: beyond it the finger would come down on the cylinder.
+
+    open_half_span_m: Distance of each open fingertip's axis from the grasp's centre.
+    """
+    return open_half_span_m - math.sqrt((radius_m + tip_radius_m) ** 2 - across_m**2)

@@ -17,7 +17,12 @@ with the thresholds, before any engine ran (docs/analytic-checks.md):
   lost if it did not lift, or turned more than TWIST_LOST_DEG, moved more than SQUEEZE_LOST_M
   across or slid more than the fingertip's half length down;
 - twist-out: held if the box turned less than TWIST_HELD_DEG in the hand, lost (turned) if more
-  than TWIST_LOST_DEG.
+  than TWIST_LOST_DEG;
+- walk: the cylinder stands WALK_ACROSS_M across the pads and a fraction of the reach (the largest
+  offset along the closing axis that the open finger clears) along it, so that one finger meets
+  it first and pushes it to the other; "walked" if its axis moved sideways, by the time the other
+  finger met it, at least BELOW times the least walk a rigid base can give (thresholds.walk_m,
+  its front rim bearing), "stayed" if less.
 
 A trial between the two bounds is "between": neither held nor lost.
 """
@@ -37,16 +42,19 @@ from backends.protocol.pushes import DIRECTION_BY_NAME
 from backends.world.robot import get_robot
 from backends.world.scene import Scene, make_scene
 from benchmarks.analytic_checks.thresholds import (
+    WALK_SUPPORTS,
     lifted_squeeze_offset_m,
     slip_force_n,
     squeeze_out_offset_m,
     twist_out_threshold,
+    walk_m,
+    walk_reach_m,
 )
 from objects.catalog import STUDY_OBJECTS
 from objects.meshes.shapes import box_mesh, cylinder_mesh
 from objects.model import ObjectModel, make_object
 
-CHECKS: tuple[str, ...] = ("slip", "squeeze_out", "lifted_squeeze", "twist_out")
+CHECKS: tuple[str, ...] = ("slip", "squeeze_out", "lifted_squeeze", "twist_out", "walk")
 FRICTIONS: tuple[float, ...] = (0.5, 0.8)
 """The two friction coefficients each check runs at: the study's 0.8, and 0.5."""
 BELOW, ABOVE = 0.8, 1.2
@@ -69,8 +77,17 @@ TWIST_BOX_HEIGHT_M = 0.14
 TWIST_LEVER_M = 0.05
 TWIST_PUSH = "inside"  # +y: along the pads of a grasp that closes along x
 
+# The walk: the cylinder's axis 8 mm across the pads (0.46 and 0.64 of the on-table squeeze-out
+# offsets at mu 0.8 and 0.5), at these fractions of the reach along the closing axis; its walk is
+# read at the first frame with its axis within WALK_CENTRED_M of the grasp's centre along the axis
+# (the other finger has met it there), or at the close's end if it never got there.
+WALK_ACROSS_M = 0.008
+WALK_FRACTIONS: tuple[float, ...] = (0.5, 0.75, 0.95)
+WALK_CENTRED_M = 0.0005
+
 UNITS: dict[str, tuple[str, float]] = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0),
-                                       "lifted_squeeze": ("mm", 1000.0), "twist_out": ("N", 1.0)}
+                                       "lifted_squeeze": ("mm", 1000.0), "twist_out": ("N", 1.0),
+                                       "walk": ("mm", 1000.0)}
 """Each check's load as results and recordings show it: its unit, and the factor from SI."""
 
 
@@ -82,15 +99,17 @@ class Trial:
         check: One of CHECKS.
         engine: The engine.
         friction: The object's friction coefficient mu.
-        fraction: The load (push, offset) as a fraction of the analytic threshold.
+        fraction: The load (push, offset) as a fraction of the analytic threshold (the walk: of
+            the reach).
         load: The load itself: the push in newtons (slip, twist-out) or the offset in metres
-            (squeeze-out).
-        threshold: The analytic threshold, in the same unit.
-        outcome: "held", "lost" or "between" (by the bounds above).
+            (squeeze-out; the walk: along the closing axis).
+        threshold: The analytic threshold, in the same unit (the walk: the reach).
+        outcome: "held", "lost" or "between" (by the bounds above); the walk: "walked" or "stayed".
         measure: What the outcome was read from: the slide in metres (slip), how far the
             cylinder's axis moved across the pads during the close in metres (squeeze-out), the
             largest turn about the closing axis in degrees (lifted squeeze-out; its other measures
-            are in detail), the largest rotation in the hand in degrees (twist-out).
+            are in detail), the largest rotation in the hand in degrees (twist-out), how far the
+            cylinder's axis moved sideways in metres (walk; the analytic walks are in detail).
         detail: Further figures of the trial (the protocol's reason, diagnostics).
     """
 
@@ -123,8 +142,20 @@ def squeeze_cylinder(friction: float) -> ObjectModel:
                        bottle.mass_kg, friction=friction)
 
 
+def fractions_for(check: str, fractions: tuple[float, ...]) -> tuple[float, ...]:
+    """The fractions a check runs at: those asked for, but the walk's own (its load cannot pass
+    the reach: beyond it the open finger comes down on the cylinder)."""
+    return WALK_FRACTIONS if check == "walk" else fractions
+
+
+def _open_half_span_m(robot) -> float:
+    """Distance of each open fingertip's axis from the grasp's centre."""
+    return robot.finger_gap(robot.finger_open) / 2.0 + fingertip_radius(robot)
+
+
 def threshold(check: str, friction: float) -> float:
-    """The check's analytic threshold at this friction: newtons (slip, twist-out) or metres (squeeze-outs)."""
+    """The check's analytic threshold at this friction: newtons (slip, twist-out) or metres
+    (squeeze-outs; the walk: its reach along the closing axis)."""
     cylinder = squeeze_cylinder(friction)
     scene = make_scene("gripper", cylinder)
     grip_n = scene.gripper_force_n / 2.0
@@ -139,6 +170,8 @@ def threshold(check: str, friction: float) -> float:
                                        2.0 * robot.tip_half_length)
     if check == "twist_out":
         return twist_out_threshold(friction, grip_n, 2.0 * robot.tip_half_length, TWIST_LEVER_M, BOX_MASS_KG).force_n
+    if check == "walk":
+        return walk_reach_m(radius, fingertip_radius(robot), WALK_ACROSS_M, _open_half_span_m(robot))
     raise ValueError(f"unknown check {check!r}; the checks are {', '.join(CHECKS)}")
 
 
@@ -158,6 +191,8 @@ def run_trial(check: str, engine: str, friction: float, fraction: float, overrid
         return _lifted_squeeze(engine, friction, fraction, load, limit, overrides, trace)
     if check == "slip":
         return _slip(engine, friction, fraction, load, limit, overrides, trace)
+    if check == "walk":
+        return _walk(engine, friction, fraction, load, limit, overrides, trace)
     return _twist(engine, friction, fraction, load, limit, overrides, trace)
 
 
@@ -206,6 +241,26 @@ def _lifted_squeeze(engine, friction, fraction, offset, limit, overrides, trace)
         result, scene
 
 
+def _walk(engine, friction, fraction, along, reach, overrides, trace):
+    # The cylinder stands `along` towards the +x finger, which meets it first and pushes it to -x.
+    scene = make_scene("gripper", squeeze_cylinder(friction), xy=(along, WALK_ACROSS_M))
+    protocol = Protocol(make_backend(engine, scene, overrides))
+    result = protocol.grasp(Grasp(0.0, 0.0, 0.0, grasp_height(scene.robot)), trace=True, lift=False)
+    protocol.backend.close()
+    frames = [f for f in result.trace if f.segment == "grasp"]
+    centred = next((f for f in frames if abs(f.object_position[0]) <= WALK_CENTRED_M), None)
+    seen = centred if centred is not None else frames[-1]
+    walked = float(seen.object_position[1]) - WALK_ACROSS_M
+    radius = float(scene.obj.mesh.extents[0]) / 2.0
+    analytic = {name: walk_m(radius, fingertip_radius(scene.robot), WALK_ACROSS_M, along, name)
+                for name in WALK_SUPPORTS}
+    outcome = "walked" if walked >= BELOW * analytic["front_rim"] else "stayed"
+    detail = {"walk_mm": round(walked * 1000.0, 3), "centred": centred is not None,
+              **{f"{name}_mm": round(value * 1000.0, 3) for name, value in analytic.items()}}
+    return Trial("walk", engine, friction, fraction, along, reach, outcome, walked, detail), \
+        (result if trace else None), scene
+
+
 def _held_box(engine, friction, height_m, grasp_z, overrides, trace):
     scene = make_scene("gripper", _box(friction, height_m))
     protocol = Protocol(make_backend(engine, scene, overrides))
@@ -251,12 +306,19 @@ def _twist(engine, friction, fraction, force, limit, overrides, trace):
 def verdict(trials: list[Trial]) -> dict:
     """Whether one engine passes one check: held at every trial at or below BELOW and lost at
     every trial at or above ABOVE, at every friction. The trials in between are shown, not judged.
+    The walk passes if the cylinder walked in every trial.
 
     Returns:
         {"passes": bool, "failures": [sentences]} for the trials that broke the rule.
     """
     failures = []
     for trial in sorted(trials, key=lambda t: (t.friction, t.fraction)):
+        if trial.check == "walk":
+            if trial.outcome != "walked":
+                failures.append(f"mu {trial.friction:g}: walked {trial.measure * 1000.0:.2f} mm at "
+                                f"{trial.fraction:g} of the reach, less than {BELOW:g} of the least walk "
+                                f"{trial.detail['front_rim_mm']:.2f} mm")
+            continue
         if trial.fraction <= BELOW + 1e-9 and trial.outcome != "held":
             failures.append(f"mu {trial.friction:g}: {trial.outcome} at {trial.fraction:g} of the threshold")
         if trial.fraction >= ABOVE - 1e-9 and trial.outcome != "lost":

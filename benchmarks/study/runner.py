@@ -56,10 +56,8 @@ from benchmarks.protocol_suite.calibrate import (
     calibration_markdown,
     resolve_push_magnitudes,
 )
-from benchmarks.study.figures import write_study_figures
 from benchmarks.study.grasp_choices import grasp_choices, grasp_choices_markdown
 from benchmarks.study.options import PINNED_FILE, StudyError, check_study_options
-from benchmarks.study.statistics import analyse_study, statistics_markdown
 from grasp_net.numerics import numerics_record
 from objects.catalog import OBJECT_NAMES, PushMagnitudes, get_spec
 from objects.support.executors import LOCAL, ExecutorChoice
@@ -466,6 +464,12 @@ def run_study(
                              for b in backends}
     results["numerics"] = numerics_record()
     results["pretrain_check_s"] = pretrain_s
+    # The report's statistics and figures are imported here, not with the module: a worker
+    # process imports this module for its tasks alone, and statsmodels and matplotlib cost it
+    # about a second of its start.
+    from benchmarks.study.figures import write_study_figures
+    from benchmarks.study.statistics import analyse_study
+
     results["statistics"] = analyse_study(results, HUMAN_DERIVED)
     results["grasp_choices"] = grasp_choices(results)
     results["figures"] = write_study_figures(results, out)
@@ -741,6 +745,8 @@ def study_markdown(results: dict) -> str:
                 lines.append(f"| {_row_label(condition, results)} | " + " | ".join(cells) + " |")
             lines.append("")
     if "statistics" in results:
+        from benchmarks.study.statistics import statistics_markdown  # the report's alone, as in run_study
+
         lines += statistics_markdown(results["statistics"])
     if results.get("grasp_choices"):
         lines += grasp_choices_markdown(results["grasp_choices"], {c: _row_label(c, results) for c in CONDITIONS})

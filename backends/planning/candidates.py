@@ -75,11 +75,10 @@ def _world_mesh(scene: Scene) -> trimesh.Trimesh:
 
 def finger_lands_on_object(footprint: BaseGeometry, robot: RobotModel, grasp: Grasp) -> bool:
     """Whether an open fingertip, seen from above, overlaps the object's silhouette."""
-    half_gap = robot.finger_gap(robot.finger_open) / 2.0
-    radius = _tip_radius(robot)
+    axis, radius = robot.tip_axis_distance(robot.finger_open), robot.tip_radius()
     closing = np.array([math.cos(grasp.theta), math.sin(grasp.theta)])
     for side in (-1.0, 1.0):
-        centre = np.array([grasp.x, grasp.y]) + side * (half_gap + radius) * closing
+        centre = np.array([grasp.x, grasp.y]) + side * axis * closing
         if footprint.intersects(Point(*centre).buffer(radius)):
             return True
     return False
@@ -93,9 +92,3 @@ def footprint(scene: Scene) -> BaseGeometry:
         world = trimesh.transform_points(np.asarray(part.vertices), body)
         shadows.append(MultiPoint(world[:, :2]).convex_hull)
     return unary_union(shadows)
-
-
-def _tip_radius(robot: RobotModel) -> float:
-    tip = next(c for link in robot.links if link.name == robot.finger_links[0] for c in link.collisions
-               if c.kind == "cylinder")
-    return float(tip.size[0])

@@ -66,26 +66,7 @@ class MotionLimits:
 
     @classmethod
     def of(cls, robot: RobotModel, out_of_hand_m: float) -> MotionLimits:
-        return cls(TURNED_DEG, fingertip_radius(robot), robot.tip_half_length, out_of_hand_m)
-
-
-def fingertip_radius(robot: RobotModel) -> float:
-    """Half the fingertip's width across the pad (tool x): a cylinder tip's radius, a box tip's half x extent.
-
-    The tips are the finger links' cylinders (robot.py keeps them as primitives); a finger with box
-    tips only has its narrowest box taken.
-
-    Raises:
-        ValueError: If the finger links have no collision shapes.
-    """
-    shapes = [c for link in robot.links if link.name in robot.finger_links for c in link.collisions]
-    cylinders = [c.size[0] for c in shapes if c.kind == "cylinder"]
-    if cylinders:
-        return float(max(cylinders))
-    boxes = [c.size[0] / 2.0 for c in shapes if c.kind == "box"]
-    if not boxes:
-        raise ValueError(f"robot {robot.name!r} has no finger collision shapes to measure its fingertips by")
-    return float(min(boxes))
+        return cls(TURNED_DEG, robot.tip_radius(), robot.tip_half_length, out_of_hand_m)
 
 
 class ToolKinematics:

@@ -159,6 +159,29 @@ class RobotModel:
         """Distance between the tips' inner faces at a left-finger joint value."""
         return self.tip_gap_closed + 2.0 * opening
 
+    def tip_radius(self) -> float:
+        """Half the fingertip's width across the pad (tool x): a cylinder tip's radius, a box tip's half x extent.
+
+        The tips are the finger links' cylinders (kept as primitives); a finger with box tips only
+        has its narrowest box taken.
+
+        Raises:
+            ValueError: If the finger links have no collision shapes.
+        """
+        shapes = [c for link in self.links if link.name in self.finger_links for c in link.collisions]
+        cylinders = [c.size[0] for c in shapes if c.kind == "cylinder"]
+        if cylinders:
+            return float(max(cylinders))
+        boxes = [c.size[0] / 2.0 for c in shapes if c.kind == "box"]
+        if not boxes:
+            raise ValueError(f"robot {self.name!r} has no finger collision shapes to measure its fingertips by")
+        return float(min(boxes))
+
+    def tip_axis_distance(self, opening: float) -> float:
+        """Distance of each fingertip's axis from the grasp's centre, along the closing axis, at a
+        left-finger joint value."""
+        return self.finger_gap(opening) / 2.0 + self.tip_radius()
+
     def to_urdf(self, rgba: tuple[float, ...], finger_rgba: tuple[float, ...]) -> str:
         """This model as URDF text: primitives only, each shown as it collides, in flat colours."""
         robot = ET.Element("robot", name=self.name)

@@ -36,7 +36,6 @@ import numpy as np
 
 from backends import make_backend
 from backends.planning.planner import Grasp
-from backends.protocol.diagnostics import fingertip_radius
 from backends.protocol.grasp_and_push import FINGER_CLOSE_TARGET, EpisodeResult, Protocol, grasp_height
 from backends.protocol.pushes import DIRECTION_BY_NAME
 from backends.world.robot import get_robot
@@ -148,11 +147,6 @@ def fractions_for(check: str, fractions: tuple[float, ...]) -> tuple[float, ...]
     return WALK_FRACTIONS if check == "walk" else fractions
 
 
-def _open_half_span_m(robot) -> float:
-    """Distance of each open fingertip's axis from the grasp's centre."""
-    return robot.finger_gap(robot.finger_open) / 2.0 + fingertip_radius(robot)
-
-
 def threshold(check: str, friction: float) -> float:
     """The check's analytic threshold at this friction: newtons (slip, twist-out) or metres
     (squeeze-outs; the walk: its reach along the closing axis)."""
@@ -164,14 +158,14 @@ def threshold(check: str, friction: float) -> float:
     if check == "slip":
         return slip_force_n(friction, grip_n, BOX_MASS_KG)
     if check == "squeeze_out":
-        return squeeze_out_offset_m(radius, fingertip_radius(robot), friction, grip_n, cylinder.mass_kg)
+        return squeeze_out_offset_m(radius, robot.tip_radius(), friction, grip_n, cylinder.mass_kg)
     if check == "lifted_squeeze":
-        return lifted_squeeze_offset_m(radius, fingertip_radius(robot), friction, grip_n, cylinder.mass_kg,
+        return lifted_squeeze_offset_m(radius, robot.tip_radius(), friction, grip_n, cylinder.mass_kg,
                                        2.0 * robot.tip_half_length)
     if check == "twist_out":
         return twist_out_threshold(friction, grip_n, 2.0 * robot.tip_half_length, TWIST_LEVER_M, BOX_MASS_KG).force_n
     if check == "walk":
-        return walk_reach_m(radius, fingertip_radius(robot), WALK_ACROSS_M, _open_half_span_m(robot))
+        return walk_reach_m(radius, robot.tip_radius(), WALK_ACROSS_M, robot.tip_axis_distance(robot.finger_open))
     raise ValueError(f"unknown check {check!r}; the checks are {', '.join(CHECKS)}")
 
 
@@ -252,7 +246,7 @@ def _walk(engine, friction, fraction, along, reach, overrides, trace):
     seen = centred if centred is not None else frames[-1]
     walked = float(seen.object_position[1]) - WALK_ACROSS_M
     radius = float(scene.obj.mesh.extents[0]) / 2.0
-    analytic = {name: walk_m(radius, fingertip_radius(scene.robot), WALK_ACROSS_M, along, name)
+    analytic = {name: walk_m(radius, scene.robot.tip_radius(), WALK_ACROSS_M, along, name)
                 for name in WALK_SUPPORTS}
     outcome = "walked" if walked >= BELOW * analytic["front_rim"] else "stayed"
     detail = {"walk_mm": round(walked * 1000.0, 3), "centred": centred is not None,

@@ -208,14 +208,14 @@ def walk_m(radius_m: float, tip_radius_m: float, across_m: float, along_m: float
     """
     if support not in WALK_SUPPORTS:
         raise ValueError(f"unknown support {support!r}; the supports are {', '.join(WALK_SUPPORTS)}")
-    reach, turns = WALK_SUPPORTS[support]
+    distance, turns = WALK_SUPPORTS[support]
     gap = radius_m + tip_radius_m
 
     def slope(_x: float, y: np.ndarray) -> np.ndarray:
         theta = math.asin(min(float(y[0]) / gap, 1.0))
         n = np.array([math.cos(theta), math.sin(theta)])
         contact = -radius_m * n
-        point = reach * radius_m * np.array([math.cos(turns * theta), math.sin(turns * theta)])
+        point = distance * radius_m * np.array([math.cos(turns * theta), math.sin(turns * theta)])
         line = point - contact
         spin_r = radius_m * line[1] / float(line @ line)  # omega R / V
         return np.array([spin_r * n[0] / (1.0 - spin_r * n[1])])

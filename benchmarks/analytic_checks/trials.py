@@ -132,12 +132,17 @@ def _box(friction: float, height_m: float) -> ObjectModel:
                        BOX_MASS_KG, friction=friction)
 
 
+def _radius_m(mesh) -> float:
+    """Half an upright cylinder's (or the bottle's) width."""
+    return float(mesh.extents[0]) / 2.0
+
+
 @cache
 def squeeze_cylinder(friction: float) -> ObjectModel:
     """An upright cylinder of the study bottle's radius, height and mass."""
     bottle = STUDY_OBJECTS["bottle"]
-    extents = bottle.build_mesh().extents
-    return make_object("check-cylinder", cylinder_mesh(float(extents[0]) / 2.0, float(extents[2])),
+    mesh = bottle.build_mesh()
+    return make_object("check-cylinder", cylinder_mesh(_radius_m(mesh), float(mesh.extents[2])),
                        bottle.mass_kg, friction=friction)
 
 
@@ -154,7 +159,7 @@ def threshold(check: str, friction: float) -> float:
     scene = make_scene("gripper", cylinder)
     grip_n = scene.gripper_force_n / 2.0
     robot = scene.robot
-    radius = float(cylinder.mesh.extents[0]) / 2.0
+    radius = _radius_m(cylinder.mesh)
     if check == "slip":
         return slip_force_n(friction, grip_n, BOX_MASS_KG)
     if check == "squeeze_out":
@@ -245,7 +250,7 @@ def _walk(engine, friction, fraction, along, reach, overrides, trace):
     centred = next((f for f in frames if abs(f.object_position[0]) <= WALK_CENTRED_M), None)
     seen = centred if centred is not None else frames[-1]
     walked = float(seen.object_position[1]) - WALK_ACROSS_M
-    radius = float(scene.obj.mesh.extents[0]) / 2.0
+    radius = _radius_m(scene.obj.mesh)
     analytic = {name: walk_m(radius, scene.robot.tip_radius(), WALK_ACROSS_M, along, name)
                 for name in WALK_SUPPORTS}
     outcome = "walked" if walked >= BELOW * analytic["front_rim"] else "stayed"

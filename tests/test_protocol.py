@@ -126,3 +126,21 @@ def test_every_engine_renders_the_same_picture():
         # Measured against MuJoCo: PyBullet 1.2 / 255 mean absolute difference, all of it at the
         # object's edges; PhysX (its own poses, drawn by PyBullet's rasterizer) the same.
         assert np.abs(image - reference).mean() < 4.0, engine
+
+
+def test_a_grasp_that_leaves_the_object_behind_ends_its_lift_early_with_the_same_outcome(bottle_protocol):
+    # The fingers close on nothing 12 cm from the bottle; the hand rises clear of it.
+    engine = bottle_protocol.backend
+    missed = Grasp(0.12, 0.0, math.pi / 2, grasp_height(engine.scene.robot))
+    fast = bottle_protocol.grasp(missed)
+    full = Protocol(make_backend(engine.name, engine.scene), settle_until_rest=False)
+    try:
+        reference = full.grasp(missed)
+        held = full.grasp(_centre_grasp(full))
+    finally:
+        full.backend.close()
+    assert (fast.success, fast.reason) == (reference.success, reference.reason) == (False, "not_lifted")
+    # Cut inside the lift, not only in the hold after it.
+    assert reference.sim_steps - fast.sim_steps > round(full.timing.hold_s / engine.timestep_s)
+    # A lifted object is never cut short: its grasp runs every step.
+    assert held.success and bottle_protocol.grasp(_centre_grasp(bottle_protocol)).sim_steps == held.sim_steps

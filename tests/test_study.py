@@ -17,6 +17,7 @@ from benchmarks.plumbing.presets import study_preset
 from benchmarks.study import cli as study_cli
 from benchmarks.study.coverage import SimulatedDesign, coverage
 from benchmarks.study.pilot import choose_design, pilot_figures
+from benchmarks.study.reproduce import main as reproduce_main
 from benchmarks.study.runner import CONDITIONS, HUMAN_DERIVED, StudyRequest, _run_seconds, run_study, study_tasks
 from benchmarks.study.statistics import (
     analyse_counts,
@@ -123,6 +124,32 @@ def test_smoke_study_writes_the_full_table_in_both_engines(smoke_study):
     for name in results["figures"].values():
         assert (out / name).stat().st_size > 10_000
         assert f"]({name})" in markdown
+
+
+def test_a_rerun_is_compared_network_by_network_and_verdict_by_verdict(smoke_study, tmp_path, capsys):
+    out, results, _ = smoke_study
+    assert reproduce_main([str(out), str(out)]) == 0
+    same = capsys.readouterr().out
+    # Every pretrained network (one per engine and seed) and both checkpoints of every run.
+    runs = sum(len(cell["runs"]) for objects in results["conditions"].values() for engines in objects.values()
+               for cell in engines.values())
+    assert f"networks: {runs * 2 + len(BACKENDS)} of {runs * 2 + len(BACKENDS)} the same" in same
+    # Another machine's run with one network and one verdict different.
+    other = json.loads((out / "results.json").read_text())
+    run = other["conditions"]["learned"]["stick"]["mujoco"]["runs"]["0"]
+    run["weights_sha256"]["final"] = "0" * 64
+    pooled = other["statistics"]["per_backend"]["mujoco"]["overall"]
+    condition = next(iter(pooled))
+    pooled[condition]["conclusion"] = "a different verdict"
+    (tmp_path / "results.json").write_text(json.dumps(other))
+    assert reproduce_main([str(out), str(tmp_path), "--json", str(tmp_path / "same.json")]) == 1
+    printed = capsys.readouterr().out
+    assert "differs: learned/stick/mujoco/seed 0/final" in printed
+    assert f"differs: per_backend/mujoco/{condition}: " in printed and "-> a different verdict" in printed
+    report = json.loads((tmp_path / "same.json").read_text())
+    assert report["networks"]["differ"] == ["learned/stick/mujoco/seed 0/final"]
+    assert reproduce_main([str(tmp_path / "nothing-here"), str(out)]) == 2
+    assert "is not a finished study run" in capsys.readouterr().err
 
 
 def test_resume_skips_recorded_runs(smoke_study, human_logs_dir):

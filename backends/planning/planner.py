@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from backends.world.robot import RobotModel, get_robot
+from backends.world.robot import Joint, RobotModel, get_robot, joint_motion, revolute_motion
 from backends.world.scene import Scene, Workspace, park_posture, robot_base
 
 # Heights of the tool point (between the fingertip centres) above the table, metres.
@@ -31,6 +31,47 @@ IK_DAMPING = 0.05
 
 PLAN_CACHE_SIZE = 4096
 """Plans a planner keeps (about 1 kB each): a grasp asked again is not planned again."""
+
+
+@dataclass(frozen=True)
+class _ChainJoint:
+    """One joint on the way from the robot's root to its tool link, as the IK steps through it.
+
+    Attributes:
+        joint: The joint.
+        column: Its arm-joint index (its column of the Jacobian), or None for a joint the arm does
+            not move.
+        unit_axis: Its axis normalised, as forward kinematics normalises it at every call.
+        motion: For a joint the arm does not move, its transform at the value forward kinematics
+            gives it (0; a finger's at the fingers' closed value).
+    """
+
+    joint: Joint
+    column: int | None
+    unit_axis: tuple[float, float, float]
+    motion: np.ndarray | None
+
+
+def _chain(robot: RobotModel) -> tuple[_ChainJoint, ...]:
+    """The joints from the root to the tool link, root first."""
+    by_child = {joint.child: joint for joint in robot.joints}
+    chain, link = [], robot.tool_link
+    while link != robot.root:
+        joint = by_child[link]
+        chain.append(joint)
+        link = joint.parent
+    missing = set(robot.arm_joints) - {joint.name for joint in chain}
+    if missing:
+        raise ValueError(f"robot {robot.name!r}: arm joints {sorted(missing)} are not on the way to its tool link")
+    entries = []
+    for joint in reversed(chain):
+        column = robot.arm_joints.index(joint.name) if joint.name in robot.arm_joints else None
+        unit = tuple(float(v) for v in joint.axis / np.linalg.norm(joint.axis))
+        motion = None
+        if column is None:  # the value RobotModel.forward gives it with the fingers closed
+            motion = joint_motion(joint, -0.0 if joint.name == robot.right_finger else 0.0)
+        entries.append(_ChainJoint(joint, column, unit, motion))
+    return tuple(entries)
 
 
 @dataclass(frozen=True)
@@ -94,6 +135,8 @@ class Planner:
         self._lower = robot.arm_lower
         self._upper = robot.arm_upper
         self._plans: OrderedDict[Grasp, GraspPlan] = OrderedDict()
+        self._chain = _chain(robot)
+        self._damping = IK_DAMPING**2 * np.eye(6)
         self.seed_q = seed_q
 
     @property
@@ -173,26 +216,42 @@ class Planner:
             if np.linalg.norm(position_error) < IK_POSITION_TOL_M and np.linalg.norm(angle_error) < IK_ANGLE_TOL_RAD:
                 return q
             error = np.concatenate([position_error, angle_error])
-            jjt = jacobian @ jacobian.T + IK_DAMPING**2 * np.eye(6)
+            jjt = jacobian @ jacobian.T + self._damping
             step = jacobian.T @ np.linalg.solve(jjt, error)
             q = np.clip(q + step, self._lower, self._upper)
         return None
 
     def _tool_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        robot = self.robot
-        poses = robot.forward(q, self.base)
-        tool = poses[robot.tool_link] @ robot.tool_offset
-        point = tool[:3, 3]
-        jacobian = np.zeros((6, len(robot.arm_joints)))
-        for column, name in enumerate(robot.arm_joints):
-            joint = robot.joint(name)
-            frame = poses[joint.parent] @ joint.origin
-            axis = frame[:3, :3] @ joint.axis
+        """The tool frame's world transform and its Jacobian (position rows, then rotation) at q.
+
+        The same arithmetic as RobotModel.forward over the joints on the way to the tool link, in
+        the same order, so the same bits (tests/test_planner.py); the joints off that way are
+        skipped, and each joint's frame is computed once for both.
+        """
+        pose = self.base
+        moved = []
+        for link in self._chain:
+            joint = link.joint
+            frame = pose @ joint.origin
+            if link.column is None:
+                pose = frame @ link.motion
+                continue
+            value = q[link.column]
             if joint.kind == "prismatic":
-                jacobian[:3, column] = axis
+                pose = frame @ joint_motion(joint, value)
             else:
-                jacobian[:3, column] = _cross(axis, point - frame[:3, 3])
-                jacobian[3:, column] = axis
+                pose = frame @ revolute_motion(*link.unit_axis, value)
+            moved.append((link, frame))
+        tool = pose @ self.robot.tool_offset
+        point = tool[:3, 3]
+        jacobian = np.zeros((6, len(self.robot.arm_joints)))
+        for link, frame in moved:
+            axis = frame[:3, :3] @ link.joint.axis
+            if link.joint.kind == "prismatic":
+                jacobian[:3, link.column] = axis
+            else:
+                jacobian[:3, link.column] = _cross(axis, point - frame[:3, 3])
+                jacobian[3:, link.column] = axis
         return tool, jacobian
 
 

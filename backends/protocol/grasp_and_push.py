@@ -33,6 +33,7 @@ from backends.protocol.diagnostics import (
 )
 from backends.protocol.pushes import PUSH_DIRECTIONS, PushDirection
 from backends.world.robot import RobotModel
+from backends.world.transforms import quat_to_matrix
 from objects.support.errors import HagbenchError
 
 # The driven finger is commanded this far past its closed limit, so that the actuator's force
@@ -66,6 +67,11 @@ REST_INTERVALS = 5
 REST_POSITION_M = 1e-4
 REST_QUATERNION = 5e-4
 REST_JOINT_RAD = 1e-4
+# A grasp's lift and hold end early on the same ground: once the object lies at rest below the
+# lift threshold and the fingertips have risen CLEAR_MARGIN_M clear above its highest point. The
+# lift only raises the hand from there, so nothing touches the object again, and an object at rest
+# with nothing touching it cannot rise above the threshold: "not_lifted" at any later judgement.
+CLEAR_MARGIN_M = 0.005
 
 
 class ProtocolError(HagbenchError, ValueError):
@@ -215,9 +221,11 @@ class Protocol:
                 sensing would. Off, the arm keeps descending: MuJoCo's soft contact then shoves the
                 object aside and often grasps it, while PyBullet's stiff contact leaves the
                 gripper standing on it, which was the largest source of disagreement.
-            settle_until_rest: End a push's settle once the object has dropped and lies at
-                rest (REST_INTERVALS), and skip the wait after a finger lands on the object: the
-                same outcomes in fewer steps. Off, every settle and wait runs its full time (the
+            settle_until_rest: End a push's settle, and a grasp's hold, once the object has
+                dropped and lies at rest (REST_INTERVALS); end a grasp's lift once the object
+                lies at rest below the lift threshold with the fingertips clear above it
+                (CLEAR_MARGIN_M); and skip the wait after a finger lands on the object: the same
+                outcomes in fewer steps. Off, every lift, settle and wait runs its full time (the
                 unshortened protocol that the shortened one is checked against).
         """
         self.backend = backend
@@ -234,6 +242,11 @@ class Protocol:
         self._chunks = 0
         self._limits = MotionLimits.of(backend.scene.robot, RELEASE_DISTANCE_M)
         self._tool = ToolKinematics(backend.scene.robot, backend.scene.base)
+        # The object's vertices in its body frame (centre of mass at the origin), for its highest
+        # point; and how far below the tool point the fingertips can reach (their half length, and
+        # their radius should the hand tilt).
+        self._object_vertices = np.vstack([np.asarray(part.vertices, dtype=float) for part in backend.scene.obj.parts])
+        self._tip_reach_m = backend.scene.robot.tip_half_length + backend.scene.robot.tip_radius()
         self._samples: MotionSamples | None = None
 
     # -- stepping ---------------------------------------------------------------------------
@@ -312,7 +325,8 @@ class Protocol:
 
     def _settle(self, duration_s: float) -> None:
         """Wait duration_s for the object to come to rest; with settle_until_rest, stop as soon as
-        the motion samples say that it has dropped and lies at rest (REST_INTERVALS)."""
+        the motion samples say that it has dropped and lies at rest (REST_INTERVALS), the arm
+        holding still."""
         if not self.settle_until_rest or self._samples is None:
             self._run(duration_s)
             return
@@ -326,13 +340,18 @@ class Protocol:
                 return
 
     def _follow(
-        self, start: np.ndarray, knots: tuple[np.ndarray, ...], duration_s: float, stop_on_touch: bool = False
+        self, start: np.ndarray, knots: tuple[np.ndarray, ...], duration_s: float, stop_on_touch: bool = False,
+        until: Callable[[], bool] | None = None,
     ) -> bool:
         """Track the piecewise-linear joint path start -> knots over duration_s.
 
+        Args:
+            until: If given, asked after each control interval; the path stops where it is once it
+                says yes.
+
         Returns:
             False if stop_on_touch was set and a finger touched the object on the way (the arm
-            then holds where it is), else True.
+            then holds where it is), or if `until` said yes; else True.
         """
         path = np.vstack([start, *knots])
         updates = self._updates(duration_s)
@@ -351,6 +370,8 @@ class Protocol:
             self._advance(spc, self.backend.drive_arm, references[i * spc : (i + 1) * spc])
             if stop_on_touch and self._finger_landed():
                 self.backend.command_arm(self.backend.arm_positions())
+                return False
+            if until is not None and until():
                 return False
         return True
 
@@ -377,6 +398,17 @@ class Protocol:
             if np.linalg.norm(position - held_at) > RELEASE_DISTANCE_M:
                 break
         self._set_force(np.zeros(3))
+
+    def _left_behind(self) -> bool:
+        """The object lies at rest below the lift threshold (the last REST_INTERVALS intervals) and
+        the fingertips are CLEAR_MARGIN_M above its highest point: the lift cannot touch it again."""
+        samples = self._samples
+        if not self._dropped() or not _object_at_rest(samples):
+            return False
+        position, quaternion = samples.object_poses[-1]
+        top = float(np.max(self._object_vertices @ quat_to_matrix(quaternion)[2]) + position[2])
+        tool, _ = self._tool.frames(np.asarray(samples.q_arm[-1], dtype=float)[None, :])
+        return float(tool[0, 2]) - self._tip_reach_m - CLEAR_MARGIN_M > top
 
     def _dropped(self) -> bool:
         """The last motion sample has the object below the lift threshold (the judgement's "not_lifted")."""
@@ -466,8 +498,9 @@ class Protocol:
         self._close(robot.finger_open, timing.close_s)
         samples.mark("close_end")
         if lift:
-            self._follow(plan.descent[-1], plan.lift, timing.lift_s)
-            self._run(timing.hold_s)
+            left_behind = self._left_behind if self.settle_until_rest else None
+            if self._follow(plan.descent[-1], plan.lift, timing.lift_s, until=left_behind):
+                self._settle(timing.hold_s)
         self._stop_sampling()
         self._mark()
         success, reason = self._judge()
@@ -526,18 +559,25 @@ class Protocol:
         return result
 
 
-def _at_rest(samples: MotionSamples) -> bool:
-    """Whether the last REST_INTERVALS control intervals each moved the object and the arm less
-    than the rest thresholds."""
+def _object_at_rest(samples: MotionSamples) -> bool:
+    """Whether the last REST_INTERVALS control intervals each moved the object less than the rest
+    thresholds."""
     if len(samples.times_s) <= REST_INTERVALS:
         return False
     window = slice(-REST_INTERVALS - 1, None)
     positions = np.array([p for p, _ in samples.object_poses[window]])
     quaternions = np.array([q for _, q in samples.object_poses[window]])
-    joints = np.array(samples.q_arm[window])
     return bool(np.linalg.norm(np.diff(positions, axis=0), axis=1).max() < REST_POSITION_M
-                and np.linalg.norm(np.diff(quaternions, axis=0), axis=1).max() < REST_QUATERNION
-                and np.abs(np.diff(joints, axis=0)).max() < REST_JOINT_RAD)
+                and np.linalg.norm(np.diff(quaternions, axis=0), axis=1).max() < REST_QUATERNION)
+
+
+def _at_rest(samples: MotionSamples) -> bool:
+    """Whether the last REST_INTERVALS control intervals each moved the object and the arm less
+    than the rest thresholds."""
+    if not _object_at_rest(samples):
+        return False
+    joints = np.array(samples.q_arm[-REST_INTERVALS - 1:])
+    return bool(np.abs(np.diff(joints, axis=0)).max() < REST_JOINT_RAD)
 
 
 def _check_force(force_n: float) -> None:

@@ -234,7 +234,7 @@ class RobotModel:
         values[self.right_finger] = -opening
         poses = {self.root: base}
         for joint in self.joints:
-            motion = _joint_motion(joint, values.get(joint.name, 0.0))
+            motion = joint_motion(joint, values.get(joint.name, 0.0))
             poses[joint.child] = poses[joint.parent] @ joint.origin @ motion
         return poses
 
@@ -243,20 +243,24 @@ class RobotModel:
         return self.forward(q_arm, base)[self.tool_link] @ self.tool_offset
 
 
-def _joint_motion(joint: Joint, value: float) -> np.ndarray:
+def joint_motion(joint: Joint, value: float) -> np.ndarray:
+    """A joint's own transform at `value` (a prismatic joint's slide, any other's turn)."""
     if joint.kind == "prismatic":
         return make_transform(np.eye(3), joint.axis * value)
-    return make_transform(_axis_angle(joint.axis, value), np.zeros(3))
+    x, y, z = joint.axis / np.linalg.norm(joint.axis)
+    return revolute_motion(x, y, z, value)
 
 
-def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
-    x, y, z = axis / np.linalg.norm(axis)
+def revolute_motion(x: float, y: float, z: float, angle: float) -> np.ndarray:
+    """The rigid transform (4x4) of a turn by `angle` about the unit axis (x, y, z) through the
+    origin (Rodrigues' formula, written out element by element)."""
     c, s = math.cos(angle), math.sin(angle)
     C = 1.0 - c
     return np.array([
-        [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-        [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-        [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
+        [c + x * x * C, x * y * C - z * s, x * z * C + y * s, 0.0],
+        [y * x * C + z * s, c + y * y * C, y * z * C - x * s, 0.0],
+        [z * x * C - y * s, z * y * C + x * s, c + z * z * C, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
     ])
 
 

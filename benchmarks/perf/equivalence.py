@@ -6,8 +6,12 @@ stepped one physics step at a time through the backend interface, every settle a
 full time), and once as it runs now (plans kept, the engine's own drive loop, settles that end
 at rest). Compared:
 
-- the grasp, which no speed-up may change at all: its outcome, reason, steps (but after a finger
-  lands: that wait is skipped), diagnostics and the lifted object's position, bit for bit;
+- the grasp: its outcome and reason always; and, where the fast protocol ran it to the end, its
+  steps, diagnostics and the lifted object's position, bit for bit. A grasp decided early (a
+  finger landed: the wait after it is skipped; the object left behind at rest below the lift
+  threshold: the rest of the lift and the hold are skipped) has fewer steps, and its diagnostics
+  are measured over a shorter time: they are counted, and so are the grasps whose first crossing
+  of a motion threshold (what the mechanisms read) moved, not required;
 - each push's outcome (held, reason): a settle that ends at rest may change only what comes
   after the decision, so the push's diagnostics may differ; they are counted, not required.
 
@@ -49,6 +53,9 @@ class Tally:
 
     grasps: int = 0
     grasp_differences: int = 0
+    grasps_shortened: int = 0
+    grasp_diagnostics_differences: int = 0
+    grasp_motion_differences: int = 0
     pushes: int = 0
     push_differences: int = 0
     push_diagnostics_differences: int = 0
@@ -64,10 +71,18 @@ class Tally:
         return {**{k: v for k, v in self.__dict__.items() if k != "differences"}, "differences": self.differences}
 
 
-def _grasp_view(result: EpisodeResult, compare_steps: bool) -> tuple:
+DECIDED_EARLY = ("finger_landed", "not_lifted")
+"""The grasp outcomes the fast protocol may reach in fewer steps."""
+
+
+def _grasp_view(result: EpisodeResult) -> tuple:
     diagnostics = None if result.diagnostics is None else json.dumps(result.diagnostics.to_json(), sort_keys=True)
     lifted = None if result.lifted_position is None else result.lifted_position.tobytes()
-    return (result.success, result.reason, result.sim_steps if compare_steps else None, diagnostics, lifted)
+    return (result.success, result.reason, result.sim_steps, diagnostics, lifted)
+
+
+def _first_crossings(result: EpisodeResult) -> dict | None:
+    return None if result.diagnostics is None else result.diagnostics.first_exceeded_s
 
 
 def compare_object(backend_name: str, robot: str, object_name: str, candidates: int, seed: int = 0) -> Tally:
@@ -84,10 +99,16 @@ def compare_object(backend_name: str, robot: str, object_name: str, candidates: 
             old = reference.grasp(grasp, plan=reference.planner.plan_afresh(grasp))
             new = fast.grasp(grasp)
             tally.grasps += 1
-            same_steps = old.reason != "finger_landed"
-            if _grasp_view(old, same_steps) != _grasp_view(new, same_steps):
+            shortened = old.reason in DECIDED_EARLY and new.sim_steps < old.sim_steps
+            if (old.success, old.reason) != (new.success, new.reason) or (
+                    not shortened and _grasp_view(old) != _grasp_view(new)):
                 tally.grasp_differences += 1
-                tally.differences.append(f"{label}: grasp {old.success}/{old.reason} -> {new.success}/{new.reason}")
+                tally.differences.append(f"{label}: grasp {old.success}/{old.reason} -> {new.success}/{new.reason}"
+                                         f" ({old.sim_steps} -> {new.sim_steps} steps)")
+            elif shortened:
+                tally.grasps_shortened += 1
+                tally.grasp_diagnostics_differences += old.diagnostics != new.diagnostics
+                tally.grasp_motion_differences += _first_crossings(old) != _first_crossings(new)
             if old.success and new.success:
                 for direction in PUSH_DIRECTIONS:
                     before, after = reference.push(old, direction), fast.push(new, direction)

@@ -225,7 +225,7 @@ class Planner:
         """The tool frame's world transform and its Jacobian (position rows, then rotation) at q.
 
         The same arithmetic as RobotModel.forward over the joints on the way to the tool link, in
-        the same order, so the same bits (tests/test_planner.py); the joints off that way are
+        the same order, so the same bits (tests/test_equivalence.py); the joints off that way are
         skipped, and each joint's frame is computed once for both.
         """
         pose = self.base

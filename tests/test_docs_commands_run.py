@@ -42,7 +42,7 @@ SMALLEST: dict[str, list[str]] = {
     "benchmarks.baseline": [],  # the fixed regression sweep: it has no size to choose
     "benchmarks.calibrate": ["--objects", STUDY_OBJECT, "--reference-lifts", "2"],
     "benchmarks.executor_perf": ["--tasks", "10", "--episodes", "2", "--repeats", "1"],
-    "benchmarks.gym_baselines": ["--episodes", "1", "--speed-episodes", "1", "--repeats", "1"],
+    "benchmarks.gym_baselines": ["--preset", "smoke", "--episodes", "1", "--speed-episodes", "1", "--repeats", "1"],
     "benchmarks.human": HUMAN_SMALLEST,
     "benchmarks.human_logs": [],
     "benchmarks.learning_rate": ["--preset", "smoke", "--test-episodes", "1"],

@@ -3,8 +3,8 @@
 For each engine it plays the grasp game (benchmarks.gym.env, the study's pose with its noise,
 the random adversary) with two agents on every study object:
 
-- greedy: the project's grasp network, as the study starts from it (the standard preset's
-  pretrained network for that engine), taking the arg-max of its scores;
+- greedy: the project's grasp network, as the study starts from it (the pretrained network of
+  --preset, the standard preset's by default, for that engine), taking the arg-max of its scores;
 - random: a uniformly random patch and angle bin.
 
 It reports, per object and over all, how often the grasp lifted the object, how often it was
@@ -107,13 +107,16 @@ def _main(argv: list[str]) -> int:
     parser.add_argument("--speed-episodes", type=positive_int, default=10, help="grasps in the speed test (default 10)")
     parser.add_argument("--repeats", type=positive_int, default=3, help="times the speed test runs (default 3)")
     parser.add_argument("--seed", type=non_negative_int, default=0)
+    parser.add_argument("--preset", default="standard", choices=sorted(TRAIN_PRESETS),
+                        help="whose pretrained network the greedy agent plays (default standard)")
     parser.add_argument("--json", required=True, metavar="FILE", help="where to write the figures")
     args = parser.parse_args(argv)
     backends = parse_backends(args.backend)
     torch.set_num_threads(1)
-    figures: dict = {"episodes": args.episodes, "adversary": "random", "pose": "study", "backends": {}}
+    figures: dict = {"episodes": args.episodes, "adversary": "random", "pose": "study", "preset": args.preset,
+                     "backends": {}}
     for backend in backends:
-        settings = TRAIN_PRESETS["standard"].pretrain
+        settings = TRAIN_PRESETS[args.preset].pretrain
         # The network is pretrained on first use (minutes) and cached: say so, and show its progress.
         print(f"{backend}: the greedy agent's network: reading the cached pretraining, or pretraining it "
               f"({settings.episodes} episodes, cached afterwards)", file=sys.stderr)

@@ -6,6 +6,7 @@ import json
 import math
 import shutil
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -376,6 +377,18 @@ def test_the_paired_analysis_is_a_t_test_over_the_seeds_differences():
     # One seed only: nothing to test.
     single = analyse_networks({k: v for k, v in networks.items() if k[2] == "0"}, reference="self")
     assert single["overall"]["adv"]["conclusion"] == "not testable"
+
+
+def test_an_object_no_network_lifts_is_analysed_without_warnings():
+    # Every network of object B never holds: its seeds' variance share is undefined (None), and
+    # statsmodels' warnings about the undefined F tests do not reach the user's terminal.
+    networks = {(obj, condition, seed): ([True, False, True] if obj == "A" and seed != "1" else [False] * 3)
+                for obj in "AB" for condition in ("self", "adv") for seed in "012"}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        analysis = analyse_networks(networks, reference="self")
+    assert analysis["seed_variance"]["B"]["share_between_seeds"] is None
+    assert analysis["seed_variance"]["A"]["share_between_seeds"] == pytest.approx(1.0)
 
 
 def test_a_cell_without_training_signal_is_shown_so_and_left_out_of_the_tests():

@@ -384,7 +384,12 @@ def seed_variance(rates: dict[tuple[str, str], float]) -> dict | None:
             frame["seed"].nunique() + frame["condition"].nunique() - 1):
         return None
     fit = sm.OLS.from_formula("rate ~ C(condition) + C(seed)", frame).fit()
-    table = sm.stats.anova_lm(fit, typ=2)
+    # Where a term explains nothing (every seed's rates alike, as on an object no network lifts),
+    # its F test is undefined and statsmodels says so with warnings; the sums of squares read
+    # here are still defined (zero), and the share is then None below.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        table = sm.stats.anova_lm(fit, typ=2)
     ms = table["sum_sq"] / table["df"]
     conditions = frame["condition"].nunique()
     between = max(0.0, float(ms["C(seed)"] - ms["Residual"]) / conditions)

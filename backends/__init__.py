@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib.util
 from types import ModuleType
 
+import objects  # noqa: F401 - first: importing it pins numpy's code path before numpy loads
 from backends.base import Backend, BackendError
 from backends.engines.settings import checked
 from backends.world.scene import Scene

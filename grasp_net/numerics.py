@@ -15,7 +15,13 @@ import os
 import numpy as np
 import torch
 
-from objects.support.numerics import PINNED_ENVIRONMENT, cpu_description, numerics_pinned, pin_environment
+from objects.support.numerics import (
+    PINNED_ENVIRONMENT,
+    cpu_description,
+    numerics_pinned,
+    numpy_dispatch,
+    pin_environment,
+)
 
 
 class NumericsError(RuntimeError):
@@ -51,6 +57,9 @@ def numerics_record() -> dict:
         "torch_capability": torch.backends.cpu.get_cpu_capability(),
         "mkldnn": torch.backends.mkldnn.enabled,
         "threads": torch.get_num_threads(),
+        # numpy's loops: ["X86_V3"] on the pinned path; a target above it (X86_V4, AVX512_*) where
+        # numpy was imported before the project could pin it, or the pins are off.
+        "numpy_dispatch": numpy_dispatch(),
         "cpu": cpu_description(),
         "versions": {"torch": torch.__version__, "numpy": np.__version__, "mujoco": mujoco.__version__},
     }

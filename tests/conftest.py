@@ -16,6 +16,9 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The project's numerical pins before anything imports numpy, as in the commands' processes
+# (objects/__init__.py: numpy reads its setting when it is first imported).
+import objects  # noqa: E402, F401
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 

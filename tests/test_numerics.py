@@ -5,12 +5,19 @@ pins are off, so the check can fail."""
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 import pytest
 import torch
 
 from benchmarks.perf.numerics import EMULATED_CPUS, in_fresh_process, probe
 from grasp_net.model import build_grasp_net
 from grasp_net.train import RMSProp
+from objects.support.numerics import NUMPY_PINNED_DISPATCH, UNPINNED_VARIABLE, cpu_description
+from tests.conftest import REPO_ROOT
 
 FINGERPRINT = ("picture_sha256", "pretrained_sha256", "fine_tuned_sha256")
 
@@ -26,6 +33,8 @@ def test_the_networks_and_pictures_are_bit_identical_under_another_cpus_code_pat
     other = in_fresh_process("--probe", True, EMULATED_CPUS[emulated])
     assert {k: other[k] for k in FINGERPRINT} == {k: here[k] for k in FINGERPRINT}
     assert other["numerics"]["torch_capability"] == "AVX2" and not other["numerics"]["mkldnn"]
+    assert set(other["numerics"]["numpy_dispatch"]) <= NUMPY_PINNED_DISPATCH
+    assert set(here["numerics"]["numpy_dispatch"]) <= NUMPY_PINNED_DISPATCH
 
 
 def test_without_the_pins_another_cpus_code_path_gives_another_network():
@@ -48,3 +57,37 @@ def test_the_written_out_rmsprop_steps_as_torch_s():
             model(patches).sum().backward()
             optimizer.step()
     assert all(torch.equal(a, b) for a, b in zip(ours.parameters(), theirs.parameters(), strict=True))
+
+
+NUMPY_PROBE = """
+import hashlib, json
+import backends  # a project package first, as a command imports one
+import numpy as np
+from objects.support.numerics import numpy_dispatch
+x = np.random.default_rng(0).uniform(-10.0, 10.0, 100_000)
+values = np.concatenate([np.exp(x), np.log(np.abs(x) + 0.1), np.arctan2(x, x[::-1]), np.arccos(x / 10.0)])
+print(json.dumps({"dispatch": numpy_dispatch(), "sha256": hashlib.sha256(values.tobytes()).hexdigest()}))
+"""
+
+
+def _numpy_probe(pinned: bool) -> dict:
+    env = {key: value for key, value in os.environ.items()
+           if key not in (UNPINNED_VARIABLE, "NPY_DISABLE_CPU_FEATURES")}
+    if not pinned:
+        env[UNPINNED_VARIABLE] = "1"
+    done = subprocess.run([sys.executable, "-c", NUMPY_PROBE], cwd=REPO_ROOT, env=env, capture_output=True, text=True,
+                          timeout=120, check=True)
+    return json.loads(done.stdout)
+
+
+def test_numpy_takes_its_avx2_loops_in_a_process_that_imports_the_project_first():
+    assert set(_numpy_probe(pinned=True)["dispatch"]) <= NUMPY_PINNED_DISPATCH
+
+
+@pytest.mark.skipif("avx512f" not in cpu_description()["flags"], reason="shown only on a CPU with AVX-512")
+def test_on_an_avx512_cpu_numpy_unpinned_computes_other_bits():
+    # numpy's own AVX-512 loops for float64 exp, log, arctan2 and arccos round differently from its
+    # AVX2 loops: without the pin, this CPU's numbers would not be an AVX2 CPU's.
+    pinned, unpinned = _numpy_probe(pinned=True), _numpy_probe(pinned=False)
+    assert not set(unpinned["dispatch"]) <= NUMPY_PINNED_DISPATCH
+    assert pinned["sha256"] != unpinned["sha256"]

@@ -12,7 +12,13 @@ its code at run time for the CPU it finds:
   SSE2 branch, `COMPATIBLE`, would also cover CPUs without AVX2, which ATen's pin leaves out
   anyway, at twice the cost of a training step and 2.4 times that of a decision);
 - Mesa's llvmpipe (MuJoCo's camera images through EGL) compiles its rasterizer for the CPU
-  (`LP_NATIVE_VECTOR_WIDTH` and `GALLIUM_OVERRIDE_CPU_CAPS` hold it to 256-bit AVX vectors).
+  (`LP_NATIVE_VECTOR_WIDTH` and `GALLIUM_OVERRIDE_CPU_CAPS` hold it to 256-bit AVX vectors);
+- numpy dispatches its own loops per CPU: on a CPU with AVX-512 its float64 exp, log, power,
+  arctan2, arccos, arcsin, arctan, tan, expm1, log1p and cbrt take AVX-512 code whose last bits
+  differ from the AVX2 code's (`NPY_DISABLE_CPU_FEATURES` turns numpy 2's targets above AVX2 off).
+  numpy reads it when it is first imported, so the project's packages pin it as they are imported
+  (each package's `__init__` imports `objects` first); a process that imported numpy before any of
+  them keeps numpy's own choice, and its record (`numpy_dispatch`) says which.
 
 oneDNN and NNPACK, torch's other convolution paths, are turned off, and torch runs one thread
 (grasp_net.numerics applies those, at import).
@@ -34,6 +40,7 @@ PINNED_ENVIRONMENT: dict[str, str] = {
     "MKL_CBWR": "AVX2,STRICT",
     "LP_NATIVE_VECTOR_WIDTH": "256",
     "GALLIUM_OVERRIDE_CPU_CAPS": "avx",
+    "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
 }
 """What each library reads to choose its code path, and the value that holds every AVX2 CPU to one."""
 
@@ -52,6 +59,21 @@ def pin_environment() -> None:
     """Set PINNED_ENVIRONMENT in this process (and so in every process it starts)."""
     if numerics_pinned():
         os.environ.update(PINNED_ENVIRONMENT)
+
+
+NUMPY_PINNED_DISPATCH = frozenset({"X86_V3"})
+"""The numpy dispatch targets (numpy 2's names) the pinned path may use: AVX2's, nothing above it."""
+
+
+def numpy_dispatch() -> list[str]:
+    """The dispatch targets numpy's loops use in this process (those of its build this CPU has and
+    NPY_DISABLE_CPU_FEATURES left on), e.g. ["X86_V3"]; [] where numpy does not say."""
+    import numpy  # noqa: F401, PLC0415 - only asked once numpy is in use
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__  # noqa: PLC0415
+    except ImportError:  # another numpy layout: nothing to report
+        return []
+    return [target for target in __cpu_dispatch__ if __cpu_features__.get(target)]
 
 
 def cpu_description() -> dict:

@@ -13,6 +13,7 @@ import sys
 import pytest
 import torch
 
+from benchmarks.perf.fingerprint import REFERENCE, code_key
 from benchmarks.perf.numerics import EMULATED_CPUS, in_fresh_process, probe
 from grasp_net.model import build_grasp_net
 from grasp_net.train import RMSProp
@@ -91,3 +92,18 @@ def test_on_an_avx512_cpu_numpy_unpinned_computes_other_bits():
     pinned, unpinned = _numpy_probe(pinned=True), _numpy_probe(pinned=False)
     assert not set(unpinned["dispatch"]) <= NUMPY_PINNED_DISPATCH
     assert pinned["sha256"] != unpinned["sha256"]
+
+
+def test_this_machine_computes_the_fingerprint_another_machine_committed():
+    # tests/numerics_fingerprint.json was written on some machine; CI runs on others. Where the
+    # code and the library versions are the ones it was written with, every sha256 must match.
+    reference = json.loads(REFERENCE.read_text())
+    key = code_key()
+    if {name: reference.get(name) for name in key} != key:
+        pytest.fail("tests/numerics_fingerprint.json is for other code or library versions: write it again with "
+                    "`python -m benchmarks.perf.fingerprint --write` and commit it", pytrace=False)
+    done = subprocess.run([sys.executable, "-m", "benchmarks.perf.fingerprint"], cwd=REPO_ROOT, capture_output=True,
+                          text=True, timeout=300, check=True)
+    here = json.loads(done.stdout[done.stdout.index("{"):])
+    differ = sorted(name for name, value in reference["fingerprint"].items() if here["fingerprint"].get(name) != value)
+    assert not differ, f"{differ} differ from the fingerprint written on {reference['written_on']}"

@@ -106,4 +106,6 @@ def test_this_machine_computes_the_fingerprint_another_machine_committed():
                           text=True, timeout=300, check=True)
     here = json.loads(done.stdout[done.stdout.index("{"):])
     differ = sorted(name for name, value in reference["fingerprint"].items() if here["fingerprint"].get(name) != value)
-    assert not differ, f"{differ} differ from the fingerprint written on {reference['written_on']}"
+    assert not differ, (f"{differ} differ from the fingerprint written on {reference['written_on']}, by the same code "
+                        f"and library versions: this CPU ({here['written_on']}) takes another numerical path there "
+                        "(docs/determinism.md)")

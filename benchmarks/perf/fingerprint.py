@@ -10,7 +10,9 @@ project's pinned path, from fixed inputs (numpy's PCG64 draws, fixed models):
 - numpy's float64 exp, log, power, arctan2, arccos and sin of a fixed array (numpy's own loops);
 - a fixed MuJoCo scene: 500 steps of a box sliding and turning on a plane, and a picture of it
   (MuJoCo's code, Mesa's llvmpipe);
-- the same box in PyBullet: 500 steps, and a picture from its TinyRenderer.
+- the same box in PyBullet: 500 steps, and a picture from its TinyRenderer;
+- the same box in PhysX (SAPIEN 3, TGS at the project's iterations), 500 steps, where the
+  `physx` extra is installed.
 
 tests/numerics_fingerprint.json holds the fingerprint with the digest of the code that computes
 it (grasp_net/, the pins, this file) and the library versions. tests/test_numerics.py computes it
@@ -23,6 +25,7 @@ deliberate step, like the regression baseline.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -133,6 +136,43 @@ def _pybullet() -> dict[str, str]:
     return {"pybullet_steps": _sha(np.asarray(states)), "pybullet_picture": _sha(np.asarray(picture, dtype=np.uint8))}
 
 
+def _physx() -> dict[str, str]:
+    import numpy as np  # noqa: PLC0415
+    import sapien  # noqa: PLC0415
+    from sapien import physx  # noqa: PLC0415
+
+    physx.set_scene_config(gravity=np.array([0.0, 0.0, -9.81], dtype=np.float32), enable_tgs=True,
+                           enable_enhanced_determinism=True, cpu_workers=0)
+    physx.set_body_config(solver_position_iterations=32, solver_velocity_iterations=4, sleep_threshold=0.0)
+    system = physx.PhysxCpuSystem()
+    system.timestep = 0.002
+    scene = sapien.Scene([system])
+    material = physx.PhysxMaterial(0.8, 0.8, 0.0)
+    ground, body = physx.PhysxRigidStaticComponent(), physx.PhysxRigidDynamicComponent()
+    ground.attach(physx.PhysxCollisionShapeBox(half_size=np.array([1.0, 1.0, 0.05], dtype=np.float32),
+                                               material=material))
+    body.attach(physx.PhysxCollisionShapeBox(half_size=np.array([0.03, 0.02, 0.025], dtype=np.float32),
+                                             material=material))
+    for component, pose in ((ground, sapien.Pose([0.0, 0.0, -0.05])),
+                            (body, sapien.Pose([0.0, 0.0, 0.026], [np.cos(0.15), 0.0, 0.0, np.sin(0.15)]))):
+        entity = sapien.Entity()
+        entity.add_component(component)
+        entity.set_pose(pose)
+        scene.add_entity(entity)
+    body.set_linear_velocity([0.4, 0.1, 0.0])
+    body.set_angular_velocity([0.0, 0.0, 3.0])
+    states = []
+    for _ in range(500):
+        scene.step()
+        pose = body.entity_pose
+        states.append(np.concatenate([pose.p, pose.q, body.linear_velocity, body.angular_velocity]))
+    return {"physx_steps": _sha(np.asarray(states))}
+
+
+def _physx_installed() -> bool:
+    return importlib.util.find_spec("sapien") is not None
+
+
 def code_key() -> dict:
     """What the fingerprint depends on besides the CPU: the source digest and the library versions."""
     from importlib.metadata import version  # noqa: PLC0415
@@ -141,14 +181,16 @@ def code_key() -> dict:
     import numpy  # noqa: PLC0415
     import torch  # noqa: PLC0415
 
-    return {"source_digest": source_digest(SOURCE),
-            "versions": {"torch": torch.__version__, "numpy": numpy.__version__, "mujoco": mujoco.__version__,
-                         "pybullet": version("pybullet")}}
+    versions = {"torch": torch.__version__, "numpy": numpy.__version__, "mujoco": mujoco.__version__,
+                "pybullet": version("pybullet")}
+    if _physx_installed():
+        versions["sapien"] = version("sapien")
+    return {"source_digest": source_digest(SOURCE), "versions": versions}
 
 
 def fingerprint() -> dict[str, str]:
     """The sha256s of everything listed in the module's docstring, computed in this process."""
-    return {**_network(), "numpy": _numpy(), **_mujoco(), **_pybullet()}
+    return {**_network(), "numpy": _numpy(), **_mujoco(), **_pybullet(), **(_physx() if _physx_installed() else {})}
 
 
 def _main(argv: list[str]) -> int:

@@ -60,15 +60,12 @@ def test_the_written_out_rmsprop_steps_as_torch_s():
     assert all(torch.equal(a, b) for a, b in zip(ours.parameters(), theirs.parameters(), strict=True))
 
 
-NUMPY_PROBE = """
-import hashlib, json
-import backends  # a project package first, as a command imports one
-import numpy as np
-from objects.support.numerics import numpy_dispatch
-x = np.random.default_rng(0).uniform(-10.0, 10.0, 100_000)
-values = np.concatenate([np.exp(x), np.log(np.abs(x) + 0.1), np.arctan2(x, x[::-1]), np.arccos(x / 10.0)])
-print(json.dumps({"dispatch": numpy_dispatch(), "sha256": hashlib.sha256(values.tobytes()).hexdigest()}))
-"""
+NUMPY_PROBE = (
+    "import json\n"
+    "from benchmarks.perf.fingerprint import numpy_loops\n"  # a project package first, as a command imports one
+    "from objects.support.numerics import numpy_dispatch\n"
+    "print(json.dumps({'dispatch': numpy_dispatch(), 'sha256': numpy_loops()}))\n"
+)
 
 
 def _numpy_probe(pinned: bool) -> dict:

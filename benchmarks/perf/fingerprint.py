@@ -14,6 +14,11 @@ project's pinned path, from fixed inputs (numpy's PCG64 draws, fixed models):
 - the same box in PhysX (SAPIEN 3, TGS at the project's iterations), 500 steps, where the
   `physx` extra is installed.
 
+The engines are driven through their own libraries on a fixed scene of this module's, not
+through the project's backends, so that the fingerprint depends on as little of the project's
+code as possible (its digest covers grasp_net/, the pins and this file) and stays comparable
+from one machine to the next for as long as that code is unchanged.
+
 tests/numerics_fingerprint.json holds the fingerprint with the digest of the code that computes
 it (grasp_net/, the pins, this file) and the library versions. tests/test_numerics.py computes it
 on the machine it runs on and requires the same sha256s wherever that digest and those versions
@@ -80,7 +85,9 @@ def _network() -> dict[str, str]:
             "scores": _sha(np.asarray(score_patches(model, patches)))}
 
 
-def _numpy() -> str:
+def numpy_loops() -> str:
+    """The sha256 of numpy's float64 exp, log, power, arctan2, arccos and sin of a fixed array: the
+    loops numpy dispatches per CPU (objects.support.numerics)."""
     import numpy as np  # noqa: PLC0415
 
     x = np.random.default_rng(20261224).uniform(-10.0, 10.0, 100_000)
@@ -190,7 +197,8 @@ def code_key() -> dict:
 
 def fingerprint() -> dict[str, str]:
     """The sha256s of everything listed in the module's docstring, computed in this process."""
-    return {**_network(), "numpy": _numpy(), **_mujoco(), **_pybullet(), **(_physx() if _physx_installed() else {})}
+    physx = _physx() if _physx_installed() else {}
+    return {**_network(), "numpy": numpy_loops(), **_mujoco(), **_pybullet(), **physx}
 
 
 def _main(argv: list[str]) -> int:

@@ -17,7 +17,7 @@ from benchmarks.perf.fingerprint import REFERENCE, code_key
 from benchmarks.perf.numerics import EMULATED_CPUS, in_fresh_process, probe
 from grasp_net.model import build_grasp_net
 from grasp_net.train import RMSProp
-from objects.support.numerics import NUMPY_PINNED_DISPATCH, UNPINNED_VARIABLE, cpu_description
+from objects.support.numerics import NUMPY_PINNED_DISPATCH, PINNED_ENVIRONMENT, UNPINNED_VARIABLE, cpu_description
 from tests.conftest import REPO_ROOT
 
 FINGERPRINT = ("picture_sha256", "pretrained_sha256", "fine_tuned_sha256")
@@ -64,7 +64,9 @@ NUMPY_PROBE = (
     "import json\n"
     "from benchmarks.perf.fingerprint import numpy_loops\n"  # a project package first, as a command imports one
     "from objects.support.numerics import numpy_dispatch\n"
-    "print(json.dumps({'dispatch': numpy_dispatch(), 'sha256': numpy_loops()}))\n"
+    "import os\n"
+    "print(json.dumps({'dispatch': numpy_dispatch(), 'sha256': numpy_loops(),\n"
+    "                  'variable': os.environ.get('NPY_DISABLE_CPU_FEATURES')}))\n"
 )
 
 
@@ -79,7 +81,10 @@ def _numpy_probe(pinned: bool) -> dict:
 
 
 def test_numpy_takes_its_avx2_loops_in_a_process_that_imports_the_project_first():
-    assert set(_numpy_probe(pinned=True)["dispatch"]) <= NUMPY_PINNED_DISPATCH
+    probe = _numpy_probe(pinned=True)
+    assert set(probe["dispatch"]) <= NUMPY_PINNED_DISPATCH
+    # The pin itself, on any CPU (where numpy has no AVX-512 loops, the dispatch alone shows nothing).
+    assert probe["variable"] == PINNED_ENVIRONMENT["NPY_DISABLE_CPU_FEATURES"]
 
 
 @pytest.mark.skipif("avx512f" not in cpu_description()["flags"], reason="shown only on a CPU with AVX-512")

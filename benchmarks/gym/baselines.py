@@ -31,7 +31,7 @@ from backends.planning.planner import Grasp
 from benchmarks.gym.env import GraspGameEnv
 from benchmarks.learning.pretrain import ensure_pretrained
 from benchmarks.plumbing.cli import OneLineParser, non_negative_int, positive_int, run_main
-from benchmarks.plumbing.presets import TRAIN_PRESETS
+from benchmarks.plumbing.presets import TRAIN_PRESETS, train_settings
 from benchmarks.protocol_suite.suite import ObjectSource, Task, run_task
 from grasp_net.checkpoint import load_checkpoint
 from grasp_net.model import GRASP_CONFIG, score_patches
@@ -116,7 +116,7 @@ def _main(argv: list[str]) -> int:
     figures: dict = {"episodes": args.episodes, "adversary": "random", "pose": "study", "preset": args.preset,
                      "backends": {}}
     for backend in backends:
-        settings = TRAIN_PRESETS[args.preset].pretrain
+        settings = train_settings(args.preset).pretrain
         # The network is pretrained on first use (minutes) and cached: say so, and show its progress.
         print(f"{backend}: the greedy agent's network: reading the cached pretraining, or pretraining it "
               f"({settings.episodes} episodes, cached afterwards)", file=sys.stderr)

@@ -42,3 +42,11 @@ def source_digest(entries: Iterable[str], root: Path = REPO_ROOT) -> str:
         digest.update(path.relative_to(root).as_posix().encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()
+
+
+def arrays_sha256(*arrays) -> str:
+    """SHA-256 (hex) of arrays' bytes, in order: a fingerprint of computed numbers."""
+    digest = hashlib.sha256()
+    for array in arrays:
+        digest.update(array.tobytes())
+    return digest.hexdigest()

@@ -147,6 +147,13 @@ class Backend(ABC):
     def arm_positions(self) -> np.ndarray:
         """Current arm joint values."""
 
+    def motion_state(self) -> np.ndarray:
+        """The object's position and quaternion and the arm's joints, one vector (what the protocol
+        samples after every control interval). An engine may answer with less work, never with
+        other numbers."""
+        position, quaternion = self.object_pose()
+        return np.concatenate([position, quaternion, self.arm_positions()])
+
     @abstractmethod
     def finger_positions(self) -> tuple[float, float]:
         """Current (left, right) finger joint values."""
@@ -160,6 +167,12 @@ class Backend(ABC):
         finger come down on top of the object?). An engine may answer with less work, never with
         another answer."""
         return self.contacts().finger_normals
+
+    def fingers_touching(self) -> tuple[bool, bool]:
+        """(contacts().left_finger, contacts().right_finger): what the judgement asks. An engine may
+        answer with less work, never with another answer."""
+        contacts = self.contacts()
+        return contacts.left_finger, contacts.right_finger
 
     @abstractmethod
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:

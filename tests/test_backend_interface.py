@@ -170,6 +170,10 @@ def test_an_object_at_rest_sits_where_the_scene_put_it_and_touches_only_the_tabl
     contacts = backend.contacts()
     assert contacts.table and not contacts.left_finger and not contacts.right_finger
     assert contacts.finger_normals == () == backend.finger_normals()
+    assert backend.fingers_touching() == (False, False)
+    # The protocol's sample after each control interval: the pose and the arm's joints, bit for bit.
+    state = backend.motion_state()
+    assert state.tobytes() == np.concatenate([position, quaternion, backend.arm_positions()]).tobytes()
     points = np.array(contacts.points)
     assert len(points) >= 3, "a resting object stands on at least three contact points"
     np.testing.assert_allclose(points[:, 2], 0.0, atol=SURFACE_TOLERANCE_M)  # on the table top
@@ -248,6 +252,9 @@ def test_a_held_object_touches_both_fingers_on_its_surface_with_unit_normals(eng
     contacts = backend.contacts()
     assert contacts.left_finger and contacts.right_finger and not contacts.table
     assert backend.finger_normals() == contacts.finger_normals  # an engine's shortcut gives the same
+    assert backend.fingers_touching() == (True, True)
+    state, (position, quaternion) = backend.motion_state(), backend.object_pose()
+    assert state.tobytes() == np.concatenate([position, quaternion, backend.arm_positions()]).tobytes()
     points, normals = np.array(contacts.points), np.array(contacts.finger_normals)
     assert len(points) >= 2 and len(normals) >= 2
     assert np.all(np.abs(_surface_distance(backend, points)) < SURFACE_TOLERANCE_M)

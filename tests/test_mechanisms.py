@@ -249,7 +249,7 @@ def _samples(scene, relative_poses: list[np.ndarray], dt_s: float = 0.02, close_
     samples = MotionSamples()
     for i, pose in enumerate(relative_poses):
         at = world @ pose
-        samples.add(i * dt_s, (at[:3, 3], matrix_to_quat(at[:3, :3])), q)
+        samples.add(i * dt_s, np.concatenate([at[:3, 3], matrix_to_quat(at[:3, :3]), q]))
         if i == close_end:
             samples.mark("close_end")
     return samples, tool

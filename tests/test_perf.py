@@ -20,7 +20,8 @@ def test_perf_writes_every_figure(tmp_path):
         # The protocol's wall time includes the engine's stepping, so it is never below it.
         assert entry["protocol_to_stepping_ratio"] >= 1.0
         assert entry["steps"] > 0 and entry["episodes_lifted"] == entry["episodes"]
-        assert set(entry["episode_ms"]) == {"stepping", "protocol", "planning", "rendering"}
+        assert entry["protocol_and_diagnostics_to_stepping_ratio"] > entry["protocol_to_stepping_ratio"]
+        assert set(entry["episode_ms"]) == {"stepping", "protocol", "diagnostics", "planning", "rendering"}
         assert all(v > 0 for v in entry["episode_ms"].values()), entry["episode_ms"]
         # A plan the cache serves costs far less than one computed; a stored episode far less than a run one.
         assert entry["planning_cached_ms"] < entry["planning_ms"] / 10

@@ -150,6 +150,15 @@ class MujocoSettings:
     fingertip_torsional_friction: bool = False
 
 
+def _consecutive(addresses: np.ndarray) -> slice | np.ndarray:
+    """A slice over the addresses where they are consecutive (reading through it is cheaper), else
+    the addresses themselves: the same elements either way."""
+    first = int(addresses[0])
+    if np.array_equal(addresses, np.arange(first, first + len(addresses))):
+        return slice(first, first + len(addresses))
+    return addresses
+
+
 def describe_settings(settings: MujocoSettings = MujocoSettings()) -> dict:
     """The settings as results files record them."""
     return {"engine": "mujoco", "version": mujoco.__version__, **asdict(settings)}
@@ -346,6 +355,15 @@ class MujocoBackend(Backend):
         # mj_step leaves data.xpos at the positions it started from; link_poses() runs the
         # kinematics of the current qpos here, so that the simulation's own data stays untouched.
         self._kinematics = mujoco.MjData(model)
+        # The queries read these views of the simulation's own arrays (the buffers live as long as
+        # self.data), through slices where the addresses are consecutive: each lookup and copy
+        # comes after many steps, when nothing of it is in the CPU's caches.
+        self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._arm_read = _consecutive(self._arm_qpos)
+        self._object_pose_read = slice(self._object_qpos, self._object_qpos + 7)
+        self._motion_read = np.concatenate([np.arange(self._object_qpos, self._object_qpos + 7), self._arm_qpos])
+        self._warning_counts = self.data.warning.number
+        self._geom_body = model.geom_bodyid
         self._set_servo_gains()
         self.reset()
 
@@ -432,12 +450,12 @@ class MujocoBackend(Backend):
 
     def diverged(self) -> bool:
         # MuJoCo resets the data itself on a bad acceleration and counts a warning.
-        bad = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
-        return bool(bad or not np.all(np.isfinite(self.data.qpos)))
+        bad = self._warning_counts[mujoco.mjtWarning.mjWARN_BADQACC] > 0
+        return bool(bad or not np.isfinite(self._qpos).all())
 
     def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        qpos = self.data.qpos[self._object_qpos : self._object_qpos + 7]
-        return qpos[:3].copy(), qpos[3:].copy()
+        pose = self._qpos[self._object_pose_read].copy()  # one copy; position and quaternion view it
+        return pose[:3], pose[3:]
 
     def object_velocity(self) -> tuple[np.ndarray, np.ndarray]:
         qvel = self.data.qvel[self._object_dof : self._object_dof + 6]
@@ -446,7 +464,10 @@ class MujocoBackend(Backend):
         return qvel[:3].copy(), rotation @ qvel[3:]
 
     def arm_positions(self) -> np.ndarray:
-        return self.data.qpos[self._arm_qpos].copy()
+        return self._qpos[self._arm_read].copy()
+
+    def motion_state(self) -> np.ndarray:
+        return self._qpos[self._motion_read]  # one copy of the object's pose and the arm's joints
 
     def finger_positions(self) -> tuple[float, float]:
         return float(self.data.qpos[self._finger_qpos[0]]), float(self.data.qpos[self._finger_qpos[1]])
@@ -483,12 +504,24 @@ class MujocoBackend(Backend):
         if n == 0:
             return ()
         contact = data.contact
-        bodies = self.model.geom_bodyid[contact.geom[:n]]
+        bodies = self._geom_body[contact.geom[:n]]
         on_finger = ((bodies == self._left_body) | (bodies == self._right_body)).any(axis=1)
         chosen = on_finger & (bodies == self._object_body).any(axis=1) & (contact.dist[:n] <= 0.0)
         if not chosen.any():
             return ()
         return tuple(map(tuple, contact.frame[:n, :3][chosen].tolist()))
+
+    def fingers_touching(self) -> tuple[bool, bool]:
+        # contacts()'s two finger flags, without its points and normals.
+        data = self.data
+        n = data.ncon
+        if n == 0:
+            return False, False
+        contact = data.contact
+        bodies = self._geom_body[contact.geom[:n]]
+        mine = (bodies == self._object_body).any(axis=1) & (contact.dist[:n] <= 0.0)
+        return bool(((bodies == self._left_body).any(axis=1) & mine).any()), \
+            bool(((bodies == self._right_body).any(axis=1) & mine).any())
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         kinematics = self._kinematics

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -116,30 +117,40 @@ class ToolKinematics:
 
 
 class MotionSamples:
-    """What one phase sampled: times, the object's positions and quaternions, the arm's joint positions."""
+    """What one phase sampled: times, and per sample the object's position and quaternion and the
+    arm's joint positions, one vector (Backend.motion_state)."""
 
     def __init__(self) -> None:
         # Kept as Python lists until the phase ends: an append is far cheaper than an array per sample.
         self.times_s: list[float] = []
-        self.object_poses: list[tuple[np.ndarray, np.ndarray]] = []
-        self.q_arm: list[np.ndarray] = []
+        self.states: list[np.ndarray] = []
         self.marks: dict[str, int] = {}
 
-    def add(self, t_s: float, object_pose: tuple[np.ndarray, np.ndarray], q_arm: np.ndarray) -> None:
+    def add(self, t_s: float, state: np.ndarray) -> None:
         self.times_s.append(t_s)
-        self.object_poses.append(object_pose)
-        self.q_arm.append(q_arm)
+        self.states.append(state)
+
+    def position(self, i: int = -1) -> np.ndarray:
+        """The object's position at sample i (the last by default)."""
+        return self.states[i][:3]
+
+    def quaternion(self, i: int = -1) -> np.ndarray:
+        return self.states[i][3:7]
+
+    def q_arm(self, i: int = -1) -> np.ndarray:
+        return self.states[i][7:]
 
     def mark(self, name: str) -> None:
         """Name the last sample (e.g. the end of the close)."""
         self.marks[name] = len(self.times_s) - 1
 
-    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Seconds from the first sample (n,), object positions (n, 3), quaternions (n, 4), arm joints (n, k)."""
-        times = np.array(self.times_s, dtype=float)
-        positions = np.array([p for p, _ in self.object_poses], dtype=float)
-        quaternions = np.array([q for _, q in self.object_poses], dtype=float)
-        return times - times[0], positions, quaternions, np.array(self.q_arm, dtype=float)
+    def arrays(self, window: slice = slice(None)) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Seconds from the window's first sample (n,), object positions (n, 3), quaternions (n, 4),
+        arm joints (n, k), each its own contiguous array; the whole phase by default."""
+        times = np.array(self.times_s[window], dtype=float)
+        states = np.array(self.states[window], dtype=float)
+        return (times - times[0], np.ascontiguousarray(states[:, :3]), np.ascontiguousarray(states[:, 3:7]),
+                np.ascontiguousarray(states[:, 7:]))
 
 
 @dataclass(frozen=True)
@@ -200,6 +211,28 @@ class PushDiagnostics:
 
     def to_json(self) -> dict:
         return _rounded_fields(self)
+
+
+@dataclass(frozen=True, eq=False)
+class PhaseMotion:
+    """A phase's motion samples, with the kinematics and limits that reduce them to its diagnostics.
+
+    The diagnostics are computed when first asked for, once: a record asks for them, a training
+    episode (which keeps only held or dropped) never does, and computing them costs more than
+    the sampling itself.
+    """
+
+    samples: MotionSamples
+    tool: ToolKinematics
+    limits: MotionLimits
+
+    @cached_property
+    def grasp(self) -> GraspDiagnostics:
+        return grasp_diagnostics(self.samples, self.tool, self.limits)
+
+    @cached_property
+    def push(self) -> PushDiagnostics:
+        return push_diagnostics(self.samples, self.tool, self.limits)
 
 
 def grasp_diagnostics(samples: MotionSamples, tool: ToolKinematics, limits: MotionLimits) -> GraspDiagnostics:
@@ -306,11 +339,11 @@ def quaternion_matrices(q: np.ndarray) -> np.ndarray:
     """(n, 3, 3) rotation matrices of (n, 4) quaternions (w, x, y, z), normalised first."""
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
     w, x, y, z = q.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=1),
-        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=1),
-        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=1),
-    ], axis=1)
+    m = np.empty((len(q), 3, 3))
+    m[:, 0, 0], m[:, 0, 1], m[:, 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)
+    m[:, 1, 0], m[:, 1, 1], m[:, 1, 2] = 2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)
+    m[:, 2, 0], m[:, 2, 1], m[:, 2, 2] = 2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)
+    return m
 
 
 def matrix_quaternions(rotation: np.ndarray) -> np.ndarray:
@@ -323,14 +356,14 @@ def matrix_quaternions(rotation: np.ndarray) -> np.ndarray:
     s = np.sqrt(np.maximum(squares[np.arange(len(m)), largest], 1e-300))
     a, b, c = m[:, 2, 1] - m[:, 1, 2], m[:, 0, 2] - m[:, 2, 0], m[:, 1, 0] - m[:, 0, 1]
     e, f, g = m[:, 0, 1] + m[:, 1, 0], m[:, 0, 2] + m[:, 2, 0], m[:, 1, 2] + m[:, 2, 1]
-    candidates = np.stack([
-        np.stack([s * s, a, b, c], axis=1),
-        np.stack([a, s * s, e, f], axis=1),
-        np.stack([b, e, s * s, g], axis=1),
-        np.stack([c, f, g, s * s], axis=1),
-    ], axis=1) / (2.0 * s)[:, None, None]
-    q = candidates[np.arange(len(m)), largest]
+    # Each row's candidate for its largest component, of the seven distinct terms:
+    # [s s, a, b, c], [a, s s, e, f], [b, e, s s, g] or [c, f, g, s s], over 2 s.
+    terms = np.stack([s * s, a, b, c, e, f, g], axis=1)
+    q = terms[np.arange(len(m))[:, None], _SHEPPERD_TERMS[largest]] / (2.0 * s)[:, None]
     return np.where(q[:, :1] < 0.0, -q, q)
+
+
+_SHEPPERD_TERMS = np.array([[0, 1, 2, 3], [1, 0, 4, 5], [2, 4, 0, 6], [3, 5, 6, 0]])
 
 
 def _first_time(t_s: np.ndarray, crossed: np.ndarray) -> float | None:

@@ -14,6 +14,7 @@ in the hand (backends.protocol.diagnostics): the report classifies the engines' 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,10 +27,9 @@ from backends.protocol.diagnostics import (
     GraspDiagnostics,
     MotionLimits,
     MotionSamples,
+    PhaseMotion,
     PushDiagnostics,
     ToolKinematics,
-    grasp_diagnostics,
-    push_diagnostics,
 )
 from backends.protocol.pushes import PUSH_DIRECTIONS, PushDirection
 from backends.world.robot import RobotModel
@@ -125,14 +125,25 @@ class PushOutcome:
         force_n: Its magnitude.
         held: Whether the object was still held at the judgement.
         reason: Why not ("" when held), in the words of a grasp's reasons.
-        diagnostics: How the object moved in the hand from the push's start to the judgement.
+        diagnostics: How the object moved in the hand from the push's start to the judgement
+            (computed from `motion` when first read).
     """
 
     direction: str
     force_n: float
     held: bool
     reason: str = ""
-    diagnostics: PushDiagnostics | None = None
+    motion: PhaseMotion | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def diagnostics(self) -> PushDiagnostics | None:
+        return None if self.motion is None else self.motion.push
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, PushOutcome):
+            return NotImplemented
+        return ((self.direction, self.force_n, self.held, self.reason, self.diagnostics)
+                == (other.direction, other.force_n, other.held, other.reason, other.diagnostics))
 
 
 @dataclass(frozen=True)
@@ -175,8 +186,9 @@ class EpisodeResult:
         lifted_position: Object position after the lift.
         lift_time_s: Simulated time at the end of the grasp; pushes start from there.
         trace: Frames of the grasp and its pushes, when asked for.
-        diagnostics: How the object moved in the hand from the start of the close to the
-            judgement; None for a grasp that never closed (a failed plan, a finger landing).
+        motion: The samples from the start of the close to the judgement; None for a grasp
+            that never closed (a failed plan, a finger landing).
+        diagnostics: How the object moved in the hand over them (computed when first read).
     """
 
     grasp: Grasp
@@ -190,7 +202,11 @@ class EpisodeResult:
     lifted_position: np.ndarray | None = None
     lift_time_s: float = 0.0
     trace: list[Frame] | None = None
-    diagnostics: GraspDiagnostics | None = None
+    motion: PhaseMotion | None = field(default=None, repr=False)
+
+    @property
+    def diagnostics(self) -> GraspDiagnostics | None:
+        return None if self.motion is None else self.motion.grasp
 
 
 def grasp_height(robot: RobotModel) -> float:
@@ -264,24 +280,27 @@ class Protocol:
                 reference.
             references: With drive, the motors' reference for each of the n_steps steps.
         """
+        # Runs after every control interval: the attributes it reads are looked up once.
+        backend, spc, dt, samples, trace = (self.backend, self._steps_per_control, self.backend.timestep_s,
+                                            self._samples, self._trace)
         done = 0
         while done < n_steps:
-            chunk = min(self._steps_per_control, n_steps - done)
+            chunk = min(spc, n_steps - done)
             if drive is None:
-                self.backend.step(chunk)
+                backend.step(chunk)
             else:
                 drive(references[done : done + chunk])
             done += chunk
             self.sim_steps += chunk
-            self._segment_time_s += chunk * self.backend.timestep_s
+            self._segment_time_s += chunk * dt
             self._chunks += 1
-            if self._samples is not None:
+            if samples is not None:
                 self._sample()
-            if self._trace is not None and self._chunks % TRACE_STRIDE == 0:
-                self._trace.append(self._frame())
+            if trace is not None and self._chunks % TRACE_STRIDE == 0:
+                trace.append(self._frame())
 
     def _sample(self) -> None:
-        self._samples.add(self._segment_time_s, self.backend.object_pose(), self.backend.arm_positions())
+        self._samples.add(self._segment_time_s, self.backend.motion_state())
 
     def _start_sampling(self) -> MotionSamples:
         """Sample the object's and the tool's motion from now on, with a first sample now."""
@@ -356,12 +375,7 @@ class Protocol:
         path = np.vstack([start, *knots])
         updates = self._updates(duration_s)
         spc = self._steps_per_control
-        # Smoothstep timing: the arm starts and stops at rest instead of jerking into motion,
-        # which made the held object slip in PyBullet.
-        last = len(path) - 1
-        along = [(3.0 * u**2 - 2.0 * u**3) * last for u in self._step_fractions(updates)]
-        knot = np.array([min(int(a), last - 1) for a in along])
-        weight = np.array([a - k for a, k in zip(along, knot.tolist(), strict=True)])
+        knot, weight = _smoothstep_knots(updates, spc, len(path) - 1)
         references = path[knot] + weight[:, None] * (path[knot + 1] - path[knot])
         for i in range(updates):
             # The target moves on every physics step, as a robot's joint controller interpolates its
@@ -374,12 +388,6 @@ class Protocol:
             if until is not None and until():
                 return False
         return True
-
-    def _step_fractions(self, updates: int) -> list[float]:
-        """How far along a phase of `updates` control intervals each of its physics steps ends,
-        from just above 0 to 1."""
-        spc = self._steps_per_control
-        return [(i + k / spc) / updates for i in range(updates) for k in range(1, spc + 1)]
 
     def _push_while_held(self, force_n: np.ndarray, duration_s: float) -> None:
         """Apply the push for duration_s, or until the object has left the hand.
@@ -394,8 +402,8 @@ class Protocol:
         for _ in range(updates):
             self._advance(self._steps_per_control)
             # The motion sample just taken holds the object's position; without one, ask.
-            position = self._samples.object_poses[-1][0] if self._samples is not None else backend.object_pose()[0]
-            if np.linalg.norm(position - held_at) > RELEASE_DISTANCE_M:
+            position = self._samples.position() if self._samples is not None else backend.object_pose()[0]
+            if _distance(position, held_at) > RELEASE_DISTANCE_M:
                 break
         self._set_force(np.zeros(3))
 
@@ -405,14 +413,14 @@ class Protocol:
         samples = self._samples
         if not self._dropped() or not _object_at_rest(samples):
             return False
-        position, quaternion = samples.object_poses[-1]
+        position, quaternion = samples.position(), samples.quaternion()
         top = float(np.max(self._object_vertices @ quat_to_matrix(quaternion)[2]) + position[2])
-        tool, _ = self._tool.frames(np.asarray(samples.q_arm[-1], dtype=float)[None, :])
+        tool, _ = self._tool.frames(samples.q_arm()[None, :])
         return float(tool[0, 2]) - self._tip_reach_m - CLEAR_MARGIN_M > top
 
     def _dropped(self) -> bool:
         """The last motion sample has the object below the lift threshold (the judgement's "not_lifted")."""
-        position, _ = self._samples.object_poses[-1]
+        position = self._samples.position()
         return position[2] - self.backend.object_rest_position[2] < LIFT_THRESHOLD_M
 
     def _finger_landed(self) -> bool:
@@ -428,8 +436,7 @@ class Protocol:
         spc = self._steps_per_control
         # Close in the first half, squeeze in the second; like the arm's, the fingers' reference
         # moves on every physics step.
-        references = np.array([opening + min(1.0, 2.0 * u) * (FINGER_CLOSE_TARGET - opening)
-                               for u in self._step_fractions(updates)])
+        references = _close_references(opening, updates, spc)
         for i in range(updates):
             self._advance(spc, self.backend.drive_fingers, references[i * spc : (i + 1) * spc])
 
@@ -437,13 +444,13 @@ class Protocol:
 
     def _judge(self) -> tuple[bool, str]:
         position, _ = self.backend.object_pose()
-        speed = np.linalg.norm(self.backend.object_velocity()[0])
+        speed = _norm(self.backend.object_velocity()[0])
         if self.backend.diverged() or np.linalg.norm(position) > SCENE_RADIUS_M or speed > MAX_SPEED_M_S:
             return False, "sim_unstable"
         if position[2] - self.backend.object_rest_position[2] < LIFT_THRESHOLD_M:
             return False, "not_lifted"
-        contacts = self.backend.contacts()
-        if not (contacts.left_finger and contacts.right_finger):
+        left, right = self.backend.fingers_touching()
+        if not (left and right):
             return False, "one_finger"
         return True, ""
 
@@ -506,7 +513,7 @@ class Protocol:
         success, reason = self._judge()
         result = EpisodeResult(grasp, success, reason, sim_steps=self.sim_steps, image=image, trace=self._trace,
                                hold_q=np.array(plan.lift[-1], dtype=float),
-                               diagnostics=grasp_diagnostics(samples, self._tool, self._limits))
+                               motion=PhaseMotion(samples, self._tool, self._limits))
         result.lift_time_s = self._segment_time_s
         if success:
             result.lift_state = backend.save_state()
@@ -549,7 +556,7 @@ class Protocol:
         held, reason = self._judge()
         result.sim_steps += self.sim_steps - steps_before
         return PushOutcome(direction.name, float(magnitude), held, reason,
-                           push_diagnostics(samples, self._tool, self._limits))
+                           PhaseMotion(samples, self._tool, self._limits))
 
     def episode(self, grasp: Grasp, with_image: bool = False, trace: bool = False) -> EpisodeResult:
         """A grasp and, if it lifted the object, all six pushes."""
@@ -559,14 +566,66 @@ class Protocol:
         return result
 
 
+# -- the phases' references: the same for every episode of a timing, computed once ----------------
+
+
+@functools.cache
+def _step_fractions(updates: int, spc: int) -> tuple[float, ...]:
+    """How far along a phase of `updates` control intervals of `spc` physics steps each of its
+    steps ends, from just above 0 to 1."""
+    return tuple((i + k / spc) / updates for i in range(updates) for k in range(1, spc + 1))
+
+
+@functools.cache
+def _smoothstep_knots(updates: int, spc: int, last: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per physics step of a path of last + 1 knots, its segment and how far along it: smoothstep
+    timing, so that the arm starts and stops at rest instead of jerking into motion (which made
+    the held object slip in PyBullet)."""
+    along = [(3.0 * u**2 - 2.0 * u**3) * last for u in _step_fractions(updates, spc)]
+    knot = np.array([min(int(a), last - 1) for a in along])
+    weight = np.array([a - k for a, k in zip(along, knot.tolist(), strict=True)])
+    return _read_only(knot), _read_only(weight)
+
+
+@functools.cache
+def _close_references(opening: float, updates: int, spc: int) -> np.ndarray:
+    """The finger's reference per physics step of the close: closing in the first half, squeezing
+    in the second."""
+    return _read_only(np.array([opening + min(1.0, 2.0 * u) * (FINGER_CLOSE_TARGET - opening)
+                                for u in _step_fractions(updates, spc)]))
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+def _norm(vector: np.ndarray) -> float:
+    """np.linalg.norm of a 1-D float vector, bit for bit (its own sqrt of the dot product), at a
+    fraction of its cost: it is asked after every control interval."""
+    return math.sqrt(vector.dot(vector))
+
+
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    return _norm(a - b)
+
+
+# Far enough past a rest threshold that the rounding of any way of computing a norm cannot bring it
+# back under: a motion this large settles the rest check without computing it exactly.
+_CLEARLY_MOVING = 1.001
+
+
 def _object_at_rest(samples: MotionSamples) -> bool:
     """Whether the last REST_INTERVALS control intervals each moved the object less than the rest
     thresholds."""
     if len(samples.times_s) <= REST_INTERVALS:
         return False
+    # The last interval alone is the cheap answer while the object moves, the usual case.
+    if (_distance(samples.position(-1), samples.position(-2)) > _CLEARLY_MOVING * REST_POSITION_M
+            or _distance(samples.quaternion(-1), samples.quaternion(-2)) > _CLEARLY_MOVING * REST_QUATERNION):
+        return False
     window = slice(-REST_INTERVALS - 1, None)
-    positions = np.array([p for p, _ in samples.object_poses[window]])
-    quaternions = np.array([q for _, q in samples.object_poses[window]])
+    _, positions, quaternions, _ = samples.arrays(window)
     return bool(np.linalg.norm(np.diff(positions, axis=0), axis=1).max() < REST_POSITION_M
                 and np.linalg.norm(np.diff(quaternions, axis=0), axis=1).max() < REST_QUATERNION)
 
@@ -576,7 +635,7 @@ def _at_rest(samples: MotionSamples) -> bool:
     than the rest thresholds."""
     if not _object_at_rest(samples):
         return False
-    joints = np.array(samples.q_arm[-REST_INTERVALS - 1:])
+    joints = samples.arrays(slice(-REST_INTERVALS - 1, None))[3]
     return bool(np.abs(np.diff(joints, axis=0)).max() < REST_JOINT_RAD)
 
 

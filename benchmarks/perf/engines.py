@@ -9,8 +9,9 @@ inside the engine's stepping during those same episodes, which isolates the prot
 work (control updates, contact queries, state save and restore). It also times the camera render,
 the grasp planner (a plan computed, and one its cache serves), the outcome store serving a stored
 episode, one grasp-network decision, and the speedup of the suite from 1 to --workers processes.
-Each engine's `episode_ms` says where an episode's time goes: stepping, the protocol, planning
-and rendering.
+Each engine's `episode_ms` says where an episode's time goes: stepping, the protocol, the motion
+diagnostics (computed when a record reads them, after the protocol's clock has stopped; a training
+episode never does), planning and rendering.
 """
 
 from __future__ import annotations
@@ -89,17 +90,22 @@ def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
     plans = [(g, protocol.planner.plan(g)) for g in _grasps(robot_name, episodes)]
     protocol.episode(plans[0][0])  # warm-up
     stepping = _StepClock(backend)
-    steps, lifted = 0, 0
+    steps, lifted, results = 0, 0, []
     started = time.perf_counter()
     for grasp, plan in plans:
         result = protocol.grasp(grasp, plan=plan)
         if result.success:
             lifted += 1
-            for direction in PUSH_DIRECTIONS:
-                protocol.push(result, direction)
+            result.pushes = [protocol.push(result, direction) for direction in PUSH_DIRECTIONS]
         steps += result.sim_steps
+        results.append(result)
     protocol_s = time.perf_counter() - started
     stepping_s = stepping.stop()
+    # The motion diagnostics are computed when first read: a record reads them, training does not.
+    started = time.perf_counter()
+    for result in results:
+        _ = result.diagnostics, [push.diagnostics for push in result.pushes]
+    diagnostics_s = time.perf_counter() - started
 
     # Raw stepping: the same model, the same number of steps, from a held object.
     result = protocol.grasp(*plans[0])
@@ -136,17 +142,20 @@ def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
         "raw_steps_per_s": steps / raw_s,
         "protocol_to_raw_ratio": protocol_s / raw_s,
         "protocol_to_stepping_ratio": protocol_s / stepping_s,
+        "protocol_and_diagnostics_to_stepping_ratio": (protocol_s + diagnostics_s) / stepping_s,
         "render_ms": render_ms,
         "planning_ms": planning_ms,
         "planning_cached_ms": planning_cached_ms,
         "store_hit_ms": store_hit_ms,
         "stepping_us_per_step": stepping_s / steps * 1e6,
         # Where an episode's time goes, per episode: the engine stepping, the protocol's own work
-        # around it, and, for a study's episode that is not served from its stores, planning
-        # and (for a decision by the grasp network) one camera picture.
+        # around it, the motion diagnostics of an episode whose record is written (a protocol
+        # run's; a training episode never computes them), and, for a study's episode that is not
+        # served from its stores, planning and (for a decision by the grasp network) one camera picture.
         "episode_ms": {
             "stepping": stepping_s / len(plans) * 1000.0,
             "protocol": (protocol_s - stepping_s) / len(plans) * 1000.0,
+            "diagnostics": diagnostics_s / len(plans) * 1000.0,
             "planning": planning_ms,
             "rendering": render_ms,
         },

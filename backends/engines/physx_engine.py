@@ -442,21 +442,7 @@ class PhysxBackend(Backend):
     def contacts(self) -> Contacts:
         left = right = table = False
         points, normals = [], []
-        target = self._object
-        for contact in self.system.get_contacts():
-            a, b = contact.bodies
-            if a is target:
-                other = b
-            elif b is target:
-                other = a
-            else:
-                continue
-            # PhysX pushes apart shapes that are within their contact offset but not yet touching
-            # (its solver keeps them at the rest offset, a fraction of a millimetre apart): a
-            # point touches if it penetrates or carries an impulse.
-            touching = [p for p in contact.points if p.separation <= 0.0 or np.any(p.impulse)]
-            if not touching:
-                continue
+        for other, touching in self._object_contacts():
             points += [tuple(float(v) for v in p.position) for p in touching]
             if other is self._table:
                 table = True
@@ -467,6 +453,42 @@ class PhysxBackend(Backend):
         # PhysX lists its contact pairs in an order that depends on where in memory they were made
         # (it differed between processes for the same episode); the interface's lists are sets.
         return Contacts(left, right, table, tuple(sorted(points)), tuple(sorted(normals)))
+
+    def finger_normals(self) -> tuple[tuple[float, float, float], ...]:
+        # contacts()'s finger normals, without its points and flags.
+        left, right = self._left_link, self._right_link
+        return tuple(sorted(tuple(float(v) for v in p.normal) for other, touching in self._object_contacts()
+                            if other is left or other is right for p in touching))
+
+    def fingers_touching(self) -> tuple[bool, bool]:
+        # contacts()'s two finger flags, without its points and normals.
+        others = [other for other, _ in self._object_contacts()]
+        return any(o is self._left_link for o in others), any(o is self._right_link for o in others)
+
+    def _object_contacts(self):
+        """(the other body, the contact's touching points) for each of the object's contacts that touches.
+
+        PhysX pushes apart shapes that are within their contact offset but not yet touching (its
+        solver keeps them at the rest offset, a fraction of a millimetre apart): a point touches
+        if it penetrates or carries an impulse.
+        """
+        target = self._object
+        for contact in self.system.get_contacts():
+            a, b = contact.bodies
+            if a is target:
+                other = b
+            elif b is target:
+                other = a
+            else:
+                continue
+            touching = [p for p in contact.points if p.separation <= 0.0 or np.any(p.impulse)]
+            if touching:
+                yield other, touching
+
+    def motion_state(self) -> np.ndarray:
+        pose = self._object.entity.get_pose()  # one query of each, where object_pose and arm_positions make two
+        return np.concatenate([np.asarray(pose.p, dtype=float), np.asarray(pose.q, dtype=float),
+                               np.asarray(self.articulation.get_qpos(), dtype=float)[self._arm]])
 
     def link_poses(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         poses = {}

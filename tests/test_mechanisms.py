@@ -22,6 +22,7 @@ from backends.protocol.diagnostics import (
     ToolKinematics,
     grasp_diagnostics,
     push_diagnostics,
+    push_diagnostics_of,
 )
 from backends.protocol.grasp_and_push import RELEASE_DISTANCE_M, Protocol, Timing, grasp_height
 from backends.protocol.pushes import DIRECTION_BY_NAME, DIRECTION_NAMES
@@ -263,6 +264,21 @@ def _about_y(angle_deg: float) -> np.ndarray:
 def _about_x(angle_deg: float) -> np.ndarray:
     a = math.radians(angle_deg)
     return np.array([[1.0, 0.0, 0.0], [0.0, math.cos(a), -math.sin(a)], [0.0, math.sin(a), math.cos(a)]])
+
+
+def test_pushes_stacked_give_each_push_its_own_diagnostics_bit_for_bit(gripper_scene):
+    # An episode's pushes are diagnosed in one batch; each must come out as if alone.
+    limits = MotionLimits.of(gripper_scene.robot, RELEASE_DISTANCE_M)
+    pushes = []
+    for k, count in enumerate((7, 3, 12)):
+        com = make_transform(_about_x(4.0 * k), np.array([0.002 * k, 0.0, -0.01]))
+        poses = [make_transform(_about_y(2.5 * i * (k + 1)), np.array([0.0, 0.0, 0.004 * i * k])) @ com
+                 for i in range(count)]
+        pushes.append(_samples(gripper_scene, poses))
+    tool = pushes[0][1]
+    alone = [push_diagnostics(samples, tool, limits) for samples, _ in pushes]
+    assert push_diagnostics_of([samples for samples, _ in pushes], tool, limits) == alone
+    assert len({d.end_rotation_deg for d in alone}) == 3  # three different pushes, not one repeated
 
 
 def test_a_pivot_about_the_closing_axis_is_a_pivot_not_a_slide(gripper_scene):

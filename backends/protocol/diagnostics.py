@@ -27,7 +27,7 @@ them, turned, or left the hand. benchmarks/protocol_suite/mechanisms.py classifi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -213,26 +213,40 @@ class PushDiagnostics:
         return _rounded_fields(self)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class PhaseMotion:
     """A phase's motion samples, with the kinematics and limits that reduce them to its diagnostics.
 
     The diagnostics are computed when first asked for, once: a record asks for them, a training
     episode (which keeps only held or dropped) never does, and computing them costs more than
-    the sampling itself.
+    the sampling itself. diagnose_pushes computes several pushes' at once.
     """
 
     samples: MotionSamples
     tool: ToolKinematics
     limits: MotionLimits
+    _push: PushDiagnostics | None = field(default=None, init=False, repr=False)
 
     @cached_property
     def grasp(self) -> GraspDiagnostics:
         return grasp_diagnostics(self.samples, self.tool, self.limits)
 
-    @cached_property
+    @property
     def push(self) -> PushDiagnostics:
-        return push_diagnostics(self.samples, self.tool, self.limits)
+        if self._push is None:
+            diagnose_pushes([self])
+        return self._push
+
+
+def diagnose_pushes(motions: list[PhaseMotion]) -> None:
+    """Compute the push diagnostics of those of `motions` that have none yet, in one batch (an
+    episode's six pushes): the numbers of push_diagnostics, bit for bit, with its fixed cost paid once."""
+    pending = [m for m in motions if m._push is None]
+    for tool, limits in {(m.tool, m.limits) for m in pending}:
+        batch = [m for m in pending if m.tool is tool and m.limits is limits]
+        for motion, diagnostics in zip(batch, push_diagnostics_of([m.samples for m in batch], tool, limits),
+                                       strict=True):
+            motion._push = diagnostics
 
 
 def grasp_diagnostics(samples: MotionSamples, tool: ToolKinematics, limits: MotionLimits) -> GraspDiagnostics:
@@ -273,20 +287,34 @@ def grasp_diagnostics(samples: MotionSamples, tool: ToolKinematics, limits: Moti
 
 def push_diagnostics(samples: MotionSamples, tool: ToolKinematics, limits: MotionLimits) -> PushDiagnostics:
     """A push's diagnostics from samples taken from its start (the restored post-lift state) to its judgement."""
-    t_s, *poses = samples.arrays()
-    position, quaternion = object_in_tool(*poses, tool)
-    held_point, rotation = held_point_motion(position, quaternion, 0)
+    return push_diagnostics_of([samples], tool, limits)[0]
+
+
+def push_diagnostics_of(pushes: list[MotionSamples], tool: ToolKinematics,
+                        limits: MotionLimits) -> list[PushDiagnostics]:
+    """push_diagnostics of each of several pushes, their samples stacked: every step below works
+    row by row, so a push's numbers do not depend on the others in the stack."""
+    parts = [samples.arrays() for samples in pushes]
+    counts = [len(part[0]) for part in parts]
+    starts = np.cumsum([0, *counts[:-1]])
+    position, quaternion = object_in_tool(*(np.concatenate([part[k] for part in parts]) for k in (1, 2, 3)), tool)
+    held_point, rotation = held_point_motion(position, quaternion, np.repeat(starts, counts))
     pivot, _, angle = rotation_angles_deg(rotation)
     out = np.linalg.norm(held_point, axis=1) > limits.out_of_hand_m
-    in_hand = angle[: int(np.argmax(out))] if out.any() else angle
-    return PushDiagnostics(
-        max_rotation_in_hand_deg=float(np.max(in_hand)) if len(in_hand) else 0.0,
-        turned_s=_first_time(t_s, angle >= limits.turned_deg),
-        left_hand_s=_first_time(t_s, out),
-        end_held_point_mm=_mm(held_point[-1]),
-        end_rotation_deg=float(angle[-1]),
-        end_pivot_deg=float(pivot[-1]),
-    )
+    diagnostics = []
+    for (t_s, *_), start, count in zip(parts, starts.tolist(), counts, strict=True):
+        rows = slice(start, start + count)
+        push_angle, push_out = angle[rows], out[rows]
+        in_hand = push_angle[: int(np.argmax(push_out))] if push_out.any() else push_angle
+        diagnostics.append(PushDiagnostics(
+            max_rotation_in_hand_deg=float(np.max(in_hand)) if len(in_hand) else 0.0,
+            turned_s=_first_time(t_s, push_angle >= limits.turned_deg),
+            left_hand_s=_first_time(t_s, push_out),
+            end_held_point_mm=_mm(held_point[start + count - 1]),
+            end_rotation_deg=float(push_angle[-1]),
+            end_pivot_deg=float(pivot[start + count - 1]),
+        ))
+    return diagnostics
 
 
 # -- the geometry, vectorised over samples -------------------------------------------------------
@@ -300,15 +328,18 @@ def object_in_tool(object_position: np.ndarray, object_quaternion: np.ndarray, q
     return position, quaternion_products(conjugates(matrix_quaternions(tool_rotation)), object_quaternion)
 
 
-def held_point_motion(position: np.ndarray, quaternion: np.ndarray, reference: int) -> tuple[np.ndarray, np.ndarray]:
+def held_point_motion(position: np.ndarray, quaternion: np.ndarray,
+                      reference: int | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """From the reference sample on: the held point's displacement (tool axes) and the rotation quaternion.
 
     The rotation, expressed in the tool frame, takes the object's orientation in the tool frame at
     the reference to its orientation at each sample; the held point is the object's point that sat
-    at the tool frame's origin at the reference.
+    at the tool frame's origin at the reference. reference: one sample for all, or each row's own
+    (several phases stacked).
     """
-    rotation = quaternion_products(quaternion, np.broadcast_to(conjugates(quaternion[reference]), quaternion.shape))
-    held_point = position - quaternion_matrices(rotation) @ position[reference]
+    reference = np.broadcast_to(reference, len(quaternion))
+    rotation = quaternion_products(quaternion, conjugates(quaternion[reference]))
+    held_point = position - (quaternion_matrices(rotation) @ position[reference][:, :, None])[:, :, 0]
     return held_point, rotation
 
 

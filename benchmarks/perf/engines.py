@@ -34,7 +34,7 @@ from backends.protocol.pushes import PUSH_DIRECTIONS
 from backends.world.scene import make_scene
 from benchmarks.plumbing.cli import OneLineParser, UsageError, positive_int, run_main
 from benchmarks.plumbing.outcome_store import OutcomeStore, StoredOutcome
-from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, prepare, run_task
+from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, episode_diagnostics, prepare, run_task
 from objects.model import load_study_object
 from objects.support.files import write_json
 from objects.support.processes import worker_pool
@@ -104,7 +104,7 @@ def measure_engine(backend_name: str, robot_name: str, episodes: int) -> dict:
     # The motion diagnostics are computed when first read: a record reads them, training does not.
     started = time.perf_counter()
     for result in results:
-        _ = result.diagnostics, [push.diagnostics for push in result.pushes]
+        episode_diagnostics(result)  # what a record holds, computed as the record computes it
     diagnostics_s = time.perf_counter() - started
 
     # Raw stepping: the same model, the same number of steps, from a held object.

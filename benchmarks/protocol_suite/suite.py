@@ -17,6 +17,7 @@ import numpy as np
 
 from backends import make_backend
 from backends.planning.candidates import Candidate, make_candidates
+from backends.protocol.diagnostics import diagnose_pushes
 from backends.protocol.grasp_and_push import EpisodeResult, Protocol, Timing, grasp_height
 from backends.world.scene import Workspace, make_scene
 from benchmarks.plumbing.records import (
@@ -198,6 +199,7 @@ def episode_diagnostics(result: EpisodeResult) -> dict:
     Returns:
         grasp: the grasp's diagnostics (None if it never closed); pushes: each push's, by direction.
     """
+    diagnose_pushes([p.motion for p in result.pushes if p.motion is not None])  # the six in one batch
     return {"grasp": None if result.diagnostics is None else result.diagnostics.to_json(),
             "pushes": {p.direction: p.diagnostics.to_json() for p in result.pushes if p.diagnostics is not None}}
 

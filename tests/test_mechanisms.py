@@ -18,8 +18,10 @@ from backends.protocol.diagnostics import (
     GraspDiagnostics,
     MotionLimits,
     MotionSamples,
+    PhaseMotion,
     PushDiagnostics,
     ToolKinematics,
+    diagnose_pushes,
     grasp_diagnostics,
     push_diagnostics,
     push_diagnostics_of,
@@ -279,6 +281,11 @@ def test_pushes_stacked_give_each_push_its_own_diagnostics_bit_for_bit(gripper_s
     alone = [push_diagnostics(samples, tool, limits) for samples, _ in pushes]
     assert push_diagnostics_of([samples for samples, _ in pushes], tool, limits) == alone
     assert len({d.end_rotation_deg for d in alone}) == 3  # three different pushes, not one repeated
+    # Pushes of two protocols (equal limits, other objects) diagnosed together: each by its own.
+    other_limits = MotionLimits.of(gripper_scene.robot, RELEASE_DISTANCE_M)
+    motions = [PhaseMotion(samples, tool, limits if i % 2 else other_limits) for i, (samples, _) in enumerate(pushes)]
+    diagnose_pushes(motions)
+    assert [m.push for m in motions] == alone
 
 
 def test_a_pivot_about_the_closing_axis_is_a_pivot_not_a_slide(gripper_scene):

@@ -242,11 +242,14 @@ def diagnose_pushes(motions: list[PhaseMotion]) -> None:
     """Compute the push diagnostics of those of `motions` that have none yet, in one batch (an
     episode's six pushes): the numbers of push_diagnostics, bit for bit, with its fixed cost paid once."""
     pending = [m for m in motions if m._push is None]
-    for tool, limits in {(m.tool, m.limits) for m in pending}:
+    while pending:
+        # One batch per protocol (the same kinematics and limits); an episode's pushes share one.
+        tool, limits = pending[0].tool, pending[0].limits
         batch = [m for m in pending if m.tool is tool and m.limits is limits]
         for motion, diagnostics in zip(batch, push_diagnostics_of([m.samples for m in batch], tool, limits),
                                        strict=True):
             motion._push = diagnostics
+        pending = [m for m in pending if m._push is None]
 
 
 def grasp_diagnostics(samples: MotionSamples, tool: ToolKinematics, limits: MotionLimits) -> GraspDiagnostics:

@@ -358,7 +358,7 @@ class MujocoBackend(Backend):
         # The queries read these views of the simulation's own arrays (the buffers live as long as
         # self.data), through slices where the addresses are consecutive: each lookup and copy
         # comes after many steps, when nothing of it is in the CPU's caches.
-        self._qpos, self._qvel = self.data.qpos, self.data.qvel
+        self._qpos = self.data.qpos
         self._arm_read = _consecutive(self._arm_qpos)
         self._object_pose_read = slice(self._object_qpos, self._object_qpos + 7)
         self._motion_read = np.concatenate([np.arange(self._object_qpos, self._object_qpos + 7), self._arm_qpos])

@@ -202,7 +202,7 @@ class EpisodeResult:
     lifted_position: np.ndarray | None = None
     lift_time_s: float = 0.0
     trace: list[Frame] | None = None
-    motion: PhaseMotion | None = field(default=None, repr=False)
+    motion: PhaseMotion | None = field(default=None, repr=False, compare=False)
 
     @property
     def diagnostics(self) -> GraspDiagnostics | None:

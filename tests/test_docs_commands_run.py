@@ -48,6 +48,7 @@ SMALLEST: dict[str, list[str]] = {
     "benchmarks.learning_rate": ["--preset", "smoke", "--test-episodes", "1"],
     "benchmarks.perf": ["--episodes", "1", "--scaling-candidates", "2", "--scaling-repeats", "1"],
     "benchmarks.perf.equivalence": ["--candidates", "1"],
+    "benchmarks.perf.episode_digest": ["--candidates", "1"],
     "benchmarks.perf.numerics": [],
     "benchmarks.study.coverage": ["--studies", "20"],
     "benchmarks.study.pilot": ["--preset", "smoke", "--seeds", "2"],

@@ -43,3 +43,23 @@ def test_the_equivalence_check_refuses_bad_options_in_one_line(tmp_path, capsys)
     code, stderr = run_here(capsys, "benchmarks.perf.equivalence", "--out", str(tmp_path / "missing" / "eq.json"))
     assert code == 2 and "does not exist" in stderr
     assert not (tmp_path / "eq.json").exists()
+
+
+def test_the_episode_digest_is_the_same_twice_and_sees_another_episode(tmp_path, capsys):
+    files = {name: tmp_path / f"{name}.json" for name in ("first", "again", "other")}
+    for name, seed in (("first", "11"), ("again", "11"), ("other", "12")):
+        done = run_inline("benchmarks.perf.episode_digest", "--backend", "mujoco", "--candidates", "1",
+                          "--seed", seed, "--out", str(files[name]))
+        assert done.returncode == 0, done.stderr
+    episodes = json.loads(files["first"].read_text())["episodes"]
+    assert len(episodes) == 10 and len(set(episodes.values())) == 10  # 5 objects, 2 robots, each its own
+    capsys.readouterr()
+    same = run_inline("benchmarks.perf.episode_digest", "--compare", str(files["first"]), str(files["again"]))
+    assert same.returncode == 0 and "10 episodes, 0 differ" in same.stdout
+    # Other candidates under the same keys: every episode differs, and the comparison says so.
+    other = run_inline("benchmarks.perf.episode_digest", "--compare", str(files["first"]), str(files["other"]))
+    assert other.returncode == 1 and "10 episodes, 10 differ" in other.stdout
+    (tmp_path / "bad.json").write_text("{}")
+    code, stderr = run_here(capsys, "benchmarks.perf.episode_digest", "--compare", str(files["first"]),
+                            str(tmp_path / "bad.json"))
+    assert code == 2 and "not an episode digest file" in stderr and len(stderr.strip().splitlines()) == 1

@@ -62,17 +62,19 @@ def test_the_written_out_rmsprop_steps_as_torch_s():
 
 NUMPY_PROBE = (
     "import json\n"
-    "from benchmarks.perf.fingerprint import numpy_loops\n"  # a project package first, as a command imports one
+    # A project package first, as a command imports one.
+    "from benchmarks.perf.fingerprint import numpy_blas, numpy_loops\n"
     "from objects.support.numerics import numpy_dispatch\n"
     "import os\n"
-    "print(json.dumps({'dispatch': numpy_dispatch(), 'sha256': numpy_loops(),\n"
-    "                  'variable': os.environ.get('NPY_DISABLE_CPU_FEATURES')}))\n"
+    "print(json.dumps({'dispatch': numpy_dispatch(), 'sha256': numpy_loops(), 'blas': numpy_blas(),\n"
+    "                  'variable': os.environ.get('NPY_DISABLE_CPU_FEATURES'),\n"
+    "                  'openblas': os.environ.get('OPENBLAS_CORETYPE')}))\n"
 )
 
 
 def _numpy_probe(pinned: bool) -> dict:
     env = {key: value for key, value in os.environ.items()
-           if key not in (UNPINNED_VARIABLE, "NPY_DISABLE_CPU_FEATURES")}
+           if key not in (UNPINNED_VARIABLE, "NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE")}
     if not pinned:
         env[UNPINNED_VARIABLE] = "1"
     done = subprocess.run([sys.executable, "-c", NUMPY_PROBE], cwd=REPO_ROOT, env=env, capture_output=True, text=True,
@@ -85,6 +87,7 @@ def test_numpy_takes_its_avx2_loops_in_a_process_that_imports_the_project_first(
     assert set(probe["dispatch"]) <= NUMPY_PINNED_DISPATCH
     # The pin itself, on any CPU (where numpy has no AVX-512 loops, the dispatch alone shows nothing).
     assert probe["variable"] == PINNED_ENVIRONMENT["NPY_DISABLE_CPU_FEATURES"]
+    assert probe["openblas"] == PINNED_ENVIRONMENT["OPENBLAS_CORETYPE"]  # numpy's BLAS and LAPACK kernels too
 
 
 @pytest.mark.skipif("avx512f" not in cpu_description()["flags"], reason="shown only on a CPU with AVX-512")
@@ -94,6 +97,9 @@ def test_on_an_avx512_cpu_numpy_unpinned_computes_other_bits():
     pinned, unpinned = _numpy_probe(pinned=True), _numpy_probe(pinned=False)
     assert not set(unpinned["dispatch"]) <= NUMPY_PINNED_DISPATCH
     assert pinned["sha256"] != unpinned["sha256"]
+    # And OpenBLAS's own AVX-512 (SkylakeX) kernels, which it takes here unpinned, solve the planner's
+    # kind of system to other last bits than the Haswell kernels of every AVX2 CPU.
+    assert pinned["blas"] != unpinned["blas"]
 
 
 def test_this_machine_computes_the_fingerprint_another_machine_committed():

@@ -78,6 +78,18 @@ def numpy_loops() -> str:
                 np.arccos(x / 10.0), np.sin(x))
 
 
+def numpy_blas() -> str:
+    """The sha256 of numpy's BLAS and LAPACK (OpenBLAS, whose kernels are chosen per CPU) on fixed
+    inputs: the planner's kind of 6 x 6 damped solve and a 40 x 40 product and solve."""
+    import numpy as np  # noqa: PLC0415
+
+    rng = np.random.default_rng(20261224)
+    jacobian, error, square = rng.normal(size=(6, 7)), rng.normal(size=6), rng.normal(size=(40, 40))
+    damped = jacobian @ jacobian.T + 1e-4 * np.eye(6)
+    return arrays_sha256(damped, jacobian.T @ np.linalg.solve(damped, error), square @ square,
+                         np.linalg.solve(square, square[0]))
+
+
 def code_key() -> dict:
     """What the fingerprint depends on besides the CPU: the source digest and the library versions."""
     from importlib.metadata import version  # noqa: PLC0415
@@ -96,7 +108,7 @@ def code_key() -> dict:
 def fingerprint() -> dict[str, str]:
     """The sha256s of everything listed in the module's docstring, computed in this process."""
     engines = {key: value for name in BACKEND_NAMES for key, value in PROBES[name]().items()}
-    return {**_network(), "numpy": numpy_loops(), **engines}
+    return {**_network(), "numpy": numpy_loops(), "numpy_blas": numpy_blas(), **engines}
 
 
 def _main(argv: list[str]) -> int:

@@ -20,6 +20,13 @@ its code at run time for the CPU it finds:
   (each package's `__init__` imports `objects` first); a process that imported numpy before any of
   them keeps numpy's own choice, and its record (`numpy_dispatch`) says which.
 
+- OpenBLAS (numpy's BLAS and LAPACK, which the planner's damped least-squares solves run on)
+  picks its kernels per CPU: on an AVX-512 CPU its SkylakeX kernels give a 6 x 6 solve other last
+  bits than the Haswell kernels every AVX2 CPU gets (measured on an AMD EPYC of family 26), so a
+  plan, and every trajectory after it, would differ between the two. `OPENBLAS_CORETYPE=Haswell`
+  holds every AVX2 CPU to the Haswell kernels; OpenBLAS reads it when numpy first loads it, so it
+  is pinned as numpy's own variable is.
+
 oneDNN and NNPACK, torch's other convolution paths, are turned off, and torch runs one thread
 (grasp_net.numerics applies those, at import).
 
@@ -41,6 +48,7 @@ PINNED_ENVIRONMENT: dict[str, str] = {
     "LP_NATIVE_VECTOR_WIDTH": "256",
     "GALLIUM_OVERRIDE_CPU_CAPS": "avx",
     "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR",
+    "OPENBLAS_CORETYPE": "Haswell",
 }
 """What each library reads to choose its code path, and the value that holds every AVX2 CPU to one."""
 

@@ -600,6 +600,8 @@ def floating_gripper() -> RobotModel:
 
 
 ROBOTS = {"baxter": baxter_right_arm, "gripper": floating_gripper}
+ROBOT_NAMES: tuple[str, ...] = tuple(ROBOTS)
+"""Every robot, in the order the benchmarks report them."""
 
 
 class UnknownRobotError(HagbenchError, ValueError):

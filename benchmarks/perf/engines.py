@@ -31,6 +31,7 @@ from backends import BACKEND_NAMES, make_backend, parse_backends
 from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import Protocol, grasp_height
 from backends.protocol.pushes import PUSH_DIRECTIONS
+from backends.world.robot import ROBOT_NAMES
 from backends.world.scene import make_scene
 from benchmarks.plumbing.cli import OneLineParser, UsageError, positive_int, run_main
 from benchmarks.plumbing.outcome_store import OutcomeStore, StoredOutcome
@@ -40,7 +41,6 @@ from objects.support.files import write_json
 from objects.support.processes import worker_pool
 
 PERF_OBJECT = "stick"
-ROBOTS = ("baxter", "gripper")
 
 
 def _grasps(robot_name: str, count: int) -> list[Grasp]:
@@ -294,7 +294,7 @@ def _main(argv: list[str] | None) -> int:
         raise UsageError(f"the folder of --json {out} does not exist")
     figures: dict = {}
     for backend in backends:
-        for robot in ROBOTS:
+        for robot in ROBOT_NAMES:
             print(f"timing {backend} / {robot} ...", file=sys.stderr)
             figures.setdefault(backend, {})[robot] = measure_engine(backend, robot, args.episodes)
     print("timing scaling ...", file=sys.stderr)

@@ -32,13 +32,14 @@ from pathlib import Path
 
 import numpy as np
 
-from backends import BACKEND_NAMES, parse_backends
-from benchmarks.plumbing.cli import OneLineParser, UsageError, positive_int, run_main
+from backends import parse_backends
+from backends.world.robot import ROBOT_NAMES
+from benchmarks.perf.equivalence import add_sample_arguments
+from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
 from benchmarks.protocol_suite.suite import ObjectSource, Task, build_candidates, prepare
 from objects.catalog import OBJECT_NAMES
 from objects.support.files import write_json
 
-ROBOTS = ("baxter", "gripper")
 PROG = "python -m benchmarks.perf.episode_digest"
 
 
@@ -80,7 +81,7 @@ def digest_sample(backends: tuple[str, ...], candidates: int, seed: int, out: Pa
     """Every episode's digest, keyed backend/robot/object/candidate; written after each object."""
     digests: dict[str, str] = {}
     for backend in backends:
-        for robot in ROBOTS:
+        for robot in ROBOT_NAMES:
             for name in OBJECT_NAMES:
                 source = ObjectSource(name)
                 for candidate in build_candidates(source, robot, candidates, seed):
@@ -112,10 +113,7 @@ def compare(before: Path, after: Path) -> int:
 
 def _main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
-    parser.add_argument("--backend", default="all", help=f"{', '.join(BACKEND_NAMES)} or all (default all)")
-    parser.add_argument("--candidates", type=positive_int, default=10,
-                        help="drawn candidates per engine, robot and object (default 10)")
-    parser.add_argument("--seed", type=int, default=11, help="the candidates' seed (default 11)")
+    add_sample_arguments(parser, candidates=10, seed=11)
     parser.add_argument("--out", metavar="FILE", help="the digests, as JSON (rewritten atomically after each object)")
     parser.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"), type=Path,
                         help="compare two digest files instead of running anything")

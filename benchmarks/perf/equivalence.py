@@ -31,13 +31,12 @@ from backends import BACKEND_NAMES, make_backend, parse_backends
 from backends.base import Backend
 from backends.protocol.grasp_and_push import EpisodeResult, Protocol
 from backends.protocol.pushes import PUSH_DIRECTIONS
+from backends.world.robot import ROBOT_NAMES
 from backends.world.scene import make_scene
 from benchmarks.plumbing.cli import OneLineParser, UsageError, positive_int, run_main
 from benchmarks.protocol_suite.suite import ObjectSource, build_candidates
 from objects.catalog import OBJECT_NAMES
 from objects.support.files import write_json
-
-ROBOTS = ("baxter", "gripper")
 
 
 def reference_protocol(backend: Backend) -> Protocol:
@@ -130,6 +129,15 @@ def compare_object(backend_name: str, robot: str, object_name: str, candidates: 
 PROG = "python -m benchmarks.perf.equivalence"
 
 
+def add_sample_arguments(parser, candidates: int, seed: int) -> None:
+    """--backend, --candidates and --seed: the fixed sample (every object, both robots, drawn
+    candidates) that a check of the speed-ups runs."""
+    parser.add_argument("--backend", default="all", help=f"{', '.join(BACKEND_NAMES)} or all (default all)")
+    parser.add_argument("--candidates", type=positive_int, default=candidates,
+                        help=f"drawn candidates per engine, robot and object (default {candidates})")
+    parser.add_argument("--seed", type=int, default=seed, help=f"the candidates' seed (default {seed})")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code (2 for a user's mistake, 1 for a difference)."""
     return run_main(PROG, _main, argv)
@@ -137,10 +145,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None) -> int:
     parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
-    parser.add_argument("--backend", default="all", help=f"{', '.join(BACKEND_NAMES)} or all (default all)")
-    parser.add_argument("--candidates", type=positive_int, default=50,
-                        help="drawn candidates per engine, robot and object (default 50)")
-    parser.add_argument("--seed", type=int, default=0, help="the candidates' seed (default 0)")
+    add_sample_arguments(parser, candidates=50, seed=0)
     parser.add_argument("--out", required=True, metavar="FILE",
                         help="a JSON file: one entry per engine, robot and object, rewritten (atomically) as each ends")
     args = parser.parse_args(argv)
@@ -151,7 +156,7 @@ def _main(argv: list[str] | None) -> int:
     totals = {name: Tally() for name in backends}
     rows: list[dict] = []
     for backend_name in backends:
-        for robot in ROBOTS:
+        for robot in ROBOT_NAMES:
             for object_name in OBJECT_NAMES:
                 started = time.perf_counter()
                 tally = compare_object(backend_name, robot, object_name, args.candidates, args.seed)

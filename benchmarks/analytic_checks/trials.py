@@ -302,6 +302,22 @@ def _twist(engine, friction, fraction, force, limit, overrides, trace):
     return Trial("twist_out", engine, friction, fraction, force, limit, outcome, float(turned), detail), result, scene
 
 
+HOLDS_TOO_MUCH, LOSES_TOO_EARLY = "holds_too_much", "loses_too_early"
+"""The two sides a trial can break its check's rule on: not lost at or above ABOVE (or a walk
+that stayed: the cylinder held where it should have walked), and not held at or below BELOW."""
+
+
+def broken_side(trial: Trial) -> str | None:
+    """The side on which a trial breaks its check's rule (HOLDS_TOO_MUCH or LOSES_TOO_EARLY), or None."""
+    if trial.check == "walk":
+        return HOLDS_TOO_MUCH if trial.outcome != "walked" else None
+    if trial.fraction <= BELOW + 1e-9 and trial.outcome != "held":
+        return LOSES_TOO_EARLY
+    if trial.fraction >= ABOVE - 1e-9 and trial.outcome != "lost":
+        return HOLDS_TOO_MUCH
+    return None
+
+
 def verdict(trials: list[Trial]) -> dict:
     """Whether one engine passes one check: held at every trial at or below BELOW and lost at
     every trial at or above ABOVE, at every friction. The trials in between are shown, not judged.
@@ -312,15 +328,12 @@ def verdict(trials: list[Trial]) -> dict:
     """
     failures = []
     for trial in sorted(trials, key=lambda t: (t.friction, t.fraction)):
-        if trial.check == "walk":
-            if trial.outcome != "walked":
-                failures.append(f"mu {trial.friction:g}: walked {trial.measure * 1000.0:.2f} mm at "
-                                f"{trial.fraction:g} of the reach, less than {BELOW:g} of the least walk "
-                                f"{trial.detail['front_rim_mm']:.2f} mm")
+        if broken_side(trial) is None:
             continue
-        if trial.fraction <= BELOW + 1e-9 and trial.outcome != "held":
-            failures.append(f"mu {trial.friction:g}: {trial.outcome} at {trial.fraction:g} of the threshold")
-        if trial.fraction >= ABOVE - 1e-9 and trial.outcome != "lost":
+        if trial.check == "walk":
+            failures.append(f"mu {trial.friction:g}: walked {trial.measure * 1000.0:.2f} mm at "
+                            f"{trial.fraction:g} of the reach, less than {BELOW:g} of the least walk "
+                            f"{trial.detail['front_rim_mm']:.2f} mm")
+        else:
             failures.append(f"mu {trial.friction:g}: {trial.outcome} at {trial.fraction:g} of the threshold")
     return {"passes": not failures, "failures": failures}
-

@@ -25,19 +25,25 @@ class CompareError(HagbenchError, ValueError):
     """Two runs that cannot be paired."""
 
 
-def load_side(run_dir: Path, backend: str | None) -> tuple[dict, list[dict]]:
-    """A run's config and one backend's records (the only backend if there is one)."""
+def load_run(run_dir: Path) -> tuple[dict, list[dict]]:
+    """A run's config (run.json) and every record of its episodes.jsonl."""
     try:
         run = json.loads((run_dir / RUN_FILE).read_text())
     except (OSError, ValueError):
         raise CompareError(f"{run_dir} is not a hagbench run directory (no readable {RUN_FILE})") from None
+    return run, read_episodes(run_dir)
+
+
+def load_side(run_dir: Path, backend: str | None) -> tuple[dict, list[dict]]:
+    """A run's config and one backend's records (the only backend if there is one)."""
+    run, records = load_run(run_dir)
     if backend is None:
         if len(run["backends"]) != 1:
             raise CompareError(f"{run_dir} ran {', '.join(run['backends'])}: say which with --backend-a/-b")
         backend = run["backends"][0]
     if backend not in run["backends"]:
         raise CompareError(f"{run_dir} did not run {backend}; it ran {', '.join(run['backends'])}")
-    return run, [r for r in read_episodes(run_dir) if r["backend"] == backend]
+    return run, [r for r in records if r["backend"] == backend]
 
 
 def compare(side_a: tuple[dict, list[dict]], side_b: tuple[dict, list[dict]]) -> dict:

@@ -1,0 +1,232 @@
+"""python -m benchmarks.agreement: the engines' agreement over several runs, and what the analytic checks explain.
+
+    python -m benchmarks.agreement runs/agree/* --checks runs/checks --floor runs/floor/* --json FILE
+
+Each RUN is a protocol run of two or more engines (`benchmarks.run --backend all`), one per robot
+and seed. For every pair of engines it reports, per run and as the mean (sample standard
+deviation) over the seeds of each robot, the grasp agreement (over candidates) and the push
+agreement (over the pushes of candidates lifted in both), the disagreements by mechanism
+(benchmarks.protocol_suite.mechanisms) and, with --checks (a `benchmarks.analytic_checks` run of
+the same engine settings), which of them an engine's documented limitation explains
+(benchmarks.analytic_checks.limitations) and the agreement with those counted as agreements.
+Each --floor run is one engine at another setting on a RUN's candidates: that engine's noise
+floor on that seed and robot (its agreement with itself). The goal (docs/analytic-checks.md) is
+met for a pair and robot when the explained agreement's mean over the seeds is at or above the
+lower of the two engines' mean floors. Markdown goes to standard output.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from benchmarks.analytic_checks.limitations import Limitation, explaining, limitations
+from benchmarks.analytic_checks.trials import Trial
+from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
+from benchmarks.protocol_suite.compare import load_run
+from benchmarks.protocol_suite.mechanisms import MECHANISMS, engine_pairs, paired_disagreements
+from benchmarks.protocol_suite.report import fmt_num, paired_agreement, paired_records, pool_candidates
+from objects.support.files import write_json
+
+PROG = "python -m benchmarks.agreement"
+OUTCOMES = ("grasp", "push")
+
+
+def load_limitations(checks_dir: Path) -> tuple[dict, tuple[Limitation, ...]]:
+    """A checks run's results.json, and the limitations its trials show."""
+    try:
+        results = json.loads((checks_dir / "results.json").read_text())
+        trials = [Trial(**t) for t in results["trials"]]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise UsageError(f"--checks {checks_dir} is not a finished analytic checks run (no readable results.json)") \
+            from None
+    return results, limitations(trials)
+
+
+def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[Limitation]) -> dict:
+    """One pair's agreement over one run's candidates (every object pooled), and what is explained.
+
+    Returns, per outcome (grasp, push): n, agreement, disagreements, explained (how many a
+    limitation explains), explained_agreement (1 - unexplained / n), and mechanisms: each
+    mechanism's [disagreements, explained].
+    """
+    a, b = pool_candidates(records_a), pool_candidates(records_b)
+    figures = paired_agreement(a, b)
+    found = paired_disagreements(paired_records(a, b))
+    result = {}
+    for outcome in OUTCOMES:
+        ours = [d for d in found if (d.push is None) == (outcome == "grasp")]
+        n = figures[outcome]["n"]
+        explained = [d for d in ours if explaining(d, known)]
+        mechanisms = {m: [sum(d.mechanism == m for d in ours), sum(d.mechanism == m for d in explained)]
+                      for m in MECHANISMS}
+        result[outcome] = {"n": n, "agreement": figures[outcome]["agreement"], "disagreements": len(ours),
+                           "explained": len(explained),
+                           "explained_agreement": None if not n else 1.0 - (len(ours) - len(explained)) / n,
+                           "mechanisms": mechanisms}
+    return result
+
+
+def summarise(runs: list[tuple[Path, dict, list[dict]]], floors: list[tuple[Path, dict, list[dict]]],
+              known: Sequence[Limitation]) -> dict:
+    """The per-run figures, the floors, and per robot and pair the means, spreads and the goal."""
+    by_key = {}
+    for path, run, records in runs:
+        if len(run["backends"]) < 2:
+            raise UsageError(f"{path} ran one engine ({run['backends'][0]}): give it with --floor, "
+                             "or a run of two or more")
+        key = (run["robot"], run["seed"])
+        if key in by_key:
+            raise UsageError(f"{path} and {by_key[key][0]} are both robot {key[0]}, seed {key[1]}")
+        by_key[key] = (path, run, records)
+    per_run = []
+    for (robot, seed), (path, run, records) in sorted(by_key.items()):
+        for first, second in engine_pairs(run["backends"]):
+            side = {e: [r for r in records if r["backend"] == e] for e in (first, second)}
+            per_run.append({"run": str(path), "robot": robot, "seed": seed, "pair": f"{first}/{second}",
+                            **pair_figures(side[first], side[second], known)})
+    floor_rows = [_floor(path, run, records, by_key) for path, run, records in floors]
+    seen = {}
+    for row in floor_rows:
+        key = (row["robot"], row["seed"], row["engine"])
+        if key in seen:
+            raise UsageError(f"{row['run']} and {seen[key]} are both {key[2]}'s floor for robot {key[0]}, "
+                             f"seed {key[1]}")
+        seen[key] = row["run"]
+    return {"limitations": [limit.words() for limit in known], "runs": per_run, "floors": floor_rows,
+            "summary": _summary(per_run, floor_rows)}
+
+
+def _floor(path: Path, run: dict, records: list[dict], by_key: dict) -> dict:
+    """One engine's agreement with itself at another setting, on an agreement run's candidates."""
+    if len(run["backends"]) != 1:
+        raise UsageError(f"--floor {path} ran {', '.join(run['backends'])}: a floor run is one engine")
+    engine, key = run["backends"][0], (run["robot"], run["seed"])
+    if key not in by_key:
+        raise UsageError(f"--floor {path} is robot {key[0]}, seed {key[1]}, which no RUN is")
+    other_path, other, other_records = by_key[key]
+    if engine not in other["backends"] or other["candidate_sets"] != run["candidate_sets"]:
+        raise UsageError(f"--floor {path} did not run {other_path}'s candidates in {engine}")
+    changed = {k: v for k, v in run["settings"][engine].items() if other["settings"][engine].get(k) != v}
+    figures = paired_agreement(pool_candidates([r for r in other_records if r["backend"] == engine]),
+                               pool_candidates(records))
+    return {"run": str(path), "robot": key[0], "seed": key[1], "engine": engine, "settings": changed,
+            "grasp": figures["grasp"]["agreement"], "push": figures["push"]["agreement"]}
+
+
+def _mean_sd(values: list[float]) -> dict:
+    values = [v for v in values if v is not None]
+    return {"values": values, "mean": statistics.fmean(values) if values else None,
+            "sd": statistics.stdev(values) if len(values) > 1 else None}
+
+
+def _summary(per_run: list[dict], floor_rows: list[dict]) -> list[dict]:
+    rows = []
+    for robot, pair in sorted({(r["robot"], r["pair"]) for r in per_run}):
+        ours = [r for r in per_run if r["robot"] == robot and r["pair"] == pair]
+        row = {"robot": robot, "pair": pair, "seeds": [r["seed"] for r in ours]}
+        for outcome in OUTCOMES:
+            floors = {e: _mean_sd([f[outcome] for f in floor_rows if f["robot"] == robot and f["engine"] == e
+                                   and f["seed"] in row["seeds"]]) for e in pair.split("/")}
+            lower = min((f["mean"] for f in floors.values() if f["mean"] is not None), default=None)
+            explained = _mean_sd([r[outcome]["explained_agreement"] for r in ours])
+            complete = all(len(f["values"]) == len(ours) for f in floors.values())
+            row[outcome] = {
+                "agreement": _mean_sd([r[outcome]["agreement"] for r in ours]),
+                "explained_agreement": explained,
+                "disagreements": sum(r[outcome]["disagreements"] for r in ours),
+                "explained": sum(r[outcome]["explained"] for r in ours),
+                "mechanisms": {m: [sum(r[outcome]["mechanisms"][m][i] for r in ours) for i in (0, 1)]
+                               for m in MECHANISMS},
+                "floors": floors, "lower_floor": lower if complete else None,
+                "meets_goal": None if lower is None or not complete else explained["mean"] >= lower,
+            }
+        rows.append(row)
+    return rows
+
+
+def _spread(entry: dict) -> str:
+    if entry["mean"] is None:
+        return "-"
+    values = ", ".join(f"{v:.3f}" for v in entry["values"])
+    sd = "" if entry["sd"] is None else f" ({entry['sd']:.3f})"
+    return f"{values}: {entry['mean']:.3f}{sd}"
+
+
+def markdown(result: dict) -> str:
+    """The report: limitations, agreement per robot and pair, mechanisms, floors."""
+    lines = ["# The engines' agreement, and what the analytic checks explain", "",
+             "Limitations (a check an engine fails, and the side it fails on): "
+             + ("; ".join(result["limitations"]) or "none (no --checks, or every engine passes)") + ".", "",
+             "Per seed, then the mean (sd) over seeds. Explained: the disagreements a limitation explains "
+             "counted as agreements. Goal: the explained mean at or above the lower of the two engines' floors.", "",
+             "| robot | pair | outcome | agreement | explained agreement | disagreements (explained) | "
+             "lower floor | goal |", "|---|---|---|---|---|---|---|---|"]
+    for row in result["summary"]:
+        for outcome in OUTCOMES:
+            entry = row[outcome]
+            goal = {None: "-", True: "met", False: "not met"}[entry["meets_goal"]]
+            lines.append(f"| {row['robot']} | {row['pair']} | {outcome} | {_spread(entry['agreement'])} | "
+                         f"{_spread(entry['explained_agreement'])} | {entry['disagreements']} ({entry['explained']}) | "
+                         f"{fmt_num(entry['lower_floor'])} | {goal} |")
+    lines += ["", "Disagreements by mechanism, summed over the seeds: grasp / push, each as count (explained).", "",
+              "| robot | pair | " + " | ".join(MECHANISMS) + " |", "|---|---|" + "---|" * len(MECHANISMS)]
+    for row in result["summary"]:
+        cells = [" / ".join(f"{row[o]['mechanisms'][m][0]} ({row[o]['mechanisms'][m][1]})" for o in OUTCOMES)
+                 for m in MECHANISMS]
+        lines.append(f"| {row['robot']} | {row['pair']} | " + " | ".join(cells) + " |")
+    if result["floors"]:
+        lines += ["", "Noise floors (an engine against itself at another setting, on a run's candidates):", "",
+                  "| robot | seed | engine | setting | grasp | push |", "|---|---|---|---|---|---|"]
+        for f in sorted(result["floors"], key=lambda f: (f["robot"], f["engine"], f["seed"])):
+            setting = ", ".join(f"{k}={v}" for k, v in f["settings"].items()) or "the same"
+            lines.append(f"| {f['robot']} | {f['seed']} | {f['engine']} | {setting} | {fmt_num(f['grasp'])} | "
+                         f"{fmt_num(f['push'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def _check_settings(checks: dict, runs: list[tuple[Path, dict, list[dict]]]) -> None:
+    """The checks must have run each engine at the runs' settings, or their limitations are another model's."""
+    for path, run, _ in runs:
+        for engine in run["backends"]:
+            if engine not in checks.get("settings", {}):
+                raise UsageError(f"--checks did not run {engine}, which {path} ran")
+            if checks["settings"][engine] != run["settings"][engine]:
+                raise UsageError(f"--checks ran {engine} at other settings than {path}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code (2 for a user's mistake)."""
+    return run_main(PROG, _main, argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    parser = OneLineParser(prog=PROG, description=__doc__.splitlines()[0])
+    parser.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="protocol runs of two or more engines")
+    parser.add_argument("--checks", type=Path, default=None, metavar="DIR",
+                        help="an analytic checks run (its results.json) of the same engine settings")
+    parser.add_argument("--floor", type=Path, action="extend", nargs="+", default=[], metavar="DIR",
+                        help="one-engine runs of a RUN's candidates at another setting (the noise floors)")
+    parser.add_argument("--json", type=Path, default=None, metavar="FILE")
+    args = parser.parse_intermixed_args(argv)
+    runs = [(path, *load_run(path)) for path in args.runs]
+    floors = [(path, *load_run(path)) for path in args.floor]
+    known: tuple[Limitation, ...] = ()
+    if args.checks is not None:
+        checks, known = load_limitations(args.checks)
+        _check_settings(checks, runs)
+    try:
+        result = summarise(runs, floors, known)
+    except KeyError as exc:
+        raise UsageError(f"a run's files lack the field {exc}") from None
+    print(markdown(result), end="")
+    if args.json:
+        write_json(args.json, result)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

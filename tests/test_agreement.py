@@ -1,0 +1,150 @@
+"""Which disagreements an analytic check explains (benchmarks/analytic_checks/limitations.py), and
+`python -m benchmarks.agreement`, which counts them over several runs beside the noise floors.
+
+The runs here are hand-made episode records (the rules read records, not engines); the engines'
+own verdicts are tests/test_analytic_checks.py's.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks.analytic_checks.limitations import CHECK_MECHANISMS, Limitation, explaining, limitations
+from benchmarks.analytic_checks.trials import CHECKS, HOLDS_TOO_MUCH, LOSES_TOO_EARLY, Trial, verdict
+from benchmarks.protocol_suite.mechanisms import Disagreement
+from tests.conftest import run_inline
+from tests.test_mechanisms import grasp_json, push_json, record
+
+
+def trial(engine: str, check: str, fraction: float, outcome: str, friction: float = 0.8) -> Trial:
+    return Trial(check, engine, friction, fraction, 0.0, 1.0, outcome, 0.0, {"front_rim_mm": 0.5})
+
+
+def test_a_limitation_is_a_check_failed_on_one_side_and_the_verdict_agrees():
+    trials = [
+        trial("a", "twist_out", 0.8, "held"), trial("a", "twist_out", 1.2, "between"),  # holds too much
+        trial("b", "squeeze_out", 0.8, "between", 0.5), trial("b", "squeeze_out", 1.2, "lost"),  # loses too early
+        trial("c", "slip", 0.8, "lost"), trial("c", "slip", 1.0, "held"), trial("c", "slip", 1.2, "held"),  # both
+        trial("d", "walk", 0.5, "stayed"),  # a walk that stayed holds the object where it should have walked
+        trial("e", "twist_out", 0.8, "held"), trial("e", "twist_out", 1.0, "held"),
+        trial("e", "twist_out", 1.2, "lost"),
+    ]
+    assert limitations(trials) == (
+        Limitation("a", "twist_out", HOLDS_TOO_MUCH), Limitation("b", "squeeze_out", LOSES_TOO_EARLY),
+        Limitation("c", "slip", HOLDS_TOO_MUCH), Limitation("c", "slip", LOSES_TOO_EARLY),
+        Limitation("d", "walk", HOLDS_TOO_MUCH))
+    for engine, check in {(t.engine, t.check) for t in trials}:
+        ours = [t for t in trials if (t.engine, t.check) == (engine, check)]
+        assert verdict(ours)["passes"] == (not limitations(ours)), (engine, check)
+    assert set(CHECK_MECHANISMS) == set(CHECKS)
+
+
+def disagreement(mechanism: str, failed: str = "mujoco", held: str = "pybullet", push: str | None = "left"):
+    return Disagreement("stick", 0, push, failed, held, mechanism)
+
+
+def test_a_limitation_explains_its_checks_mechanisms_on_its_own_side_only():
+    holds = Limitation("pybullet", "twist_out", HOLDS_TOO_MUCH)
+    assert holds.explains(disagreement("twist_out")) and holds.explains(disagreement("pivot", push=None))
+    assert not holds.explains(disagreement("twist_out", failed="pybullet", held="mujoco"))  # PyBullet let go
+    assert not holds.explains(disagreement("squeeze_out"))  # not what the twist-out check judges
+    early = Limitation("physx", "squeeze_out", LOSES_TOO_EARLY)
+    assert early.explains(disagreement("squeeze_out", failed="physx", held="mujoco", push=None))
+    assert not early.explains(disagreement("squeeze_out", failed="mujoco", held="physx", push=None))
+    for never in ("finger_landing", "unclassified"):
+        assert not any(Limitation("mujoco", c, s).explains(disagreement(never, failed="mujoco", held="mujoco"))
+                       for c in CHECKS for s in (HOLDS_TOO_MUCH, LOSES_TOO_EARLY))
+    assert explaining(disagreement("twist_out"), [early, holds]) == (holds,)
+
+
+ENGINES = ("mujoco", "pybullet")
+SETTINGS = {"mujoco": {"timestep_s": 0.002}, "pybullet": {"timestep_s": 1 / 240}}
+
+
+def write_run(folder, records: list[dict], seed: int, backends=ENGINES, settings=None, candidates: int = 6):
+    folder.mkdir(parents=True)
+    run = {"suite": "protocol", "backends": list(backends), "robot": "gripper", "seed": seed, "objects": ["stick"],
+           "candidates": candidates, "candidate_sets": {"stick": [[seed, c] for c in range(candidates)]},
+           "settings": {b: (settings or SETTINGS)[b] for b in backends}}
+    (folder / "run.json").write_text(json.dumps(run))
+    (folder / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    return folder
+
+
+def six(dropped_by: str, landing: bool = False) -> list[dict]:
+    """Six candidates in both engines: candidate 0's left push twisted out in `dropped_by`, candidate 1's
+    grasp squeezed out of PyBullet (or landed on, with `landing`); the rest alike."""
+    other = next(e for e in ENGINES if e != dropped_by)
+    records = [record(dropped_by, 0, dropped={"left": ("not_lifted", push_json(0.1, 0.2))}), record(other, 0),
+               record("mujoco", 1),
+               record("pybullet", 1, "finger_landed") if landing
+               else record("pybullet", 1, "not_lifted", grasp=grasp_json(squeeze_out=0.3))]
+    return records + [record(e, c) for c in range(2, 6) for e in ENGINES]
+
+
+def write_checks(folder, settings=None):
+    # PyBullet held the box at 1.2 of the twist-out threshold: it holds too much.
+    trials = [trial("mujoco", "twist_out", 0.8, "held"), trial("mujoco", "twist_out", 1.2, "lost"),
+              trial("pybullet", "twist_out", 0.8, "held"), trial("pybullet", "twist_out", 1.2, "held")]
+    folder.mkdir()
+    (folder / "results.json").write_text(json.dumps({"trials": [t.to_json() for t in trials],
+                                                     "settings": settings or SETTINGS}))
+    return folder
+
+
+def test_the_command_counts_what_the_checks_explain_beside_each_engines_floor(tmp_path):
+    one = write_run(tmp_path / "one", six(dropped_by="mujoco"), seed=1)  # PyBullet held the twist: explained
+    two = write_run(tmp_path / "two", six(dropped_by="pybullet", landing=True), seed=2)  # PyBullet let go: not
+    checks = write_checks(tmp_path / "checks")
+    # Each engine's floor: itself at another setting on a run's candidates (PyBullet's seed 2 drops one grasp).
+    floors = [write_run(tmp_path / f"floor-{e}-{s}", [{**r, "backend": e} for r in six("mujoco") if r["backend"] == e
+                                                         and not (e == "pybullet" and s == 2 and r["candidate"] == 3)]
+                        + ([record("pybullet", 3, "not_lifted")] if (e, s) == ("pybullet", 2) else []),
+                        seed=s, backends=[e], settings={e: {"timestep_s": 0.001}})
+              for e in ENGINES for s in (1, 2)]
+    out = tmp_path / "agreement.json"
+    done = run_inline("benchmarks.agreement", str(one), str(two), "--checks", str(checks),
+                      "--floor", *map(str, floors), "--json", str(out))
+    assert done.returncode == 0, done.stderr
+    result = json.loads(out.read_text())
+    assert result["limitations"] == ["pybullet twist-out: holds too much"]
+    seed_one, seed_two = result["runs"]
+    assert (seed_one["grasp"]["disagreements"], seed_one["grasp"]["explained"]) == (1, 0)  # a squeeze-out both pass
+    assert (seed_one["push"]["n"], seed_one["push"]["disagreements"], seed_one["push"]["explained"]) == (30, 1, 1)
+    assert seed_one["push"]["explained_agreement"] == 1.0
+    assert seed_one["push"]["mechanisms"]["twist_out"] == [1, 1]
+    assert seed_two["push"]["explained"] == 0 and seed_two["grasp"]["mechanisms"]["finger_landing"] == [1, 0]
+    (row,) = result["summary"]
+    assert (row["robot"], row["pair"], row["seeds"]) == ("gripper", "mujoco/pybullet", [1, 2])
+    assert row["grasp"]["agreement"]["mean"] == pytest.approx(5 / 6)
+    assert row["push"]["explained_agreement"]["values"] == pytest.approx([1.0, 29 / 30])
+    assert row["push"]["mechanisms"]["twist_out"] == [2, 1]
+    # The lower floor is PyBullet's (one grasp of six moved on seed 2): 11/12 of grasps on average.
+    assert row["grasp"]["lower_floor"] == pytest.approx((1 + 5 / 6) / 2)
+    assert row["grasp"]["meets_goal"] is False and row["push"]["meets_goal"] is True
+    assert {(f["engine"], f["seed"]): f["settings"] for f in result["floors"]}[("mujoco", 1)] == {"timestep_s": 0.001}
+    raw_then_explained = "| 0.967, 0.967: 0.967 (0.000) | 1.000, 0.967: 0.983 (0.024) |"
+    assert f"| gripper | mujoco/pybullet | push {raw_then_explained}" in done.stdout
+    assert "| gripper | mujoco/pybullet | grasp |" in done.stdout and "not met" in done.stdout
+
+
+def test_the_command_refuses_what_it_cannot_pair(tmp_path):
+    one = write_run(tmp_path / "one", six("mujoco"), seed=1)
+    alone = write_run(tmp_path / "alone", [r for r in six("mujoco") if r["backend"] == "mujoco"], 1, ["mujoco"])
+    other = write_run(tmp_path / "other", six("mujoco"), seed=3)
+    for args, says in (
+        ([str(alone)], "ran one engine (mujoco): give it with --floor"),
+        ([str(one), str(one)], "are both robot gripper, seed 1"),
+        ([str(one), "--floor", str(other)], "a floor run is one engine"),
+        ([str(one), "--floor", str(write_run(tmp_path / "f3", [], 3, ["mujoco"]))], "seed 3, which no RUN is"),
+        ([str(one), "--checks", str(write_checks(tmp_path / "c1", {"mujoco": {}, "pybullet": {}}))],
+         "--checks ran mujoco at other settings than"),
+        ([str(one), "--checks", str(tmp_path)], "is not a finished analytic checks run"),
+        ([str(tmp_path / "nowhere")], "is not a hagbench run directory"),
+    ):
+        refused = run_inline("benchmarks.agreement", *args, "--json", str(tmp_path / "out.json"))
+        assert refused.returncode == 2 and says in refused.stderr, (args, refused.stderr)
+        assert len(refused.stderr.strip().splitlines()) == 1
+        assert not (tmp_path / "out.json").exists()

@@ -11,9 +11,13 @@ import json
 
 import pytest
 
+from backends.planning.candidates import finger_overlap_m, footprint
+from backends.planning.planner import Grasp
+from backends.world.scene import make_scene
 from benchmarks.analytic_checks.limitations import CHECK_MECHANISMS, Limitation, explaining, limitations
 from benchmarks.analytic_checks.trials import CHECKS, HOLDS_TOO_MUCH, LOSES_TOO_EARLY, Trial, verdict
 from benchmarks.protocol_suite.mechanisms import Disagreement
+from benchmarks.protocol_suite.suite import ObjectSource
 from tests.conftest import run_inline
 from tests.test_mechanisms import grasp_json, push_json, record
 
@@ -30,11 +34,14 @@ def test_a_limitation_is_a_check_failed_on_one_side_and_the_verdict_agrees():
         trial("d", "walk", 0.5, "stayed"),  # a walk that stayed holds the object where it should have walked
         trial("e", "twist_out", 0.8, "held"), trial("e", "twist_out", 1.0, "held"),
         trial("e", "twist_out", 1.2, "lost"),
+        trial("f", "landing", 0.8, "cleared"), trial("f", "landing", 1.2, "landed"),  # misses one, lands wide
+        trial("g", "landing", 0.8, "landed"), trial("g", "landing", 1.2, "cleared"),
     ]
     assert limitations(trials) == (
         Limitation("a", "twist_out", HOLDS_TOO_MUCH), Limitation("b", "squeeze_out", LOSES_TOO_EARLY),
         Limitation("c", "slip", HOLDS_TOO_MUCH), Limitation("c", "slip", LOSES_TOO_EARLY),
-        Limitation("d", "walk", HOLDS_TOO_MUCH))
+        Limitation("d", "walk", HOLDS_TOO_MUCH), Limitation("f", "landing", HOLDS_TOO_MUCH),
+        Limitation("f", "landing", LOSES_TOO_EARLY))
     for engine, check in {(t.engine, t.check) for t in trials}:
         ours = [t for t in trials if (t.engine, t.check) == (engine, check)]
         assert verdict(ours)["passes"] == (not limitations(ours)), (engine, check)
@@ -53,9 +60,12 @@ def test_a_limitation_explains_its_checks_mechanisms_on_its_own_side_only():
     early = Limitation("physx", "squeeze_out", LOSES_TOO_EARLY)
     assert early.explains(disagreement("squeeze_out", failed="physx", held="mujoco", push=None))
     assert not early.explains(disagreement("squeeze_out", failed="mujoco", held="physx", push=None))
-    for never in ("finger_landing", "unclassified"):
-        assert not any(Limitation("mujoco", c, s).explains(disagreement(never, failed="mujoco", held="mujoco"))
-                       for c in CHECKS for s in (HOLDS_TOO_MUCH, LOSES_TOO_EARLY))
+    assert not any(Limitation("mujoco", c, s).explains(disagreement("unclassified", failed="mujoco", held="mujoco"))
+                   for c in CHECKS for s in (HOLDS_TOO_MUCH, LOSES_TOO_EARLY))
+    # The landing's sides: an engine that misses landings is the one that went on (held).
+    misses = Limitation("mujoco", "landing", HOLDS_TOO_MUCH)
+    assert misses.explains(disagreement("finger_landing", failed="physx", held="mujoco", push=None))
+    assert not misses.explains(disagreement("finger_landing", failed="mujoco", held="physx", push=None))
     assert explaining(disagreement("twist_out"), [early, holds]) == (holds,)
 
 
@@ -116,6 +126,12 @@ def test_the_command_counts_what_the_checks_explain_beside_each_engines_floor(tm
     assert seed_one["push"]["explained_agreement"] == 1.0
     assert seed_one["push"]["mechanisms"]["twist_out"] == [1, 1]
     assert seed_two["push"]["explained"] == 0 and seed_two["grasp"]["mechanisms"]["finger_landing"] == [1, 0]
+    # The landing's grasp against the landing check's band, from the stick's own silhouette.
+    scene = make_scene("gripper", ObjectSource("stick").load())
+    overlap_mm = finger_overlap_m(footprint(scene), scene.robot, Grasp(**record("mujoco", 1)["grasp"])) * 1000.0
+    landings = seed_two["grasp"]["landings"]
+    assert (landings["n"], landings["overlaps_mm"]) == (1, [round(overlap_mm, 3)])
+    assert landings["in_band"] == int(abs(overlap_mm) < landings["band_mm"]) and landings["band_mm"] == 1.6
     (row,) = result["summary"]
     assert (row["robot"], row["pair"], row["seeds"]) == ("gripper", "mujoco/pybullet", [1, 2])
     assert row["grasp"]["agreement"]["mean"] == pytest.approx(5 / 6)
@@ -148,3 +164,25 @@ def test_the_command_refuses_what_it_cannot_pair(tmp_path):
         assert refused.returncode == 2 and says in refused.stderr, (args, refused.stderr)
         assert len(refused.stderr.strip().splitlines()) == 1
         assert not (tmp_path / "out.json").exists()
+
+
+@pytest.mark.parametrize("inside_mm", [-3.0, -0.5, 0.0, 0.4, 2.0, 7.0])
+def test_the_fingertips_overlap_with_a_square_silhouette_is_the_radius_less_the_axis_distance(inside_mm):
+    # A square whose +x face stands `inside_mm` inside the open +x fingertip's axis (a grasp closing
+    # along x; negative: beyond it): the disc reaches r less its axis's signed distance from the
+    # square over it; the -x tip stands far outside.
+    from shapely.geometry import box as square
+
+    from backends.world.robot import get_robot
+
+    robot = get_robot("gripper")
+    axis, radius = robot.tip_axis_distance(robot.finger_open), robot.tip_radius()
+    face = axis - inside_mm / 1000.0
+    silhouette = square(face - 0.02, -0.02, face, 0.02)
+    overlap = finger_overlap_m(silhouette, robot, Grasp(0.0, 0.0, 0.0, 0.0225))
+    # The axis's signed distance from the square: outside by `inside_mm`, or inside by its nearest face.
+    signed_mm = inside_mm if inside_mm >= 0 else -min(-inside_mm, 20.0 + inside_mm, 20.0)
+    assert overlap == pytest.approx(radius - signed_mm / 1000.0, abs=1e-12)
+    from backends.planning.candidates import finger_lands_on_object
+
+    assert finger_lands_on_object(silhouette, robot, Grasp(0.0, 0.0, 0.0, 0.0225)) == (overlap > 0)

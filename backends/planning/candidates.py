@@ -74,14 +74,33 @@ def _world_mesh(scene: Scene) -> trimesh.Trimesh:
 
 
 def finger_lands_on_object(footprint: BaseGeometry, robot: RobotModel, grasp: Grasp) -> bool:
-    """Whether an open fingertip, seen from above, overlaps the object's silhouette."""
-    axis, radius = robot.tip_axis_distance(robot.finger_open), robot.tip_radius()
+    """Whether an open fingertip, seen from above, overlaps the object's silhouette.
+
+    The tip's disc is taken as shapely's 64-sided polygon, as it was when the runs' flags were
+    first written; finger_overlap_m's exact circle can tell otherwise within 0.01 mm of the edge
+    (2 of the 1,200 candidates of seeds 1 to 3, both robots)."""
+    radius = robot.tip_radius()
+    return any(footprint.intersects(Point(*centre).buffer(radius)) for centre in _open_tip_centres(robot, grasp))
+
+
+def finger_overlap_m(footprint: BaseGeometry, robot: RobotModel, grasp: Grasp) -> float:
+    """How far the open fingertips' discs reach over the object's silhouette, seen from above (the
+    deeper of the two): the tip's radius less its axis's signed distance from the silhouette
+    (negative inside it). Positive where a straight descent comes down on the object; negative,
+    by the gap, where it clears it."""
+    radius, depths = robot.tip_radius(), []
+    for xy in _open_tip_centres(robot, grasp):
+        centre = Point(*xy)
+        edge = footprint.boundary.distance(centre)
+        depths.append(radius + edge if footprint.contains(centre) else radius - edge)
+    return max(depths)
+
+
+def _open_tip_centres(robot: RobotModel, grasp: Grasp) -> tuple[np.ndarray, np.ndarray]:
+    """Where the open fingertips' axes stand, seen from above."""
+    axis = robot.tip_axis_distance(robot.finger_open)
     closing = np.array([math.cos(grasp.theta), math.sin(grasp.theta)])
-    for side in (-1.0, 1.0):
-        centre = np.array([grasp.x, grasp.y]) + side * axis * closing
-        if footprint.intersects(Point(*centre).buffer(radius)):
-            return True
-    return False
+    return tuple(np.array([grasp.x, grasp.y]) + side * axis * closing for side in (-1.0, 1.0))
 
 
 def footprint(scene: Scene) -> BaseGeometry:

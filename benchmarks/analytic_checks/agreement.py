@@ -23,12 +23,18 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from backends.planning.candidates import finger_overlap_m, footprint
+from backends.planning.planner import Grasp
+from backends.world.robot import get_robot
+from backends.world.scene import make_scene
 from benchmarks.analytic_checks.limitations import Limitation, explaining, limitations
-from benchmarks.analytic_checks.trials import Trial
+from benchmarks.analytic_checks.trials import ABOVE, Trial
 from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
 from benchmarks.protocol_suite.compare import load_run
 from benchmarks.protocol_suite.mechanisms import MECHANISMS, engine_pairs, paired_disagreements
-from benchmarks.protocol_suite.report import fmt_num, paired_agreement, paired_records, pool_candidates
+from benchmarks.protocol_suite.report import paired_agreement, paired_records, pool_candidates
+from benchmarks.protocol_suite.suite import ObjectSource
+from objects.support.errors import HagbenchError
 from objects.support.files import write_json
 
 PROG = "python -m benchmarks.agreement"
@@ -46,12 +52,44 @@ def load_limitations(checks_dir: Path) -> tuple[dict, tuple[Limitation, ...]]:
     return results, limitations(trials)
 
 
-def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[Limitation]) -> dict:
+class LandingBand:
+    """Where a run's candidates stand against the landing check's band: how far the open fingertips'
+    discs reach over the object's silhouette (backends.planning.candidates.finger_overlap_m), and
+    whether that lies strictly between the check's margins (an overlap or a gap under
+    (ABOVE - 1) tip radii), where the check counts no engine wrong."""
+
+    def __init__(self, run: dict):
+        self._robot = run["robot"]
+        self._sources = {s["name"]: ObjectSource(**s) for s in run.get("object_sources", [])}
+        self._footprints: dict[str, object] = {}
+
+    def overlap_m(self, record: dict) -> float | None:
+        """The record's grasp's overlap, or None where its object cannot be built here."""
+        name = record["object"]
+        if name not in self._footprints:
+            try:
+                scene = make_scene(self._robot, self._sources.get(name, ObjectSource(name)).load())
+            except HagbenchError:
+                self._footprints[name] = None
+            else:
+                self._footprints[name] = (footprint(scene), scene.robot)
+        if self._footprints[name] is None:
+            return None
+        shadow, robot = self._footprints[name]
+        return finger_overlap_m(shadow, robot, Grasp(**record["grasp"]))
+
+    def half_width_m(self) -> float:
+        return (ABOVE - 1.0) * get_robot(self._robot).tip_radius()
+
+
+def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[Limitation],
+                 band: LandingBand | None = None) -> dict:
     """One pair's agreement over one run's candidates (every object pooled), and what is explained.
 
     Returns, per outcome (grasp, push): n, agreement, disagreements, explained (how many a
     limitation explains), explained_agreement (1 - unexplained / n), and mechanisms: each
-    mechanism's [disagreements, explained].
+    mechanism's [disagreements, explained]; with `band`, grasp.landings: the finger-landing
+    disagreements' overlaps (mm) and how many lie within the landing check's band.
     """
     a, b = pool_candidates(records_a), pool_candidates(records_b)
     figures = paired_agreement(a, b)
@@ -67,6 +105,15 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
                            "explained": len(explained),
                            "explained_agreement": None if not n else 1.0 - (len(ours) - len(explained)) / n,
                            "mechanisms": mechanisms}
+    if band is not None:
+        by_key = {(r["object"], r["candidate"]): r for r in records_a}
+        overlaps = [band.overlap_m(by_key[(d.object, int(str(d.candidate).rsplit("/", 1)[1]))])
+                    for d in found if d.mechanism == "finger_landing"]
+        known_overlaps = [o for o in overlaps if o is not None]
+        result["grasp"]["landings"] = {
+            "n": len(overlaps), "overlaps_mm": [round(o * 1000.0, 3) for o in known_overlaps],
+            "in_band": sum(abs(o) < band.half_width_m() for o in known_overlaps),
+            "band_mm": round(band.half_width_m() * 1000.0, 3)}
     return result
 
 
@@ -84,10 +131,11 @@ def summarise(runs: list[tuple[Path, dict, list[dict]]], floors: list[tuple[Path
         by_key[key] = (path, run, records)
     per_run = []
     for (robot, seed), (path, run, records) in sorted(by_key.items()):
+        band = LandingBand(run)
         for first, second in engine_pairs(run["backends"]):
             side = {e: [r for r in records if r["backend"] == e] for e in (first, second)}
             per_run.append({"run": str(path), "robot": robot, "seed": seed, "pair": f"{first}/{second}",
-                            **pair_figures(side[first], side[second], known)})
+                            **pair_figures(side[first], side[second], known, band)})
     floor_rows = [_floor(path, run, records, by_key) for path, run, records in floors]
     seen = {}
     for row in floor_rows:
@@ -144,8 +192,17 @@ def _summary(per_run: list[dict], floor_rows: list[dict]) -> list[dict]:
                 "floors": floors, "lower_floor": lower if complete else None,
                 "meets_goal": None if lower is None or not complete else explained["mean"] >= lower,
             }
+            if outcome == "grasp" and all("landings" in r["grasp"] for r in ours):
+                row[outcome]["landings"] = {
+                    "n": sum(r["grasp"]["landings"]["n"] for r in ours),
+                    "in_band": sum(r["grasp"]["landings"]["in_band"] for r in ours),
+                    "overlaps_mm": sorted(o for r in ours for o in r["grasp"]["landings"]["overlaps_mm"])}
         rows.append(row)
     return rows
+
+
+def _three(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"
 
 
 def _spread(entry: dict) -> str:
@@ -171,20 +228,31 @@ def markdown(result: dict) -> str:
             goal = {None: "-", True: "met", False: "not met"}[entry["meets_goal"]]
             lines.append(f"| {row['robot']} | {row['pair']} | {outcome} | {_spread(entry['agreement'])} | "
                          f"{_spread(entry['explained_agreement'])} | {entry['disagreements']} ({entry['explained']}) | "
-                         f"{fmt_num(entry['lower_floor'])} | {goal} |")
+                         f"{_three(entry['lower_floor'])} | {goal} |")
     lines += ["", "Disagreements by mechanism, summed over the seeds: grasp / push, each as count (explained).", "",
               "| robot | pair | " + " | ".join(MECHANISMS) + " |", "|---|---|" + "---|" * len(MECHANISMS)]
     for row in result["summary"]:
         cells = [" / ".join(f"{row[o]['mechanisms'][m][0]} ({row[o]['mechanisms'][m][1]})" for o in OUTCOMES)
                  for m in MECHANISMS]
         lines.append(f"| {row['robot']} | {row['pair']} | " + " | ".join(cells) + " |")
+    landings = [row for row in result["summary"] if "landings" in row["grasp"]]
+    if landings:
+        band = next(r["grasp"]["landings"]["band_mm"] for r in result["runs"] if "landings" in r["grasp"])
+        lines += ["", "Finger-landing disagreements against the landing check's band: how far the open fingertips' "
+                  "discs reached over the object's silhouette (mm; negative: a gap); within the band (under "
+                  f"{band:g} mm either way) the check counts no engine wrong.", "",
+                  "| robot | pair | finger landings | within the band | overlaps (mm) |", "|---|---|---|---|---|"]
+        for row in landings:
+            entry = row["grasp"]["landings"]
+            shown = ", ".join(f"{o:.2f}" for o in entry["overlaps_mm"])
+            lines.append(f"| {row['robot']} | {row['pair']} | {entry['n']} | {entry['in_band']} | {shown} |")
     if result["floors"]:
         lines += ["", "Noise floors (an engine against itself at another setting, on a run's candidates):", "",
                   "| robot | seed | engine | setting | grasp | push |", "|---|---|---|---|---|---|"]
         for f in sorted(result["floors"], key=lambda f: (f["robot"], f["engine"], f["seed"])):
             setting = ", ".join(f"{k}={v}" for k, v in f["settings"].items()) or "the same"
-            lines.append(f"| {f['robot']} | {f['seed']} | {f['engine']} | {setting} | {fmt_num(f['grasp'])} | "
-                         f"{fmt_num(f['push'])} |")
+            lines.append(f"| {f['robot']} | {f['seed']} | {f['engine']} | {setting} | {_three(f['grasp'])} | "
+                         f"{_three(f['push'])} |")
     return "\n".join(lines) + "\n"
 
 

@@ -1,8 +1,8 @@
-"""python -m benchmarks.analytic_checks: the five analytic checks in every engine, with a verdict each.
+"""python -m benchmarks.analytic_checks: the six analytic checks in every engine, with a verdict each.
 
     python -m benchmarks.analytic_checks --backend all --out runs/checks
 
-runs the slip, squeeze-out, lifted squeeze-out and twist-out checks (docs/analytic-checks.md) at
+runs the slip, squeeze-out, lifted squeeze-out, twist-out and landing checks (docs/analytic-checks.md) at
 both frictions and at each fraction of the analytic threshold in --fractions, and the walk check
 at its own fractions of its reach, and writes to the
 --out folder: trials.jsonl (each trial as it finishes), results.json and results.md (the
@@ -165,8 +165,9 @@ def report(results: dict) -> str:
     lines = ["# Analytic checks", "",
              "Each engine against a threshold derived from the shared contact model before any engine ran "
              "(docs/analytic-checks.md). An engine passes a check if it holds the object at every load up to "
-             f"{BELOW:g} of the threshold and loses it at every load from {ABOVE:g}, at both frictions; the walk "
-             f"if the cylinder walked at least {BELOW:g} of the least walk a rigid base gives, at every offset.", ""]
+             f"{BELOW:g} of the threshold and loses it at every load from {ABOVE:g}, at both frictions (the "
+             f"landing: lands up to {BELOW:g}, clears from {ABOVE:g}); the walk if the cylinder walked at least "
+             f"{BELOW:g} of the least walk a rigid base gives, at every offset.", ""]
     trials = [Trial(**t) for t in results["trials"]]
     for check, thresholds in results["thresholds"].items():
         unit, scale = UNITS[check]

@@ -1,5 +1,5 @@
-"""results.png of the analytic checks: what each engine did at each fraction of each threshold, and
-how far it walked the cylinder against the analytic walks."""
+"""results.png of the analytic checks: what each engine did at each fraction of each threshold, how
+far it walked the cylinder against the analytic walks, and where its finger landed on the box."""
 
 from __future__ import annotations
 
@@ -48,6 +48,25 @@ def _walk_panel(ax, trials: list[Trial], mu: float) -> None:
     ax.legend(loc="upper left", fontsize=7)
 
 
+def _landing_panel(ax, trials: list[Trial], mu: float) -> None:
+    """Landed (1) or cleared (0) against the box's face inside the finger's axis, as a fraction of the tip's radius."""
+    ours = [t for t in trials if t.check == "landing" and t.friction == mu]
+    engines = list(dict.fromkeys(t.engine for t in ours))
+    for rank, engine in enumerate(engines):
+        mine = sorted((t for t in ours if t.engine == engine), key=lambda t: t.fraction)
+        # Each engine's line a little apart, so that three that agree stay visible.
+        ax.plot([t.fraction for t in mine], [t.measure + 0.03 * (rank - 1) for t in mine], "o-",
+                color=COLOURS.get(engine), label=engine, drawstyle="steps-mid")
+    ax.axvline(1.0, color="black", lw=0.8)
+    for margin in (BELOW, ABOVE):
+        ax.axvline(margin, color="grey", lw=0.8, ls=":")
+    ax.set_yticks([0.0, 1.0], ["cleared", "landed"])
+    ax.set_ylim(-0.3, 1.3)
+    ax.set_title(f"landing, mu {mu:g}")
+    ax.set_xlabel("face inside the finger's axis / fingertip radius")
+    ax.legend(loc="upper right", fontsize=7)
+
+
 def write_figure(path: Path, trials: list[Trial]) -> Path:
     """One panel per check and friction: each engine's measure against the load as a fraction of
     the threshold, with the held and lost bounds and the 0.8 and 1.2 margins. A squeeze-out that
@@ -58,12 +77,13 @@ def write_figure(path: Path, trials: list[Trial]) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    checks = [c for c in (*AXES, "walk") if any(t.check == c for t in trials)]
+    panels = {"walk": _walk_panel, "landing": _landing_panel}
+    checks = [c for c in (*AXES, *panels) if any(t.check == c for t in trials)]
     figure, axes = plt.subplots(len(checks), len(FRICTIONS), figsize=(10, 3.2 * len(checks)), squeeze=False)
     for row, check in enumerate(checks):
-        if check == "walk":
+        if check in panels:
             for column, mu in enumerate(FRICTIONS):
-                _walk_panel(axes[row][column], trials, mu)
+                panels[check](axes[row][column], trials, mu)
             continue
         label, scale, held, lost = AXES[check]
         for column, mu in enumerate(FRICTIONS):

@@ -22,7 +22,11 @@ with the thresholds, before any engine ran (docs/analytic-checks.md):
   offset along the closing axis that the open finger clears) along it, so that one finger meets
   it first and pushes it to the other; "walked" if its axis moved sideways, by the time the other
   finger met it, at least BELOW times the least walk a rigid base can give (thresholds.walk_m,
-  its front rim bearing), "stayed" if less.
+  its front rim bearing), "stayed" if less;
+- landing: a box stands centred under the grasp, each of its faces along the closing axis the
+  trial's load inside its finger's axis; "landed" if the protocol aborted the descent with
+  finger_landed, "cleared" if not. The analytic answer: landed below the threshold (the
+  fingertip's radius), cleared above it.
 
 A trial between the two bounds is "between": neither held nor lost.
 """
@@ -53,7 +57,7 @@ from objects.catalog import STUDY_OBJECTS
 from objects.meshes.shapes import box_mesh, cylinder_mesh
 from objects.model import ObjectModel, make_object
 
-CHECKS: tuple[str, ...] = ("slip", "squeeze_out", "lifted_squeeze", "twist_out", "walk")
+CHECKS: tuple[str, ...] = ("slip", "squeeze_out", "lifted_squeeze", "twist_out", "walk", "landing")
 FRICTIONS: tuple[float, ...] = (0.5, 0.8)
 """The two friction coefficients each check runs at: the study's 0.8, and 0.5."""
 BELOW, ABOVE = 0.8, 1.2
@@ -84,9 +88,15 @@ WALK_ACROSS_M = 0.008
 WALK_FRACTIONS: tuple[float, ...] = (0.5, 0.75, 0.95)
 WALK_CENTRED_M = 0.0005
 
+# The landing box: 30 mm across the pads and 30 mm tall (its top between where the open tips start
+# their descent and where they stop, 4 mm above the table); its width along the closing axis puts
+# each face the trial's load inside its finger's axis.
+LANDING_BOX_ACROSS_M = 0.03
+LANDING_BOX_HEIGHT_M = 0.03
+
 UNITS: dict[str, tuple[str, float]] = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0),
                                        "lifted_squeeze": ("mm", 1000.0), "twist_out": ("N", 1.0),
-                                       "walk": ("mm", 1000.0)}
+                                       "walk": ("mm", 1000.0), "landing": ("mm", 1000.0)}
 """Each check's load as results and recordings show it: its unit, and the factor from SI."""
 
 
@@ -101,14 +111,17 @@ class Trial:
         fraction: The load (push, offset) as a fraction of the analytic threshold (the walk: of
             the reach).
         load: The load itself: the push in newtons (slip, twist-out) or the offset in metres
-            (squeeze-out; the walk: along the closing axis).
+            (squeeze-out; the walk: along the closing axis; the landing: the box's face inside the
+            finger's axis).
         threshold: The analytic threshold, in the same unit (the walk: the reach).
-        outcome: "held", "lost" or "between" (by the bounds above); the walk: "walked" or "stayed".
+        outcome: "held", "lost" or "between" (by the bounds above); the walk: "walked" or "stayed";
+            the landing: "landed" or "cleared".
         measure: What the outcome was read from: the slide in metres (slip), how far the
             cylinder's axis moved across the pads during the close in metres (squeeze-out), the
             largest turn about the closing axis in degrees (lifted squeeze-out; its other measures
             are in detail), the largest rotation in the hand in degrees (twist-out), how far the
-            cylinder's axis moved sideways in metres (walk; the analytic walks are in detail).
+            cylinder's axis moved sideways in metres (walk; the analytic walks are in detail), the
+            landing: 1 if it landed, 0 if it cleared.
         detail: Further figures of the trial (the protocol's reason, diagnostics).
     """
 
@@ -154,7 +167,8 @@ def fractions_for(check: str, fractions: tuple[float, ...]) -> tuple[float, ...]
 
 def threshold(check: str, friction: float) -> float:
     """The check's analytic threshold at this friction: newtons (slip, twist-out) or metres
-    (squeeze-outs; the walk: its reach along the closing axis)."""
+    (squeeze-outs; the walk: its reach along the closing axis; the landing: the fingertip's radius,
+    the distance inside the finger's axis at which a face of the box meets the tip's edge)."""
     cylinder = squeeze_cylinder(friction)
     scene = make_scene("gripper", cylinder)
     grip_n = scene.gripper_force_n / 2.0
@@ -171,6 +185,8 @@ def threshold(check: str, friction: float) -> float:
         return twist_out_threshold(friction, grip_n, 2.0 * robot.tip_half_length, TWIST_LEVER_M, BOX_MASS_KG).force_n
     if check == "walk":
         return walk_reach_m(radius, robot.tip_radius(), WALK_ACROSS_M, robot.tip_axis_distance(robot.finger_open))
+    if check == "landing":
+        return robot.tip_radius()
     raise ValueError(f"unknown check {check!r}; the checks are {', '.join(CHECKS)}")
 
 
@@ -192,6 +208,8 @@ def run_trial(check: str, engine: str, friction: float, fraction: float, overrid
         return _slip(engine, friction, fraction, load, limit, overrides, trace)
     if check == "walk":
         return _walk(engine, friction, fraction, load, limit, overrides, trace)
+    if check == "landing":
+        return _landing(engine, friction, fraction, load, limit, overrides, trace)
     return _twist(engine, friction, fraction, load, limit, overrides, trace)
 
 
@@ -260,6 +278,26 @@ def _walk(engine, friction, fraction, along, reach, overrides, trace):
         (result if trace else None), scene
 
 
+@cache
+def _landing_box(friction: float, inside_m: float) -> ObjectModel:
+    """The landing's box: each face along the closing axis `inside_m` inside its open finger's axis."""
+    robot = get_robot("gripper")
+    width = 2.0 * (robot.tip_axis_distance(robot.finger_open) - inside_m)
+    return make_object(f"check-landing-box-{width * 1000:.2f}mm",
+                       box_mesh((width, LANDING_BOX_ACROSS_M, LANDING_BOX_HEIGHT_M)), BOX_MASS_KG, friction=friction)
+
+
+def _landing(engine, friction, fraction, inside, limit, overrides, trace):
+    scene = make_scene("gripper", _landing_box(friction, inside))
+    protocol = Protocol(make_backend(engine, scene, overrides))
+    result = protocol.grasp(Grasp(0.0, 0.0, 0.0, grasp_height(scene.robot)), trace=trace, lift=False)
+    protocol.backend.close()
+    landed = result.reason == "finger_landed"
+    detail = {"reason": result.reason, "overlap_mm": round((limit - inside) * 1000.0, 3)}
+    return Trial("landing", engine, friction, fraction, inside, limit, "landed" if landed else "cleared",
+                 float(landed), detail), result, scene
+
+
 def _held_box(engine, friction, height_m, grasp_z, overrides, trace):
     scene = make_scene("gripper", _box(friction, height_m))
     protocol = Protocol(make_backend(engine, scene, overrides))
@@ -303,25 +341,35 @@ def _twist(engine, friction, fraction, force, limit, overrides, trace):
 
 
 HOLDS_TOO_MUCH, LOSES_TOO_EARLY = "holds_too_much", "loses_too_early"
-"""The two sides a trial can break its check's rule on: not lost at or above ABOVE (or a walk
-that stayed: the cylinder held where it should have walked), and not held at or below BELOW."""
+"""The two sides a trial can break its check's rule on, by what it does to a grasp: not lost at or
+above ABOVE (or a walk that stayed: the cylinder held where it should have walked), and not held
+at or below BELOW. The landing's are the other way round: not landing at or below BELOW goes on
+with a grasp the protocol aborts (holding too much), landing at or above ABOVE aborts one (losing
+too early)."""
+
+# Per check: the outcome the rule asks for at or below BELOW and at or above ABOVE, and the side a
+# trial that breaks it there stands on.
+EXPECTED: dict[str, tuple[tuple[str, str], tuple[str, str]]] = {
+    check: (("held", LOSES_TOO_EARLY), ("lost", HOLDS_TOO_MUCH)) for check in CHECKS}
+EXPECTED["landing"] = (("landed", HOLDS_TOO_MUCH), ("cleared", LOSES_TOO_EARLY))
 
 
 def broken_side(trial: Trial) -> str | None:
     """The side on which a trial breaks its check's rule (HOLDS_TOO_MUCH or LOSES_TOO_EARLY), or None."""
     if trial.check == "walk":
         return HOLDS_TOO_MUCH if trial.outcome != "walked" else None
-    if trial.fraction <= BELOW + 1e-9 and trial.outcome != "held":
-        return LOSES_TOO_EARLY
-    if trial.fraction >= ABOVE - 1e-9 and trial.outcome != "lost":
-        return HOLDS_TOO_MUCH
+    (below, below_side), (above, above_side) = EXPECTED[trial.check]
+    if trial.fraction <= BELOW + 1e-9 and trial.outcome != below:
+        return below_side
+    if trial.fraction >= ABOVE - 1e-9 and trial.outcome != above:
+        return above_side
     return None
 
 
 def verdict(trials: list[Trial]) -> dict:
     """Whether one engine passes one check: held at every trial at or below BELOW and lost at
-    every trial at or above ABOVE, at every friction. The trials in between are shown, not judged.
-    The walk passes if the cylinder walked in every trial.
+    every trial at or above ABOVE (the landing: landed, then cleared), at every friction. The
+    trials in between are shown, not judged. The walk passes if the cylinder walked in every trial.
 
     Returns:
         {"passes": bool, "failures": [sentences]} for the trials that broke the rule.

@@ -18,22 +18,27 @@ lower of the two engines' mean floors. Markdown goes to standard output.
 from __future__ import annotations
 
 import json
+import math
 import statistics
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from backends.planning.candidates import finger_overlap_m, footprint
 from backends.planning.planner import Grasp
 from backends.world.robot import get_robot
 from backends.world.scene import make_scene
 from benchmarks.analytic_checks.limitations import Limitation, explaining, limitations
-from benchmarks.analytic_checks.trials import ABOVE, Trial
+from benchmarks.analytic_checks.thresholds import walk_reach_m
+from benchmarks.analytic_checks.trials import ABOVE, BELOW, SQUEEZE_OBJECT, Trial, squeeze_radius_m, threshold
 from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
 from benchmarks.protocol_suite.compare import load_run
 from benchmarks.protocol_suite.mechanisms import MECHANISMS, engine_pairs, paired_disagreements
 from benchmarks.protocol_suite.report import paired_agreement, paired_records, pool_candidates
 from benchmarks.protocol_suite.suite import ObjectSource
+from objects.catalog import STUDY_OBJECTS
 from objects.support.errors import HagbenchError
 from objects.support.files import write_json
 
@@ -52,44 +57,83 @@ def load_limitations(checks_dir: Path) -> tuple[dict, tuple[Limitation, ...]]:
     return results, limitations(trials)
 
 
-class LandingBand:
-    """Where a run's candidates stand against the landing check's band: how far the open fingertips'
-    discs reach over the object's silhouette (backends.planning.candidates.finger_overlap_m), and
-    whether that lies strictly between the check's margins (an overlap or a gap under
-    (ABOVE - 1) tip radii), where the check counts no engine wrong."""
+class Bands:
+    """Where a run's disagreements stand against the checks' bands (strictly between a check's
+    margins, where it counts no engine wrong), from each candidate's geometry:
+
+    - a finger landing: how far the open fingertips' discs reach over the object's silhouette
+      (backends.planning.candidates.finger_overlap_m), against the landing check's band, an overlap
+      or a gap under (ABOVE - 1) tip radii;
+    - a squeeze-out of the squeeze-out checks' own object (their cylinder is the study bottle's
+      radius, height and mass): how far the bottle's axis stood across the pads from the grasp,
+      against the union of the two squeeze-out checks' bands at the bottle's friction (from BELOW
+      times the lifted offset to ABOVE times the on-table one); below it every engine should hold
+      the centred cylinder, above it every engine should lose it. Its offset along the closing
+      axis is kept beside it (beyond the walk's reach the descending finger meets the bottle).
+    """
 
     def __init__(self, run: dict):
         self._robot = run["robot"]
         self._sources = {s["name"]: ObjectSource(**s) for s in run.get("object_sources", [])}
-        self._footprints: dict[str, object] = {}
+        self._scenes: dict[str, object] = {}
 
-    def overlap_m(self, record: dict) -> float | None:
-        """The record's grasp's overlap, or None where its object cannot be built here."""
-        name = record["object"]
-        if name not in self._footprints:
+    def _scene(self, name: str):
+        if name not in self._scenes:
             try:
                 scene = make_scene(self._robot, self._sources.get(name, ObjectSource(name)).load())
             except HagbenchError:
-                self._footprints[name] = None
+                self._scenes[name] = None
             else:
-                self._footprints[name] = (footprint(scene), scene.robot)
-        if self._footprints[name] is None:
-            return None
-        shadow, robot = self._footprints[name]
-        return finger_overlap_m(shadow, robot, Grasp(**record["grasp"]))
+                self._scenes[name] = (scene, footprint(scene))
+        return self._scenes[name]
 
-    def half_width_m(self) -> float:
+    def overlap_m(self, record: dict) -> float | None:
+        """The record's grasp's fingertip overlap, or None where its object cannot be built here."""
+        built = self._scene(record["object"])
+        return None if built is None else finger_overlap_m(built[1], built[0].robot, Grasp(**record["grasp"]))
+
+    def landing_half_width_m(self) -> float:
         return (ABOVE - 1.0) * get_robot(self._robot).tip_radius()
+
+    def squeeze_offsets_m(self, record: dict) -> tuple[float, float] | None:
+        """(across, along): the bottle's axis from the grasp, across the pads and along the closing
+        axis; None for another object (or one of another shape under the bottle's name)."""
+        if record["object"] != SQUEEZE_OBJECT or self._sources.get(SQUEEZE_OBJECT, ObjectSource(SQUEEZE_OBJECT)) \
+                != ObjectSource(SQUEEZE_OBJECT):
+            return None
+        built = self._scene(SQUEEZE_OBJECT)
+        if built is None:
+            return None
+        axis = np.asarray(built[1].centroid.coords[0])
+        grasp = Grasp(**record["grasp"])
+        closing = np.array([math.cos(grasp.theta), math.sin(grasp.theta)])
+        offset = axis - np.array([grasp.x, grasp.y])
+        return abs(float(offset @ np.array([-closing[1], closing[0]]))), abs(float(offset @ closing))
+
+    def reach_m(self, across_m: float) -> float:
+        """The walk's reach at this offset across: beyond it along the closing axis the open finger
+        comes down on the bottle."""
+        scene, _ = self._scene(SQUEEZE_OBJECT)
+        robot = scene.robot
+        return walk_reach_m(squeeze_radius_m(), robot.tip_radius(), min(across_m, squeeze_radius_m()),
+                            robot.tip_axis_distance(robot.finger_open))
+
+    @staticmethod
+    def squeeze_band_m() -> tuple[float, float]:
+        friction = STUDY_OBJECTS[SQUEEZE_OBJECT].friction
+        return BELOW * threshold("lifted_squeeze", friction), ABOVE * threshold("squeeze_out", friction)
 
 
 def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[Limitation],
-                 band: LandingBand | None = None) -> dict:
+                 bands: Bands | None = None) -> dict:
     """One pair's agreement over one run's candidates (every object pooled), and what is explained.
 
     Returns, per outcome (grasp, push): n, agreement, disagreements, explained (how many a
     limitation explains), explained_agreement (1 - unexplained / n), and mechanisms: each
-    mechanism's [disagreements, explained]; with `band`, grasp.landings: the finger-landing
-    disagreements' overlaps (mm) and how many lie within the landing check's band.
+    mechanism's [disagreements, explained]; with `bands`, grasp.landings: the finger-landing
+    disagreements' overlaps (mm) and how many lie within the landing check's band, and
+    grasp.squeezes: the bottle's squeeze-out disagreements' offsets (mm, across and along) and
+    how many stood below, within and above the squeeze-out checks' band.
     """
     a, b = pool_candidates(records_a), pool_candidates(records_b)
     figures = paired_agreement(a, b)
@@ -105,15 +149,25 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
                            "explained": len(explained),
                            "explained_agreement": None if not n else 1.0 - (len(ours) - len(explained)) / n,
                            "mechanisms": mechanisms}
-    if band is not None:
+    if bands is not None:
         by_key = {(r["object"], r["candidate"]): r for r in records_a}
-        overlaps = [band.overlap_m(by_key[(d.object, int(str(d.candidate).rsplit("/", 1)[1]))])
-                    for d in found if d.mechanism == "finger_landing"]
+        # The disagreements no limitation explains: what is left to place.
+        grasps = [(d, by_key[(d.object, int(str(d.candidate).rsplit("/", 1)[1]))]) for d in found
+                  if d.push is None and not explaining(d, known)]
+        overlaps = [bands.overlap_m(r) for d, r in grasps if d.mechanism == "finger_landing"]
         known_overlaps = [o for o in overlaps if o is not None]
+        half = bands.landing_half_width_m()
         result["grasp"]["landings"] = {
             "n": len(overlaps), "overlaps_mm": [round(o * 1000.0, 3) for o in known_overlaps],
-            "in_band": sum(abs(o) < band.half_width_m() for o in known_overlaps),
-            "band_mm": round(band.half_width_m() * 1000.0, 3)}
+            "in_band": sum(bool(abs(o) < half) for o in known_overlaps), "band_mm": round(half * 1000.0, 3)}
+        offsets = [o for d, r in grasps if d.mechanism == "squeeze_out" and (o := bands.squeeze_offsets_m(r))]
+        low, high = bands.squeeze_band_m()
+        result["grasp"]["squeezes"] = {
+            "n": len(offsets), "band_mm": [round(low * 1000.0, 3), round(high * 1000.0, 3)],
+            "offsets_mm": [[round(a * 1000.0, 2), round(b * 1000.0, 2)] for a, b in offsets],
+            "below": sum(bool(a <= low) for a, _ in offsets), "in_band": sum(bool(low < a < high) for a, _ in offsets),
+            "above": sum(bool(a >= high) for a, _ in offsets),
+            "below_beyond_reach": sum(bool(a <= low and b > bands.reach_m(a)) for a, b in offsets)}
     return result
 
 
@@ -131,11 +185,11 @@ def summarise(runs: list[tuple[Path, dict, list[dict]]], floors: list[tuple[Path
         by_key[key] = (path, run, records)
     per_run = []
     for (robot, seed), (path, run, records) in sorted(by_key.items()):
-        band = LandingBand(run)
+        bands = Bands(run)
         for first, second in engine_pairs(run["backends"]):
             side = {e: [r for r in records if r["backend"] == e] for e in (first, second)}
             per_run.append({"run": str(path), "robot": robot, "seed": seed, "pair": f"{first}/{second}",
-                            **pair_figures(side[first], side[second], known, band)})
+                            **pair_figures(side[first], side[second], known, bands)})
     floor_rows = [_floor(path, run, records, by_key) for path, run, records in floors]
     seen = {}
     for row in floor_rows:
@@ -197,6 +251,8 @@ def _summary(per_run: list[dict], floor_rows: list[dict]) -> list[dict]:
                     "n": sum(r["grasp"]["landings"]["n"] for r in ours),
                     "in_band": sum(r["grasp"]["landings"]["in_band"] for r in ours),
                     "overlaps_mm": sorted(o for r in ours for o in r["grasp"]["landings"]["overlaps_mm"])}
+                row[outcome]["squeezes"] = {key: sum(r["grasp"]["squeezes"][key] for r in ours)
+                                            for key in ("n", "below", "below_beyond_reach", "in_band", "above")}
         rows.append(row)
     return rows
 
@@ -246,6 +302,17 @@ def markdown(result: dict) -> str:
             entry = row["grasp"]["landings"]
             shown = ", ".join(f"{o:.2f}" for o in entry["overlaps_mm"])
             lines.append(f"| {row['robot']} | {row['pair']} | {entry['n']} | {entry['in_band']} | {shown} |")
+        low, high = next(r["grasp"]["squeezes"]["band_mm"] for r in result["runs"] if "squeezes" in r["grasp"])
+        lines += ["", f"The {SQUEEZE_OBJECT}'s unexplained squeeze-out disagreements against the squeeze-out checks' "
+                  f"band: how far its axis stood across the pads from the grasp (the band: {low:g} to {high:g} mm); "
+                  "below it, how many stood beyond the walk's reach along the closing axis (the descending finger "
+                  "meets the bottle).", "",
+                  "| robot | pair | squeeze-outs of the bottle | below the band (beyond the reach) | within | above |",
+                  "|---|---|---|---|---|---|"]
+        for row in landings:
+            entry = row["grasp"]["squeezes"]
+            lines.append(f"| {row['robot']} | {row['pair']} | {entry['n']} | {entry['below']} "
+                         f"({entry['below_beyond_reach']}) | {entry['in_band']} | {entry['above']} |")
     if result["floors"]:
         lines += ["", "Noise floors (an engine against itself at another setting, on a run's candidates):", "",
                   "| robot | seed | engine | setting | grasp | push |", "|---|---|---|---|---|---|"]

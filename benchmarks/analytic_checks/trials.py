@@ -150,10 +150,19 @@ def _radius_m(mesh) -> float:
     return float(mesh.extents[0]) / 2.0
 
 
+def squeeze_radius_m() -> float:
+    """The squeeze-out checks' cylinder's radius: the study bottle's."""
+    return _radius_m(squeeze_cylinder(FRICTIONS[0]).mesh)
+
+
+SQUEEZE_OBJECT = "bottle"
+"""The study object whose radius, height and mass the squeeze-out checks' cylinder takes."""
+
+
 @cache
 def squeeze_cylinder(friction: float) -> ObjectModel:
     """An upright cylinder of the study bottle's radius, height and mass."""
-    bottle = STUDY_OBJECTS["bottle"]
+    bottle = STUDY_OBJECTS[SQUEEZE_OBJECT]
     mesh = bottle.build_mesh()
     return make_object("check-cylinder", cylinder_mesh(_radius_m(mesh), float(mesh.extents[2])),
                        bottle.mass_kg, friction=friction)

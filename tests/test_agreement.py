@@ -8,12 +8,15 @@ own verdicts are tests/test_analytic_checks.py's.
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 import pytest
 
-from backends.planning.candidates import finger_overlap_m, footprint
+from backends.planning.candidates import finger_overlap_m
 from backends.planning.planner import Grasp
 from backends.world.scene import make_scene
+from benchmarks.analytic_checks.agreement import landable_top
 from benchmarks.analytic_checks.limitations import CHECK_MECHANISMS, Limitation, explaining, limitations
 from benchmarks.analytic_checks.trials import CHECKS, HOLDS_TOO_MUCH, LOSES_TOO_EARLY, Trial, verdict
 from benchmarks.protocol_suite.mechanisms import Disagreement
@@ -126,9 +129,9 @@ def test_the_command_counts_what_the_checks_explain_beside_each_engines_floor(tm
     assert seed_one["push"]["explained_agreement"] == 1.0
     assert seed_one["push"]["mechanisms"]["twist_out"] == [1, 1]
     assert seed_two["push"]["explained"] == 0 and seed_two["grasp"]["mechanisms"]["finger_landing"] == [1, 0]
-    # The landing's grasp against the landing check's band, from the stick's own silhouette.
+    # The landing's grasp against the landing check's band, from the stick's own landable top.
     scene = make_scene("gripper", ObjectSource("stick").load())
-    overlap_mm = finger_overlap_m(footprint(scene), scene.robot, Grasp(**record("mujoco", 1)["grasp"])) * 1000.0
+    overlap_mm = finger_overlap_m(landable_top(scene), scene.robot, Grasp(**record("mujoco", 1)["grasp"])) * 1000.0
     landings = seed_two["grasp"]["landings"]
     assert (landings["n"], landings["overlaps_mm"]) == (1, [round(overlap_mm, 3)])
     assert landings["in_band"] == int(abs(overlap_mm) < landings["band_mm"]) and landings["band_mm"] == 1.6
@@ -186,3 +189,17 @@ def test_the_fingertips_overlap_with_a_square_silhouette_is_the_radius_less_the_
     from backends.planning.candidates import finger_lands_on_object
 
     assert finger_lands_on_object(silhouette, robot, Grasp(0.0, 0.0, 0.0, 0.0225)) == (overlap > 0)
+
+
+def test_the_landable_top_is_the_faces_a_landing_can_happen_on():
+    # A box's is its top; the study bottle's is its neck's top (radius 8 mm): its shoulder slopes
+    # more steeply than 45 degrees, so a finger on it pushes and does not land.
+    from benchmarks.analytic_checks.trials import _box
+
+    box = make_scene("gripper", _box(0.8, 0.03))
+    assert landable_top(box).area == pytest.approx(0.03 * 0.03, rel=1e-9)
+    bottle = make_scene("gripper", ObjectSource("bottle").load())
+    top = landable_top(bottle)
+    assert top.area == pytest.approx(math.pi * 0.008**2, rel=0.02)
+    centre = np.asarray(top.centroid.coords[0])
+    assert np.allclose(centre, bottle.object_position[:2], atol=1e-6)

@@ -46,7 +46,7 @@ class Candidate:
 def make_candidates(scene: Scene, count: int, seed: int, grasp_z: float) -> list[Candidate]:
     """`count` candidates for the object in `scene`, reproducible from `seed`."""
     rng = np.random.default_rng(seed)
-    mesh = _world_mesh(scene)
+    mesh = world_mesh(scene)
     silhouette = footprint(scene)
     points, _ = trimesh.sample.sample_surface(mesh, count, seed=int(rng.integers(2**31)))
     bins = (np.arange(count) + rng.integers(N_ANGLE_BINS)) % N_ANGLE_BINS
@@ -67,7 +67,7 @@ def candidates_from_grasps(scene: Scene, grasps: list[Grasp]) -> list[Candidate]
             for i, grasp in enumerate(grasps)]
 
 
-def _world_mesh(scene: Scene) -> trimesh.Trimesh:
+def world_mesh(scene: Scene) -> trimesh.Trimesh:
     """The object's mesh posed as it rests in the scene."""
     body = make_transform(quat_to_matrix(scene.object_quaternion), scene.object_position)
     return scene.obj.mesh.copy().apply_transform(body @ scene.obj.body_from_mesh)

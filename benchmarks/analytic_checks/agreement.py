@@ -25,11 +25,15 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from shapely.geometry import Polygon
+from shapely.geometry.base import BaseGeometry
+from shapely.ops import unary_union
 
-from backends.planning.candidates import finger_overlap_m, footprint
+from backends.planning.candidates import finger_overlap_m, footprint, world_mesh
 from backends.planning.planner import Grasp
+from backends.protocol.grasp_and_push import LANDING_NORMAL_Z
 from backends.world.robot import get_robot
-from backends.world.scene import make_scene
+from backends.world.scene import Scene, make_scene
 from benchmarks.analytic_checks.limitations import Limitation, explaining, limitations
 from benchmarks.analytic_checks.thresholds import walk_reach_m
 from benchmarks.analytic_checks.trials import ABOVE, BELOW, SQUEEZE_OBJECT, Trial, squeeze_radius_m, threshold
@@ -61,9 +65,10 @@ class Bands:
     """Where a run's disagreements stand against the checks' bands (strictly between a check's
     margins, where it counts no engine wrong), from each candidate's geometry:
 
-    - a finger landing: how far the open fingertips' discs reach over the object's silhouette
-      (backends.planning.candidates.finger_overlap_m), against the landing check's band, an overlap
-      or a gap under (ABOVE - 1) tip radii;
+    - a finger landing: how far the open fingertips' discs reach over the object's landable top
+      (backends.planning.candidates.finger_overlap_m over `landable_top`: the shadow of the faces a
+      finger's contact can land on by the protocol's rule), against the landing check's band, an
+      overlap or a gap under (ABOVE - 1) tip radii;
     - a squeeze-out of the squeeze-out checks' own object (their cylinder is the study bottle's
       radius, height and mass): how far the bottle's axis stood across the pads from the grasp,
       against the union of the two squeeze-out checks' bands at the bottle's friction (from BELOW
@@ -84,13 +89,14 @@ class Bands:
             except HagbenchError:
                 self._scenes[name] = None
             else:
-                self._scenes[name] = (scene, footprint(scene))
+                self._scenes[name] = (scene, footprint(scene), landable_top(scene))
         return self._scenes[name]
 
     def overlap_m(self, record: dict) -> float | None:
-        """The record's grasp's fingertip overlap, or None where its object cannot be built here."""
+        """How far the record's open fingertips reach over its object's landable top, or None where
+        the object cannot be built here."""
         built = self._scene(record["object"])
-        return None if built is None else finger_overlap_m(built[1], built[0].robot, Grasp(**record["grasp"]))
+        return None if built is None else finger_overlap_m(built[2], built[0].robot, Grasp(**record["grasp"]))
 
     def landing_half_width_m(self) -> float:
         return (ABOVE - 1.0) * get_robot(self._robot).tip_radius()
@@ -113,8 +119,7 @@ class Bands:
     def reach_m(self, across_m: float) -> float:
         """The walk's reach at this offset across: beyond it along the closing axis the open finger
         comes down on the bottle."""
-        scene, _ = self._scene(SQUEEZE_OBJECT)
-        robot = scene.robot
+        robot = self._scene(SQUEEZE_OBJECT)[0].robot
         return walk_reach_m(squeeze_radius_m(), robot.tip_radius(), min(across_m, squeeze_radius_m()),
                             robot.tip_axis_distance(robot.finger_open))
 
@@ -122,6 +127,16 @@ class Bands:
     def squeeze_band_m() -> tuple[float, float]:
         friction = STUDY_OBJECTS[SQUEEZE_OBJECT].friction
         return BELOW * threshold("lifted_squeeze", friction), ABOVE * threshold("squeeze_out", friction)
+
+
+def landable_top(scene: Scene) -> BaseGeometry:
+    """The shadow, seen from above, of the object's faces (its mesh, as it rests) whose normals lie
+    within 45 degrees of vertical: where a finger's contact can be a landing by the protocol's rule
+    (backends.protocol.grasp_and_push.LANDING_NORMAL_Z). A box's is its top; the bottle's, its
+    neck's top (its shoulder slopes 62 degrees)."""
+    mesh = world_mesh(scene)
+    up = mesh.faces[mesh.face_normals[:, 2] > LANDING_NORMAL_Z]
+    return unary_union([shadow for face in up if (shadow := Polygon(mesh.vertices[face][:, :2])).area > 0.0])
 
 
 def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[Limitation],
@@ -295,8 +310,9 @@ def markdown(result: dict) -> str:
     if landings:
         band = next(r["grasp"]["landings"]["band_mm"] for r in result["runs"] if "landings" in r["grasp"])
         lines += ["", "Finger-landing disagreements against the landing check's band: how far the open fingertips' "
-                  "discs reached over the object's silhouette (mm; negative: a gap); within the band (under "
-                  f"{band:g} mm either way) the check counts no engine wrong.", "",
+                  "discs reached over the object's landable top (its faces within 45 degrees of level, seen from "
+                  f"above; mm; negative: a gap); within the band (under {band:g} mm either way) the check counts no "
+                  "engine wrong.", "",
                   "| robot | pair | finger landings | within the band | overlaps (mm) |", "|---|---|---|---|---|"]
         for row in landings:
             entry = row["grasp"]["landings"]

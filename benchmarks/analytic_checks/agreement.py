@@ -120,7 +120,8 @@ class Bands:
         """The walk's reach at this offset across: beyond it along the closing axis the open finger
         comes down on the bottle."""
         robot = self._scene(SQUEEZE_OBJECT)[0].robot
-        return walk_reach_m(squeeze_radius_m(), robot.tip_radius(), min(across_m, squeeze_radius_m()),
+        touching = squeeze_radius_m() + robot.tip_radius()  # farther across, the finger misses the bottle
+        return walk_reach_m(squeeze_radius_m(), robot.tip_radius(), min(across_m, touching),
                             robot.tip_axis_distance(robot.finger_open))
 
     @staticmethod

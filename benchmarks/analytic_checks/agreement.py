@@ -166,10 +166,9 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
                            "explained_agreement": None if not n else 1.0 - (len(ours) - len(explained)) / n,
                            "mechanisms": mechanisms}
     if bands is not None:
-        by_key = {(r["object"], r["candidate"]): r for r in records_a}
+        by_candidate = {r["candidate"]: r for r in a}  # the pooled keys the disagreements carry
         # The disagreements no limitation explains: what is left to place.
-        grasps = [(d, by_key[(d.object, int(str(d.candidate).rsplit("/", 1)[1]))]) for d in found
-                  if d.push is None and not explaining(d, known)]
+        grasps = [(d, by_candidate[d.candidate]) for d in found if d.push is None and not explaining(d, known)]
         overlaps = [bands.overlap_m(r) for d, r in grasps if d.mechanism == "finger_landing"]
         known_overlaps = [o for o in overlaps if o is not None]
         half = bands.landing_half_width_m()

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from backends.planning.candidates import finger_overlap_m
+from backends.planning.candidates import finger_reach_m
 from backends.planning.planner import Grasp
 from backends.world.scene import make_scene
 from benchmarks.analytic_checks.agreement import landable_top
@@ -131,7 +131,7 @@ def test_the_command_counts_what_the_checks_explain_beside_each_engines_floor(tm
     assert seed_two["push"]["explained"] == 0 and seed_two["grasp"]["mechanisms"]["finger_landing"] == [1, 0]
     # The landing's grasp against the landing check's band, from the stick's own landable top.
     scene = make_scene("gripper", ObjectSource("stick").load())
-    overlap_mm = finger_overlap_m(landable_top(scene), scene.robot, Grasp(**record("mujoco", 1)["grasp"])) * 1000.0
+    overlap_mm = finger_reach_m(landable_top(scene), scene.robot, Grasp(**record("mujoco", 1)["grasp"])) * 1000.0
     landings = seed_two["grasp"]["landings"]
     assert (landings["n"], landings["overlaps_mm"]) == (1, [round(overlap_mm, 3)])
     assert landings["in_band"] == int(abs(overlap_mm) < landings["band_mm"]) and landings["band_mm"] == 1.6
@@ -169,26 +169,30 @@ def test_the_command_refuses_what_it_cannot_pair(tmp_path):
         assert not (tmp_path / "out.json").exists()
 
 
-@pytest.mark.parametrize("inside_mm", [-3.0, -0.5, 0.0, 0.4, 2.0, 7.0])
-def test_the_fingertips_overlap_with_a_square_silhouette_is_the_radius_less_the_axis_distance(inside_mm):
-    # A square whose +x face stands `inside_mm` inside the open +x fingertip's axis (a grasp closing
-    # along x; negative: beyond it): the disc reaches r less its axis's signed distance from the
-    # square over it; the -x tip stands far outside.
+# The open Baxter finger (both robots' fingers), seen from above along the closing axis: the tip's
+# disc spans 24.08 to 40.08 mm from the grasp's centre (its axis at 32.08, radius 8), the paddle
+# 29.83 to 43.33 mm (5 mm either side across the pads) and reaches 1.6 mm lower.
+@pytest.mark.parametrize(("span_mm", "reach_mm", "disc_over"), [
+    ((-10.0, 10.0), -14.08, False),  # between the tips: the gap to each disc's inner edge
+    ((4.0, 24.5), 0.42, True),  # just under the +x disc's inner edge
+    ((10.0, 30.0), 5.92, True),  # deep under the disc (the paddle, from 29.83 mm, reaches 0.17)
+    ((41.0, 61.0), 2.33, False),  # beyond the finger: the disc clear by 0.92, the paddle 2.33 over it
+    ((44.0, 64.0), -0.67, False),  # beyond the paddle too: its gap
+])
+def test_the_fingers_reach_over_a_square_is_the_deepest_of_the_tip_and_the_paddle(span_mm, reach_mm, disc_over):
     from shapely.geometry import box as square
 
+    from backends.planning.candidates import finger_lands_on_object
     from backends.world.robot import get_robot
 
     robot = get_robot("gripper")
-    axis, radius = robot.tip_axis_distance(robot.finger_open), robot.tip_radius()
-    face = axis - inside_mm / 1000.0
-    silhouette = square(face - 0.02, -0.02, face, 0.02)
-    overlap = finger_overlap_m(silhouette, robot, Grasp(0.0, 0.0, 0.0, 0.0225))
-    # The axis's signed distance from the square: outside by `inside_mm`, or inside by its nearest face.
-    signed_mm = inside_mm if inside_mm >= 0 else -min(-inside_mm, 20.0 + inside_mm, 20.0)
-    assert overlap == pytest.approx(radius - signed_mm / 1000.0, abs=1e-12)
-    from backends.planning.candidates import finger_lands_on_object
-
-    assert finger_lands_on_object(silhouette, robot, Grasp(0.0, 0.0, 0.0, 0.0225)) == (overlap > 0)
+    silhouette = square(span_mm[0] / 1000.0, -0.03, span_mm[1] / 1000.0, 0.03)  # along the closing axis (x)
+    grasp = Grasp(0.0, 0.0, 0.0, 0.0225)
+    assert finger_reach_m(silhouette, robot, grasp) * 1000.0 == pytest.approx(reach_mm, abs=0.02)
+    assert finger_lands_on_object(silhouette, robot, grasp) == disc_over  # the flag reads the tip's disc alone
+    turned = Grasp(0.0, 0.0, math.pi / 2.0, 0.0225)  # the same, the grasp and the square turned a quarter
+    upright = square(-0.03, span_mm[0] / 1000.0, 0.03, span_mm[1] / 1000.0)
+    assert finger_reach_m(upright, robot, turned) * 1000.0 == pytest.approx(reach_mm, abs=0.02)
 
 
 def test_the_landable_top_is_the_faces_a_landing_can_happen_on():

@@ -76,31 +76,75 @@ def world_mesh(scene: Scene) -> trimesh.Trimesh:
 def finger_lands_on_object(footprint: BaseGeometry, robot: RobotModel, grasp: Grasp) -> bool:
     """Whether an open fingertip, seen from above, overlaps the object's silhouette.
 
-    The tip's disc is taken as shapely's 64-sided polygon, as it was when the runs' flags were
-    first written; finger_overlap_m's exact circle can tell otherwise within 0.01 mm of the edge
-    (2 of the 1,200 candidates of seeds 1 to 3, both robots)."""
-    radius = robot.tip_radius()
-    return any(footprint.intersects(Point(*centre).buffer(radius)) for centre in _open_tip_centres(robot, grasp))
-
-
-def finger_overlap_m(footprint: BaseGeometry, robot: RobotModel, grasp: Grasp) -> float:
-    """How far the open fingertips' discs reach over the object's silhouette, seen from above (the
-    deeper of the two): the tip's radius less its axis's signed distance from the silhouette
-    (negative inside it). Positive where a straight descent comes down on the object; negative,
-    by the gap, where it clears it."""
-    radius, depths = robot.tip_radius(), []
-    for xy in _open_tip_centres(robot, grasp):
-        centre = Point(*xy)
-        edge = footprint.boundary.distance(centre)
-        depths.append(radius + edge if footprint.contains(centre) else radius - edge)
-    return max(depths)
-
-
-def _open_tip_centres(robot: RobotModel, grasp: Grasp) -> tuple[np.ndarray, np.ndarray]:
-    """Where the open fingertips' axes stand, seen from above."""
-    axis = robot.tip_axis_distance(robot.finger_open)
+    The tip's disc alone, as shapely's 64-sided polygon, as it was when the runs' flags were first
+    written: finger_reach_m also counts a finger's paddle, which reaches lower and 3.25 mm further
+    out along the closing axis (the Baxter gripper's), and an exact circle would tell otherwise
+    within 0.01 mm of the edge (2 of the 1,200 candidates of seeds 1 to 3, both robots)."""
+    axis, radius = robot.tip_axis_distance(robot.finger_open), robot.tip_radius()
     closing = np.array([math.cos(grasp.theta), math.sin(grasp.theta)])
-    return tuple(np.array([grasp.x, grasp.y]) + side * axis * closing for side in (-1.0, 1.0))
+    for side in (-1.0, 1.0):
+        centre = np.array([grasp.x, grasp.y]) + side * axis * closing
+        if footprint.intersects(Point(*centre).buffer(radius)):
+            return True
+    return False
+
+
+def finger_reach_m(region: BaseGeometry, robot: RobotModel, grasp: Grasp) -> float:
+    """How far the open fingers reach over `region` (a shadow seen from above, as `footprint`'s),
+    descending at the grasp: the deepest that any of their lowest shapes (`finger_shadows`: the
+    tips, and a finger's paddle where it reaches as low) stands inside the region, from the
+    region's edge; negative, by the gap, where none meets it. Positive where a straight descent
+    comes down on the region."""
+    c, s = math.cos(grasp.theta), math.sin(grasp.theta)
+    # The tool frame's x (across the pads) and y (the closing axis), seen from above.
+    to_world = np.array([[-s, c], [c, s]])
+    reach = -math.inf
+    for shadow in finger_shadows(robot):
+        corners = np.asarray(shadow.exterior.coords) @ to_world + np.array([grasp.x, grasp.y])
+        placed = MultiPoint(corners).convex_hull
+        if not placed.intersects(region):
+            reach = max(reach, -placed.distance(region))
+            continue
+        inside, beyond = 0.0, robot.tip_radius() * 4.0  # the depth lies between: bisect it
+        while beyond - inside > 1e-7:
+            middle = (inside + beyond) / 2.0
+            eroded = region.buffer(-middle)
+            inside, beyond = (middle, beyond) if not eroded.is_empty and eroded.intersects(placed) else (inside, middle)
+        reach = max(reach, inside)
+    return reach
+
+
+def finger_shadows(robot: RobotModel) -> tuple[BaseGeometry, ...]:
+    """The open fingers seen from above, in the tool frame's plane (x across the pads, y along the
+    closing axis, origin between the tips): the shadow of each finger collision shape whose lowest
+    point lies within one fingertip length of the fingers' lowest point, the shapes a descent
+    brings down on an object's top first."""
+    arm = np.zeros(len(robot.arm_joints))
+    poses = robot.forward(arm, np.eye(4), robot.finger_open)
+    from_world = np.linalg.inv(robot.tool_pose(arm, np.eye(4)))
+    found = []
+    for link in robot.links:
+        if link.name not in robot.finger_links:
+            continue
+        for shape in link.collisions:
+            points = (from_world @ poses[link.name] @ shape.transform @ _shape_corners(shape).T).T[:, :3]
+            found.append((float(points[:, 2].max()), MultiPoint(points[:, :2]).convex_hull))  # tool z points down
+    lowest = max(depth for depth, _ in found)
+    low = {shadow.wkt: shadow for depth, shadow in found if depth >= lowest - 2.0 * robot.tip_half_length}
+    return tuple(low.values())  # a tip's segments cast one shadow
+
+
+def _shape_corners(shape) -> np.ndarray:
+    """Points of a collision shape's outline in its own frame (homogeneous rows): a box's corners,
+    a cylinder's two rims (its axis along z), each as a 64-sided polygon."""
+    if shape.kind == "box":
+        half = np.asarray(shape.size) / 2.0
+        return np.array([[sx * half[0], sy * half[1], sz * half[2], 1.0]
+                         for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    radius, half_length = shape.size[0], shape.size[1] / 2.0
+    angles = np.linspace(0.0, 2.0 * math.pi, 64, endpoint=False)
+    return np.array([[radius * math.cos(a), radius * math.sin(a), end * half_length, 1.0]
+                     for a in angles for end in (-1.0, 1.0)])
 
 
 def footprint(scene: Scene) -> BaseGeometry:

@@ -29,7 +29,7 @@ from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
 
-from backends.planning.candidates import finger_overlap_m, footprint, world_mesh
+from backends.planning.candidates import finger_reach_m, footprint, world_mesh
 from backends.planning.planner import Grasp
 from backends.protocol.grasp_and_push import LANDING_NORMAL_Z
 from backends.world.robot import get_robot
@@ -65,8 +65,8 @@ class Bands:
     """Where a run's disagreements stand against the checks' bands (strictly between a check's
     margins, where it counts no engine wrong), from each candidate's geometry:
 
-    - a finger landing: how far the open fingertips' discs reach over the object's landable top
-      (backends.planning.candidates.finger_overlap_m over `landable_top`: the shadow of the faces a
+    - a finger landing: how far the open fingers reach over the object's landable top
+      (backends.planning.candidates.finger_reach_m over `landable_top`: the shadow of the faces a
       finger's contact can land on by the protocol's rule), against the landing check's band, an
       overlap or a gap under (ABOVE - 1) tip radii;
     - a squeeze-out of the squeeze-out checks' own object (their cylinder is the study bottle's
@@ -93,10 +93,10 @@ class Bands:
         return self._scenes[name]
 
     def overlap_m(self, record: dict) -> float | None:
-        """How far the record's open fingertips reach over its object's landable top, or None where
-        the object cannot be built here."""
+        """How far the record's open fingers reach over its object's landable top, or None where the
+        object cannot be built here."""
         built = self._scene(record["object"])
-        return None if built is None else finger_overlap_m(built[2], built[0].robot, Grasp(**record["grasp"]))
+        return None if built is None else finger_reach_m(built[2], built[0].robot, Grasp(**record["grasp"]))
 
     def landing_half_width_m(self) -> float:
         return (ABOVE - 1.0) * get_robot(self._robot).tip_radius()
@@ -309,10 +309,10 @@ def markdown(result: dict) -> str:
     landings = [row for row in result["summary"] if "landings" in row["grasp"]]
     if landings:
         band = next(r["grasp"]["landings"]["band_mm"] for r in result["runs"] if "landings" in r["grasp"])
-        lines += ["", "Finger-landing disagreements against the landing check's band: how far the open fingertips' "
-                  "discs reached over the object's landable top (its faces within 45 degrees of level, seen from "
-                  f"above; mm; negative: a gap); within the band (under {band:g} mm either way) the check counts no "
-                  "engine wrong.", "",
+        lines += ["", "Finger-landing disagreements against the landing check's band: how far the open fingers "
+                  "(their tips, and a paddle where it reaches as low) reached over the object's landable top (its "
+                  f"faces within 45 degrees of level, seen from above; mm; negative: a gap); within the band (under "
+                  f"{band:g} mm either way) the check counts no engine wrong.", "",
                   "| robot | pair | finger landings | within the band | overlaps (mm) |", "|---|---|---|---|---|"]
         for row in landings:
             entry = row["grasp"]["landings"]

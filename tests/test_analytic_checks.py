@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
 import pytest
 
 from backends import BACKEND_NAMES
@@ -132,65 +131,31 @@ def test_pybullets_table_spinning_friction_keeps_the_cylinder_from_walking():
     assert not verdict([trial])["passes"]
 
 
-def _shadows_below(backend, robot, height_m: float) -> list[tuple[str, object]]:
-    """Each finger collision shape that reaches below `height_m`, with its shadow seen from above."""
-    from shapely.geometry import MultiPoint
-
-    from backends.world.transforms import make_transform, quat_to_matrix
-
-    poses, shadows = backend.link_poses(), []
-    for link in robot.links:
-        if link.name not in robot.finger_links:
-            continue
-        position, quaternion = poses[link.name]
-        pose = make_transform(quat_to_matrix(np.asarray(quaternion)), np.asarray(position))
-        for shape in link.collisions:
-            if shape.kind == "box":
-                half = np.asarray(shape.size) / 2.0
-                local = np.array([[sx * half[0], sy * half[1], sz * half[2]]
-                                  for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-            else:
-                radius, half_length = shape.size[0], shape.size[1] / 2.0
-                angles = np.linspace(0.0, 2.0 * np.pi, 181)
-                local = np.array([[radius * np.cos(a), radius * np.sin(a), s * half_length]
-                                  for a in angles for s in (-1, 1)])
-            world = (pose @ shape.transform @ np.c_[local, np.ones(len(local))].T).T[:, :3]
-            if world[:, 2].min() < height_m:
-                shadows.append((shape.kind, MultiPoint(world[:, :2]).convex_hull))
-    return shadows
-
-
-@pytest.mark.parametrize(("fraction", "meets"), [(0.25, ("box", "cylinder")), (BELOW, ("cylinder",)), (ABOVE, ())])
+@pytest.mark.parametrize(("fraction", "meets"), [(0.25, {"tip", "paddle"}), (BELOW, {"tip"}), (ABOVE, set())])
 def test_the_landing_box_is_met_by_the_fingertips_alone_and_only_within_their_radius(fraction, meets):
-    # The derivation's premise, on the robot's own collision shapes at the descent's end, fingers
-    # open: the box's top is met by the tips' discs while its faces stand within the tip's radius of
-    # their axes, and by the finger's paddle (a box) only far inside that.
+    # The derivation's premise, on the robot model's own collision shapes, fingers open, seen from
+    # above (backends.planning.candidates.finger_shadows: the tips' discs and the paddles): the
+    # box's top is met by the tips' discs while its faces stand within the tip's radius of their
+    # axes, and by the finger's paddle only far inside that.
+    from shapely.affinity import affine_transform
     from shapely.geometry import box as rectangle
 
-    from backends import make_backend
-    from backends.planning.planner import Grasp
-    from backends.protocol.grasp_and_push import Protocol, grasp_height
-    from backends.world.scene import make_scene
-    from benchmarks.analytic_checks.trials import (
-        LANDING_BOX_ACROSS_M,
-        LANDING_BOX_HEIGHT_M,
-        squeeze_cylinder,
-        threshold,
-    )
+    from backends.planning.candidates import finger_shadows
+    from backends.world.robot import get_robot
+    from benchmarks.analytic_checks.trials import LANDING_BOX_ACROSS_M, threshold
 
-    inside = fraction * threshold("landing", 0.8)
-    scene = make_scene("gripper", squeeze_cylinder(0.8))  # any object: only the fingers' poses are read
-    robot = scene.robot
+    robot = get_robot("gripper")
     assert threshold("landing", 0.5) == threshold("landing", 0.8) == robot.tip_radius()
-    protocol = Protocol(make_backend("mujoco", scene))
-    plan = protocol.planner.plan(Grasp(0.0, 0.0, 0.0, grasp_height(robot)))
-    protocol.backend.set_configuration(plan.descent[-1], robot.finger_open)
-    half = robot.tip_axis_distance(robot.finger_open) - inside
+    half = robot.tip_axis_distance(robot.finger_open) - fraction * threshold("landing", 0.8)
     top = rectangle(-half, -LANDING_BOX_ACROSS_M / 2.0, half, LANDING_BOX_ACROSS_M / 2.0)
-    met = {kind for kind, shadow in _shadows_below(protocol.backend, robot, LANDING_BOX_HEIGHT_M)
-           if shadow.intersection(top).area > 1e-9}
-    protocol.backend.close()
-    assert met == set(meets), (fraction, met)
+    met = set()
+    for shadow in finger_shadows(robot):
+        # The tool frame's y (the closing axis) is the world's x for the checks' grasp (theta 0).
+        placed = affine_transform(shadow, [0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+        if placed.intersection(top).area > 1e-9:
+            across = placed.bounds[3] - placed.bounds[1]  # a tip's disc is 16 mm across, the paddle 10
+            met.add("tip" if across == pytest.approx(2.0 * robot.tip_radius(), rel=1e-3) else "paddle")
+    assert met == meets, fraction
 
 
 def test_the_verdict_reads_only_the_loads_at_and_beyond_the_margins():

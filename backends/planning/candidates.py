@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
+from shapely.affinity import affine_transform
 from shapely.geometry import MultiPoint, Point
 from shapely.geometry.base import BaseGeometry
 from shapely.ops import unary_union
@@ -96,12 +97,11 @@ def finger_reach_m(region: BaseGeometry, robot: RobotModel, grasp: Grasp) -> flo
     region's edge; negative, by the gap, where none meets it. Positive where a straight descent
     comes down on the region."""
     c, s = math.cos(grasp.theta), math.sin(grasp.theta)
-    # The tool frame's x (across the pads) and y (the closing axis), seen from above.
-    to_world = np.array([[-s, c], [c, s]])
+    # The tool frame's x (across the pads) runs along (-s, c) seen from above, its y (the closing axis) along (c, s).
+    to_world = [-s, c, c, s, grasp.x, grasp.y]
     reach = -math.inf
     for shadow in finger_shadows(robot):
-        corners = np.asarray(shadow.exterior.coords) @ to_world + np.array([grasp.x, grasp.y])
-        placed = MultiPoint(corners).convex_hull
+        placed = affine_transform(shadow, to_world)
         if not placed.intersects(region):
             reach = max(reach, -placed.distance(region))
             continue

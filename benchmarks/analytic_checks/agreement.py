@@ -22,6 +22,7 @@ import math
 import statistics
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +62,15 @@ def load_limitations(checks_dir: Path) -> tuple[dict, tuple[Limitation, ...]]:
     return results, limitations(trials)
 
 
+@dataclass(frozen=True)
+class _Placed:
+    """A run's object as it rests: its scene, its silhouette and its landable top, seen from above."""
+
+    scene: Scene
+    silhouette: BaseGeometry
+    landable: BaseGeometry
+
+
 class Bands:
     """Where a run's disagreements stand against the checks' bands (strictly between a check's
     margins, where it counts no engine wrong), from each candidate's geometry:
@@ -80,23 +90,24 @@ class Bands:
     def __init__(self, run: dict):
         self._robot = run["robot"]
         self._sources = {s["name"]: ObjectSource(**s) for s in run.get("object_sources", [])}
-        self._scenes: dict[str, object] = {}
+        self._objects: dict[str, _Placed | None] = {}
 
-    def _scene(self, name: str):
-        if name not in self._scenes:
+    def _placed(self, name: str) -> _Placed | None:
+        """The object's scene and its two shadows, built once; None where it cannot be built here."""
+        if name not in self._objects:
             try:
                 scene = make_scene(self._robot, self._sources.get(name, ObjectSource(name)).load())
             except HagbenchError:
-                self._scenes[name] = None
+                self._objects[name] = None
             else:
-                self._scenes[name] = (scene, footprint(scene), landable_top(scene))
-        return self._scenes[name]
+                self._objects[name] = _Placed(scene, footprint(scene), landable_top(scene))
+        return self._objects[name]
 
     def overlap_m(self, record: dict) -> float | None:
         """How far the record's open fingers reach over its object's landable top, or None where the
         object cannot be built here."""
-        built = self._scene(record["object"])
-        return None if built is None else finger_reach_m(built[2], built[0].robot, Grasp(**record["grasp"]))
+        placed = self._placed(record["object"])
+        return None if placed is None else finger_reach_m(placed.landable, placed.scene.robot, Grasp(**record["grasp"]))
 
     def landing_half_width_m(self) -> float:
         return (ABOVE - 1.0) * get_robot(self._robot).tip_radius()
@@ -107,10 +118,10 @@ class Bands:
         if record["object"] != SQUEEZE_OBJECT or self._sources.get(SQUEEZE_OBJECT, ObjectSource(SQUEEZE_OBJECT)) \
                 != ObjectSource(SQUEEZE_OBJECT):
             return None
-        built = self._scene(SQUEEZE_OBJECT)
-        if built is None:
+        placed = self._placed(SQUEEZE_OBJECT)
+        if placed is None:
             return None
-        axis = np.asarray(built[1].centroid.coords[0])
+        axis = np.asarray(placed.silhouette.centroid.coords[0])
         grasp = Grasp(**record["grasp"])
         closing = np.array([math.cos(grasp.theta), math.sin(grasp.theta)])
         offset = axis - np.array([grasp.x, grasp.y])
@@ -119,7 +130,7 @@ class Bands:
     def reach_m(self, across_m: float) -> float:
         """The walk's reach at this offset across: beyond it along the closing axis the open finger
         comes down on the bottle."""
-        robot = self._scene(SQUEEZE_OBJECT)[0].robot
+        robot = self._placed(SQUEEZE_OBJECT).scene.robot
         touching = squeeze_radius_m() + robot.tip_radius()  # farther across, the finger misses the bottle
         return walk_reach_m(squeeze_radius_m(), robot.tip_radius(), min(across_m, touching),
                             robot.tip_axis_distance(robot.finger_open))

@@ -182,7 +182,7 @@ def threshold(check: str, friction: float) -> float:
     scene = make_scene("gripper", cylinder)
     grip_n = scene.gripper_force_n / 2.0
     robot = scene.robot
-    radius = _radius_m(cylinder.mesh)
+    radius = squeeze_radius_m()
     if check == "slip":
         return slip_force_n(friction, grip_n, BOX_MASS_KG)
     if check == "squeeze_out":

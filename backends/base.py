@@ -163,7 +163,7 @@ class Backend(ABC):
         """Contacts between the object and the fingers and table."""
 
     def finger_normals(self) -> tuple[tuple[float, float, float], ...]:
-        """contacts().finger_normals: what the descent asks at every control interval (does a
+        """contacts().finger_normals: what the descent asks after every physics step (does a
         finger come down on top of the object?). An engine may answer with less work, never with
         another answer."""
         return self.contacts().finger_normals

@@ -158,6 +158,15 @@ def test_the_landing_box_is_met_by_the_fingertips_alone_and_only_within_their_ra
     assert met == meets, fraction
 
 
+@pytest.mark.parametrize("fraction", [0.94, 0.96])
+def test_a_thin_overlap_that_mujoco_lands_on_between_two_control_intervals_is_a_landing(fraction):
+    # Read once a control interval, MuJoCo missed these (its tip sank past the 0.3-0.5 mm overlap
+    # before the protocol looked, and the normal then pointed sideways); read after every physics
+    # step, as the protocol reads landings since 2026-12-24, it lands to 0.99 of the radius.
+    trial, result, _ = run_trial("landing", "mujoco", 0.8, fraction)
+    assert trial.outcome == "landed", trial
+
+
 def test_the_verdict_reads_only_the_loads_at_and_beyond_the_margins():
     from benchmarks.analytic_checks.trials import Trial
 

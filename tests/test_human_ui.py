@@ -253,6 +253,10 @@ def _wait_for_logged_push(out: Path) -> None:
         time.sleep(0.1)
 
 
+DRIVEN_EPISODES = 30
+"""The episodes of a session the GUI tests drive: it is ended at the first lift."""
+
+
 def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, window_name: str,
                    end_with: str) -> tuple[subprocess.Popen, str]:
     """Run the CLI in the engine's window; push right at the first lift, then end the session.
@@ -263,10 +267,11 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
     """
     # The session runs in tmp_path: MuJoCo writes MUJOCO_LOG.TXT into the working folder on a warning.
     env = os.environ | {"DISPLAY": display, "PYTHONPATH": str(ROOT)}
-    # The stick: an untrained network's grasps lift it now and then in either engine (2 of the
-    # first 12 in each); on the bottle they can miss for 30 episodes.
+    # The stick: an untrained network's grasps lift it now and then in either engine (in a batch of
+    # 30, MuJoCo's 11th, since its landings are read after every physics step; PyBullet's earlier);
+    # on the bottle they can miss for 30 episodes. The session ends at the first lift.
     command = [sys.executable, "-m", "benchmarks.human", "--backend", backend, "--object", "stick",
-               "--batches", "1", "--episodes-per-batch", "12", "--practice", "0", "--response-s", "20",
+               "--batches", "1", "--episodes-per-batch", str(DRIVEN_EPISODES), "--practice", "0", "--response-s", "20",
                "--speed", "0", "--out", str(tmp_path), "--pretrained", str(start), "--no-rrd"]
     session, lines, lifted = _start_session(command, tmp_path, env)
     try:
@@ -298,8 +303,9 @@ def _check_driven_session(tmp_path: Path, ended_by: str) -> None:
     assert pushed.direction.name == "right"
     sidecar = json.loads((tmp_path / "sessions" / f"session_{FIRST_SESSION_ID}.json").read_text())
     assert sidecar["ended_by"] == ended_by
-    # Every episode finished before the end is in both the reward log and the sidecar.
-    assert 1 <= len(sidecar["episodes"]) < 9
+    # Every episode finished before the end is in both the reward log and the sidecar; the end came
+    # before the batch's last episode.
+    assert 1 <= len(sidecar["episodes"]) < DRIVEN_EPISODES
     assert [(r.episode, r.grasp_success) for r in session.episodes] == [
         (e["episode"], e["lifted"]) for e in sidecar["episodes"]]
     assert sidecar["questionnaire"] == {"robot_learned": 5, "performance_improved": 6, "comment": "the robot held on"}

@@ -268,7 +268,7 @@ class Protocol:
     # -- stepping ---------------------------------------------------------------------------
 
     def _advance(self, n_steps: int, drive: Callable[[np.ndarray], None] | None = None,
-                 references: np.ndarray | None = None) -> None:
+                 references: np.ndarray | None = None, stop: Callable[[], bool] | None = None) -> bool:
         """Step the engine in control intervals: while sampling, a motion sample after each (the
         object's pose and the arm's joints); when tracing, a frame after every TRACE_STRIDE-th (a
         recording at 25 Hz shows the motion; each frame costs many queries). Stepping in pieces is
@@ -279,17 +279,26 @@ class Protocol:
             drive: If given, the backend's drive_arm or drive_fingers, which steps once per
                 reference.
             references: With drive, the motors' reference for each of the n_steps steps.
+            stop: If given, asked after every physics step, as a contact sensor would be (an event
+                between two control intervals is not missed); the stepping ends after the first
+                step at which it says yes, with that part interval sampled and counted as one.
+
+        Returns:
+            Whether `stop` said yes.
         """
         # Runs after every control interval: the attributes it reads are looked up once.
         backend, spc, dt, samples, trace = (self.backend, self._steps_per_control, self.backend.timestep_s,
                                             self._samples, self._trace)
-        done = 0
-        while done < n_steps:
+        done, stopped = 0, False
+        while done < n_steps and not stopped:
             chunk = min(spc, n_steps - done)
-            if drive is None:
-                backend.step(chunk)
+            if stop is None:
+                if drive is None:
+                    backend.step(chunk)
+                else:
+                    drive(references[done : done + chunk])
             else:
-                drive(references[done : done + chunk])
+                chunk, stopped = self._step_until(chunk, drive, None if drive is None else references[done:], stop)
             done += chunk
             self.sim_steps += chunk
             self._segment_time_s += chunk * dt
@@ -298,6 +307,20 @@ class Protocol:
                 self._sample()
             if trace is not None and self._chunks % TRACE_STRIDE == 0:
                 trace.append(self._frame())
+        return stopped
+
+    def _step_until(self, n_steps: int, drive: Callable[[np.ndarray], None] | None,
+                    references: np.ndarray | None, stop: Callable[[], bool]) -> tuple[int, bool]:
+        """Up to n_steps physics steps, one at a time, asking `stop` after each: (steps taken, stopped)."""
+        backend = self.backend
+        for k in range(n_steps):
+            if drive is None:
+                backend.step(1)
+            else:
+                drive(references[k : k + 1])
+            if stop():
+                return k + 1, True
+        return n_steps, False
 
     def _sample(self) -> None:
         self._samples.add(self._segment_time_s, self.backend.motion_state())
@@ -381,8 +404,12 @@ class Protocol:
             # The target moves on every physics step, as a robot's joint controller interpolates its
             # reference: held for a whole control interval, it jumped 50 times a second, and each
             # jump jerked the arm (the servo is stiff), which shook a held object out of the pads.
-            self._advance(spc, self.backend.drive_arm, references[i * spc : (i + 1) * spc])
-            if stop_on_touch and self._finger_landed():
+            # A landing is sensed at every physics step, as a contact sensor senses it: sampled only
+            # once an interval, MuJoCo's soft contact had often sunk a tip past a thin overlap of
+            # the top by the time it looked, and the deepest penetration's normal then pointed
+            # sideways (docs/analytic-checks.md, the landing check).
+            if self._advance(spc, self.backend.drive_arm, references[i * spc : (i + 1) * spc],
+                             stop=self._finger_landed if stop_on_touch else None):
                 self.backend.command_arm(self.backend.arm_positions())
                 return False
             if until is not None and until():

@@ -268,7 +268,7 @@ def _drive_session(tmp_path: Path, start: Path, display: str, backend: str, wind
     # The session runs in tmp_path: MuJoCo writes MUJOCO_LOG.TXT into the working folder on a warning.
     env = os.environ | {"DISPLAY": display, "PYTHONPATH": str(ROOT)}
     # The stick: an untrained network's grasps lift it now and then in either engine (in a batch of
-    # 30, MuJoCo's 11th, since its landings are read after every physics step; PyBullet's earlier);
+    # 30, MuJoCo's 11th since its landings are read after every physics step, PyBullet's 5th);
     # on the bottle they can miss for 30 episodes. The session ends at the first lift.
     command = [sys.executable, "-m", "benchmarks.human", "--backend", backend, "--object", "stick",
                "--batches", "1", "--episodes-per-batch", str(DRIVEN_EPISODES), "--practice", "0", "--response-s", "20",

@@ -163,7 +163,7 @@ def test_a_thin_overlap_that_mujoco_lands_on_between_two_control_intervals_is_a_
     # Read once a control interval, MuJoCo missed these (its tip sank past the 0.3-0.5 mm overlap
     # before the protocol looked, and the normal then pointed sideways); read after every physics
     # step, as the protocol reads landings since 2026-12-24, it lands to 0.99 of the radius.
-    trial, result, _ = run_trial("landing", "mujoco", 0.8, fraction)
+    trial, _, _ = run_trial("landing", "mujoco", 0.8, fraction)
     assert trial.outcome == "landed", trial
 
 

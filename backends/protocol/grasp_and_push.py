@@ -223,6 +223,16 @@ def steps_per_control(control_dt_s: float, timestep_s: float) -> int:
     return max(1, round(control_dt_s / timestep_s))
 
 
+def _drive_until(drive: Callable[[np.ndarray], None], references: np.ndarray,
+                 stop: Callable[[], bool]) -> tuple[int, bool]:
+    """One physics step per row of `references`, asking `stop` after each: (steps taken, stopped)."""
+    for k in range(len(references)):
+        drive(references[k : k + 1])
+        if stop():
+            return k + 1, True
+    return len(references), False
+
+
 class Protocol:
     """Runs grasps and pushes on one backend."""
 
@@ -279,9 +289,10 @@ class Protocol:
             drive: If given, the backend's drive_arm or drive_fingers, which steps once per
                 reference.
             references: With drive, the motors' reference for each of the n_steps steps.
-            stop: If given, asked after every physics step, as a contact sensor would be (an event
-                between two control intervals is not missed); the stepping ends after the first
-                step at which it says yes, with that part interval sampled and counted as one.
+            stop: If given (with drive), asked after every physics step, as a contact sensor would
+                be (an event between two control intervals is not missed); the stepping ends after
+                the first step at which it says yes, with that part interval sampled and counted as
+                one.
 
         Returns:
             Whether `stop` said yes.
@@ -292,13 +303,12 @@ class Protocol:
         done, stopped = 0, False
         while done < n_steps and not stopped:
             chunk = min(spc, n_steps - done)
-            if stop is None:
-                if drive is None:
-                    backend.step(chunk)
-                else:
-                    drive(references[done : done + chunk])
+            if drive is None:
+                backend.step(chunk)
+            elif stop is None:
+                drive(references[done : done + chunk])
             else:
-                chunk, stopped = self._step_until(chunk, drive, None if drive is None else references[done:], stop)
+                chunk, stopped = _drive_until(drive, references[done : done + chunk], stop)
             done += chunk
             self.sim_steps += chunk
             self._segment_time_s += chunk * dt
@@ -308,19 +318,6 @@ class Protocol:
             if trace is not None and self._chunks % TRACE_STRIDE == 0:
                 trace.append(self._frame())
         return stopped
-
-    def _step_until(self, n_steps: int, drive: Callable[[np.ndarray], None] | None,
-                    references: np.ndarray | None, stop: Callable[[], bool]) -> tuple[int, bool]:
-        """Up to n_steps physics steps, one at a time, asking `stop` after each: (steps taken, stopped)."""
-        backend = self.backend
-        for k in range(n_steps):
-            if drive is None:
-                backend.step(1)
-            else:
-                drive(references[k : k + 1])
-            if stop():
-                return k + 1, True
-        return n_steps, False
 
     def _sample(self) -> None:
         self._samples.add(self._segment_time_s, self.backend.motion_state())

@@ -17,6 +17,7 @@ from backends import BACKEND_NAMES
 from benchmarks.analytic_checks.thresholds import (
     WALK_SUPPORTS,
     lifted_squeeze_offset_m,
+    pivot_offset_m,
     slip_force_n,
     squeeze_out_offset_m,
     twist_out_threshold,
@@ -92,6 +93,30 @@ def test_the_lifted_squeeze_offset_lies_below_the_friction_cone_and_falls_with_t
     w = 0.15 * 9.81 / (2 * GRIP_N)
     assert lifted < (radius + tip) * math.sqrt((0.8**2 - w**2) / (1 + 0.8**2)) < bare
     assert lifted_squeeze_offset_m(radius, tip, 0.8, GRIP_N, 0.3, TIP_LENGTH_M) < lifted
+
+
+@pytest.mark.parametrize("mu", [0.5, 0.8])
+def test_the_pivot_offset_is_the_short_lines_grip_about_the_point_where_it_turns(mu):
+    # A line of length l turning about a point c beside it: F along it and M about the normal in
+    # closed form; c carries half the weight, and the weight's moment there is the threshold.
+    length, mass = 0.016, 0.10
+    a, p, weight = length / 2.0, mu * GRIP_N / length, mass * 9.81
+
+    def along(c):
+        return 2.0 * p * c * math.asinh(a / c)
+
+    low, high = 1e-9, 10.0
+    for _ in range(200):
+        c = (low + high) / 2.0
+        low, high = (c, high) if along(c) < weight / 2.0 else (low, c)
+    moment = p * (a * math.sqrt(a * a + c * c) - c * c * math.asinh(a / c))
+    assert pivot_offset_m(mu, GRIP_N, length, mass) == pytest.approx(2.0 * moment / weight, rel=1e-3)
+    # Lighter, the weight along the lines counts for less and the threshold nears the short
+    # line's torsional grip, which is less than the whole tip's by their lengths' ratio.
+    light = 1e-4
+    assert pivot_offset_m(mu, GRIP_N, length, light) * light * 9.81 == pytest.approx(
+        2.0 * mu * GRIP_N * length / 4.0, rel=1e-3)
+    assert pivot_offset_m(mu, GRIP_N, TIP_LENGTH_M, mass) > pivot_offset_m(mu, GRIP_N, length, mass)
 
 
 def test_the_slip_threshold_shares_the_pads_friction_with_the_weight():
@@ -182,7 +207,7 @@ def test_the_verdict_reads_only_the_loads_at_and_beyond_the_margins():
 @pytest.mark.parametrize("check", CHECKS)
 def test_each_engine_gets_the_verdict_the_docs_record(check, engine):
     trials = [run_trial(check, engine, mu, fraction)[0] for mu in FRICTIONS
-              for fraction in fractions_for(check, (BELOW, ABOVE))]
+              for fraction in fractions_for(check, (BELOW, ABOVE), mu)]
     judged = verdict(trials)
     outcomes = {(t.friction, t.fraction): (t.outcome, round(t.measure, 4)) for t in trials}
     assert judged["passes"] == VERDICTS[(check, engine)], (judged, outcomes)

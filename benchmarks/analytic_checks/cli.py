@@ -1,8 +1,8 @@
-"""python -m benchmarks.analytic_checks: the six analytic checks in every engine, with a verdict each.
+"""python -m benchmarks.analytic_checks: the seven analytic checks in every engine, with a verdict each.
 
     python -m benchmarks.analytic_checks --backend all --out runs/checks
 
-runs the slip, squeeze-out, lifted squeeze-out, twist-out and landing checks (docs/analytic-checks.md) at
+runs the slip, squeeze-out, lifted squeeze-out, twist-out, pivot and landing checks (docs/analytic-checks.md) at
 both frictions and at each fraction of the analytic threshold in --fractions, and the walk check
 at its own fractions of its reach, and writes to the
 --out folder: trials.jsonl (each trial as it finishes), results.json and results.md (the
@@ -84,7 +84,7 @@ def _main(argv: Sequence[str] | None) -> int:
         with open(out / "trials.jsonl", "a", encoding="utf-8") as log:
             for check in checks:
                 for friction in FRICTIONS:
-                    for fraction in fractions_for(check, fractions):
+                    for fraction in fractions_for(check, fractions, friction):
                         # The slip steps the engine itself and has no frames; the others are
                         # recorded at the margins and the threshold (the walk at each of its
                         # fractions), one trial index for every engine.

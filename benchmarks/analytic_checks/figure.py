@@ -24,6 +24,7 @@ AXES = {
     "squeeze_out": ("axis moved across the pads (mm)", 1000.0, SQUEEZE_HELD_M * 1000.0, SQUEEZE_LOST_M * 1000.0),
     "lifted_squeeze": ("largest turn about the closing axis (degrees)", 1.0, TWIST_HELD_DEG, TWIST_LOST_DEG),
     "twist_out": ("largest turn in the hand (degrees)", 1.0, TWIST_HELD_DEG, TWIST_LOST_DEG),
+    "pivot": ("largest turn about the closing axis (degrees)", 1.0, TWIST_HELD_DEG, TWIST_LOST_DEG),
 }
 COLOURS = {"mujoco": "tab:blue", "pybullet": "tab:orange", "physx": "tab:green"}
 

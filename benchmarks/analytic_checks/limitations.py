@@ -23,6 +23,7 @@ CHECK_MECHANISMS: dict[str, tuple[str, ...]] = {
     "lifted_squeeze": ("squeeze_out",),  # the same, lifted
     "walk": ("squeeze_out",),  # the first finger rolls the object across the pads
     "twist_out": ("twist_out", "pivot"),  # a torque about the closing axis: a push's, or the weight's
+    "pivot": ("pivot", "twist_out"),  # the same torque, the weight's, over a short object's shorter contact
     "landing": ("finger_landing",),  # a finger's descent onto a top edge
 }
 """The mechanisms each check judges."""

@@ -134,6 +134,34 @@ def lifted_squeeze_offset_m(radius_m: float, tip_radius_m: float, mu: float, gri
     return low
 
 
+def pivot_offset_m(mu: float, grip_n: float, contact_length_m: float, mass_kg: float) -> float:
+    """The offset along a lifted bar, from its centre of mass to the pads, beyond which its weight
+    turns it about the closing axis (or slides it down the pads).
+
+    The pads press on the bar's two flat sides, each along a vertical line of length l: the part of
+    the fingertip the bar's height covers, which for a short object is less than the tip's length.
+    Off the table, each pad carries half the weight along its line, m g / 2, and half the weight's
+    moment about the closing axis, m g e / 2, the weight acting e beside the lines, with no force
+    along the pads. The bar holds while that load (0, m g / 2, m g e / 2) lies in the line
+    contact's friction set (the support-function test of `twist_out_threshold`, with the line's
+    length l); the threshold is the largest e that does, found by bisection. Without weight to
+    carry it would be 2 mu N l / 4 / (m g): the pads' torsional grip over the shorter line.
+    """
+    weight = mass_kg * G
+    line = _LineContact(mu, grip_n, contact_length_m)
+
+    def holds(e: float) -> bool:
+        return line.admits(np.array([0.0, weight / 2.0, weight * e / 2.0]))
+
+    if not holds(0.0):
+        raise ValueError(f"a grip of {grip_n} N per pad at mu {mu} cannot lift {mass_kg} kg")
+    low, high = 0.0, mu * grip_n * contact_length_m / weight  # the torsional grip without weight, per pad
+    for _ in range(40):
+        middle = (low + high) / 2.0
+        low, high = (middle, high) if holds(middle) else (low, middle)
+    return low
+
+
 class _LineContact:
     """A line contact of length L under the normal force N (uniform pressure N / L) with friction mu:
     the support function of the loads (F along the pad, F along the line, M about the normal) its

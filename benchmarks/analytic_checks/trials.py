@@ -1,4 +1,4 @@
-"""The analytic checks as trials an engine runs: the box slip, the squeeze-outs and the twist-out.
+"""The analytic checks as trials an engine runs: the box slip, the squeeze-outs, the twist-out and the pivot.
 
 Each trial builds its own small scene on the floating gripper (which keeps the arm's control out
 of it), runs the protocol's own grasp (and push), and reports what the object did against the
@@ -18,6 +18,9 @@ with the thresholds, before any engine ran (docs/analytic-checks.md):
   across or slid more than the fingertip's half length down;
 - twist-out: held if the box turned less than TWIST_HELD_DEG in the hand, lost (turned) if more
   than TWIST_LOST_DEG;
+- pivot: the study's stick, gripped at the protocol's height a load off its centre of mass along
+  its length and lifted by the protocol, judged as the lifted squeeze-out is (held, lost or
+  between by the same bounds);
 - walk: the cylinder stands WALK_ACROSS_M across the pads and a fraction of the reach (the largest
   offset along the closing axis that the open finger clears) along it, so that one finger meets
   it first and pushes it to the other; "walked" if its axis moved sideways, by the time the other
@@ -40,13 +43,20 @@ import numpy as np
 
 from backends import make_backend
 from backends.planning.planner import Grasp
-from backends.protocol.grasp_and_push import FINGER_CLOSE_TARGET, EpisodeResult, Protocol, grasp_height
+from backends.protocol.grasp_and_push import (
+    FINGER_CLOSE_TARGET,
+    TIP_CLEARANCE_M,
+    EpisodeResult,
+    Protocol,
+    grasp_height,
+)
 from backends.protocol.pushes import DIRECTION_BY_NAME
 from backends.world.robot import get_robot
 from backends.world.scene import Scene, make_scene
 from benchmarks.analytic_checks.thresholds import (
     WALK_SUPPORTS,
     lifted_squeeze_offset_m,
+    pivot_offset_m,
     slip_force_n,
     squeeze_out_offset_m,
     twist_out_threshold,
@@ -57,7 +67,7 @@ from objects.catalog import STUDY_OBJECTS
 from objects.meshes.shapes import box_mesh, cylinder_mesh
 from objects.model import ObjectModel, make_object
 
-CHECKS: tuple[str, ...] = ("slip", "squeeze_out", "lifted_squeeze", "twist_out", "walk", "landing")
+CHECKS: tuple[str, ...] = ("slip", "squeeze_out", "lifted_squeeze", "twist_out", "pivot", "walk", "landing")
 FRICTIONS: tuple[float, ...] = (0.5, 0.8)
 """The two friction coefficients each check runs at: the study's 0.8, and 0.5."""
 BELOW, ABOVE = 0.8, 1.2
@@ -94,8 +104,13 @@ WALK_CENTRED_M = 0.0005
 LANDING_BOX_ACROSS_M = 0.03
 LANDING_BOX_HEIGHT_M = 0.03
 
+# The pivot: the study's stick (a 200 x 20 x 20 mm bar), its length across the pads, gripped at the
+# protocol's grasp height, where the pads cover only the part of the tips below its top.
+PIVOT_OBJECT = "stick"
+
 UNITS: dict[str, tuple[str, float]] = {"slip": ("N", 1.0), "squeeze_out": ("mm", 1000.0),
                                        "lifted_squeeze": ("mm", 1000.0), "twist_out": ("N", 1.0),
+                                       "pivot": ("mm", 1000.0),
                                        "walk": ("mm", 1000.0), "landing": ("mm", 1000.0)}
 """Each check's load as results and recordings show it: its unit, and the factor from SI."""
 
@@ -111,15 +126,15 @@ class Trial:
         fraction: The load (push, offset) as a fraction of the analytic threshold (the walk: of
             the reach).
         load: The load itself: the push in newtons (slip, twist-out) or the offset in metres
-            (squeeze-out; the walk: along the closing axis; the landing: the box's face inside the
-            finger's axis).
+            (squeeze-outs; the pivot: from the bar's centre to the pads, along the bar; the walk:
+            along the closing axis; the landing: the box's face inside the finger's axis).
         threshold: The analytic threshold, in the same unit (the walk: the reach).
         outcome: "held", "lost" or "between" (by the bounds above); the walk: "walked" or "stayed";
             the landing: "landed" or "cleared".
         measure: What the outcome was read from: the slide in metres (slip), how far the
             cylinder's axis moved across the pads during the close in metres (squeeze-out), the
-            largest turn about the closing axis in degrees (lifted squeeze-out; its other measures
-            are in detail), the largest rotation in the hand in degrees (twist-out), how far the
+            largest turn about the closing axis in degrees (lifted squeeze-out and pivot; their
+            other measures are in detail), the largest rotation in the hand in degrees (twist-out), how far the
             cylinder's axis moved sideways in metres (walk; the analytic walks are in detail), the
             landing: 1 if it landed, 0 if it cleared.
         detail: Further figures of the trial (the protocol's reason, diagnostics).
@@ -137,6 +152,28 @@ class Trial:
 
     def to_json(self) -> dict:
         return asdict(self)
+
+
+@cache
+def pivot_bar(friction: float) -> ObjectModel:
+    """The pivot's bar: the study stick's size and mass, lying along y (across the pads of a grasp
+    that closes along x)."""
+    stick = STUDY_OBJECTS[PIVOT_OBJECT]
+    length, across, height = (float(x) for x in stick.build_mesh().extents)
+    return make_object("check-bar", box_mesh((across, length, height)), stick.mass_kg, friction=friction)
+
+
+def pivot_contact_length_m() -> float:
+    """The length of each pad's line contact on the pivot's bar: from the tip's lower end, at the
+    protocol's clearance above the table, to the bar's top (or the tip's upper end)."""
+    robot = get_robot("gripper")
+    height = float(pivot_bar(FRICTIONS[0]).mesh.extents[2])
+    return min(height, grasp_height(robot) + robot.tip_half_length) - TIP_CLEARANCE_M
+
+
+def _pivot_reach_m() -> float:
+    """The largest offset at which the whole fingertip still presses on the bar (its end beyond the tip)."""
+    return float(pivot_bar(FRICTIONS[0]).mesh.extents[1]) / 2.0 - get_robot("gripper").tip_radius()
 
 
 @cache
@@ -168,15 +205,20 @@ def squeeze_cylinder(friction: float) -> ObjectModel:
                        bottle.mass_kg, friction=friction)
 
 
-def fractions_for(check: str, fractions: tuple[float, ...]) -> tuple[float, ...]:
+def fractions_for(check: str, fractions: tuple[float, ...], friction: float) -> tuple[float, ...]:
     """The fractions a check runs at: those asked for, but the walk's own (its load cannot pass
-    the reach: beyond it the open finger comes down on the cylinder)."""
-    return WALK_FRACTIONS if check == "walk" else fractions
+    the reach: beyond it the open finger comes down on the cylinder), and for the pivot those whose
+    offset leaves the fingertips on the bar."""
+    if check == "walk":
+        return WALK_FRACTIONS
+    if check == "pivot":
+        return tuple(f for f in fractions if f * threshold(check, friction) <= _pivot_reach_m())
+    return fractions
 
 
 def threshold(check: str, friction: float) -> float:
     """The check's analytic threshold at this friction: newtons (slip, twist-out) or metres
-    (squeeze-outs; the walk: its reach along the closing axis; the landing: the fingertip's radius,
+    (squeeze-outs, the pivot; the walk: its reach along the closing axis; the landing: the fingertip's radius,
     the distance inside the finger's axis at which a face of the box meets the tip's edge)."""
     cylinder = squeeze_cylinder(friction)
     scene = make_scene("gripper", cylinder)
@@ -192,6 +234,8 @@ def threshold(check: str, friction: float) -> float:
                                        2.0 * robot.tip_half_length)
     if check == "twist_out":
         return twist_out_threshold(friction, grip_n, 2.0 * robot.tip_half_length, TWIST_LEVER_M, BOX_MASS_KG).force_n
+    if check == "pivot":
+        return pivot_offset_m(friction, grip_n, pivot_contact_length_m(), pivot_bar(friction).mass_kg)
     if check == "walk":
         return walk_reach_m(radius, robot.tip_radius(), WALK_ACROSS_M, robot.tip_axis_distance(robot.finger_open))
     if check == "landing":
@@ -219,6 +263,8 @@ def run_trial(check: str, engine: str, friction: float, fraction: float, overrid
         return _walk(engine, friction, fraction, load, limit, overrides, trace)
     if check == "landing":
         return _landing(engine, friction, fraction, load, limit, overrides, trace)
+    if check == "pivot":
+        return _pivot(engine, friction, fraction, load, limit, overrides, trace)
     return _twist(engine, friction, fraction, load, limit, overrides, trace)
 
 
@@ -245,13 +291,25 @@ def _squeeze(engine, friction, fraction, offset, limit, overrides, trace):
 
 
 def _lifted_squeeze(engine, friction, fraction, offset, limit, overrides, trace):
-    scene = make_scene("gripper", squeeze_cylinder(friction), xy=(0.0, offset))
+    return _lifted_off_centre("lifted_squeeze", squeeze_cylinder(friction), engine, friction, fraction, offset,
+                              limit, overrides, trace)
+
+
+def _pivot(engine, friction, fraction, offset, limit, overrides, trace):
+    return _lifted_off_centre("pivot", pivot_bar(friction), engine, friction, fraction, offset, limit, overrides,
+                              trace)
+
+
+def _lifted_off_centre(check, obj, engine, friction, fraction, offset, limit, overrides, trace):
+    """Grip `obj` with its centre `offset` from the fingertips' axes, across the pads (world y for a
+    grasp that closes along x), lift it by the protocol and judge how it moved in the hand."""
+    scene = make_scene("gripper", obj, xy=(0.0, offset))
     protocol = Protocol(make_backend(engine, scene, overrides))
     result = protocol.grasp(Grasp(0.0, 0.0, 0.0, grasp_height(scene.robot)), trace=trace)
     protocol.backend.close()
     diagnostics = result.diagnostics
     if diagnostics is None:
-        raise RuntimeError(f"{engine} did not close on the check's cylinder ({result.reason})")
+        raise RuntimeError(f"{engine} did not close on the {check} check's object ({result.reason})")
     turned, across = diagnostics.max_pivot_deg, diagnostics.max_across_mm / 1000.0
     down = diagnostics.max_down_mm / 1000.0
     if (not result.success or turned > TWIST_LOST_DEG or across > SQUEEZE_LOST_M
@@ -263,8 +321,7 @@ def _lifted_squeeze(engine, friction, fraction, offset, limit, overrides, trace)
         outcome = "between"
     detail = {"lifted": result.success, "reason": result.reason, "max_pivot_deg": round(turned, 3),
               "max_across_mm": round(across * 1000.0, 3), "max_down_mm": round(down * 1000.0, 3)}
-    return Trial("lifted_squeeze", engine, friction, fraction, offset, limit, outcome, float(turned), detail), \
-        result, scene
+    return Trial(check, engine, friction, fraction, offset, limit, outcome, float(turned), detail), result, scene
 
 
 def _walk(engine, friction, fraction, along, reach, overrides, trace):

@@ -44,6 +44,7 @@ VERDICTS = {
     ("squeeze_out", "mujoco"): True, ("squeeze_out", "pybullet"): True, ("squeeze_out", "physx"): False,
     ("lifted_squeeze", "mujoco"): True, ("lifted_squeeze", "pybullet"): True, ("lifted_squeeze", "physx"): False,
     ("twist_out", "mujoco"): False, ("twist_out", "pybullet"): False, ("twist_out", "physx"): True,
+    ("pivot", "mujoco"): True, ("pivot", "pybullet"): False, ("pivot", "physx"): False,
     ("walk", "mujoco"): True, ("walk", "pybullet"): True, ("walk", "physx"): True,
     ("landing", "mujoco"): True, ("landing", "pybullet"): True, ("landing", "physx"): True,
 }

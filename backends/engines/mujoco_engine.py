@@ -66,7 +66,14 @@ class MujocoSettings:
         impratio: Ratio of frictional to normal constraint impedance.
         iterations: Maximum main-solver iterations per step.
         tolerance: Solver tolerance for early termination.
-        noslip_iterations: Extra no-slip iterations (0: off; the probe found them unneeded).
+        noslip_iterations: Iterations of MuJoCo's no-slip solver after the main solver: 50. Its
+            soft friction let a held object creep under a steady torque about the closing axis
+            (the pivot check's bar turned 2.3 to 3.7 degrees at 0.8 of the analytic threshold,
+            where it must hold); the no-slip solver, MuJoCo's remedy for creeping friction,
+            removes it (0.05 degrees there; lost from 1.1, at both frictions). 50 is the smallest
+            of 5, 10, 20, 50 whose pivot trials all came out as at 100 (docs/analytic-checks.md).
+            It does not mend the twist-out's holding too much. 0: off (the model before
+            2026-12-24).
         contact_timeconst_s: Time constant of every contact (the geoms' default solref): 4 ms,
             the shortest MuJoCo takes at the default 2 ms step (2 steps), so that contacts are
             as hard as its soft constraints allow.
@@ -130,7 +137,7 @@ class MujocoSettings:
     impratio: float = setting(10.0, Limits(0.0, low_open=True))
     iterations: int = setting(100, Limits(1, 100_000))
     tolerance: float = setting(1e-8, Limits(0.0))
-    noslip_iterations: int = setting(0, Limits(0, 100_000))
+    noslip_iterations: int = setting(50, Limits(0, 100_000))
     contact_timeconst_s: float = setting(0.004, Limits(0.0, low_open=True))
     contact_dampratio: float = setting(1.0, Limits(0.0, low_open=True))
     hard_timeconst_s: float = setting(0.004, Limits(0.0, low_open=True))

@@ -155,7 +155,7 @@ def pivot_offset_m(mu: float, grip_n: float, contact_length_m: float, mass_kg: f
 
     if not holds(0.0):
         raise ValueError(f"a grip of {grip_n} N per pad at mu {mu} cannot lift {mass_kg} kg")
-    low, high = 0.0, mu * grip_n * contact_length_m / weight  # the torsional grip without weight, per pad
+    low, high = 0.0, mu * grip_n * contact_length_m / weight  # twice what the torsional grip alone holds
     for _ in range(40):
         middle = (low + high) / 2.0
         low, high = (middle, high) if holds(middle) else (low, middle)

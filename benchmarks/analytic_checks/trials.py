@@ -18,9 +18,9 @@ with the thresholds, before any engine ran (docs/analytic-checks.md):
   across or slid more than the fingertip's half length down;
 - twist-out: held if the box turned less than TWIST_HELD_DEG in the hand, lost (turned) if more
   than TWIST_LOST_DEG;
-- pivot: the study's stick, gripped at the protocol's height a load off its centre of mass along
-  its length and lifted by the protocol, judged as the lifted squeeze-out is (held, lost or
-  between by the same bounds);
+- pivot: the study's stick, gripped at the protocol's height with its centre of mass the load away
+  along its length, and lifted by the protocol; judged as the lifted squeeze-out is (held, lost
+  or between by the same bounds);
 - walk: the cylinder stands WALK_ACROSS_M across the pads and a fraction of the reach (the largest
   offset along the closing axis that the open finger clears) along it, so that one finger meets
   it first and pushes it to the other; "walked" if its axis moved sideways, by the time the other

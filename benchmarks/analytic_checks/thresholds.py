@@ -125,13 +125,8 @@ def lifted_squeeze_offset_m(radius_m: float, tip_radius_m: float, mu: float, gri
         load = np.array([grip_n * sin_t, weight / 2.0, weight * e * radius_m / (radius_m + tip_radius_m) / (2 * cos_t)])
         return line.admits(load)
 
-    low, high = 0.0, radius_m + tip_radius_m
-    if not holds(low):
-        raise ValueError(f"a grip of {grip_n} N per pad at mu {mu} cannot lift {mass_kg} kg")
-    for _ in range(40):
-        middle = (low + high) / 2.0
-        low, high = (middle, high) if holds(middle) else (low, middle)
-    return low
+    return _largest_held(holds, radius_m + tip_radius_m, f"a grip of {grip_n} N per pad at mu {mu} cannot lift "
+                         f"{mass_kg} kg")
 
 
 def pivot_offset_m(mu: float, grip_n: float, contact_length_m: float, mass_kg: float) -> float:
@@ -153,9 +148,17 @@ def pivot_offset_m(mu: float, grip_n: float, contact_length_m: float, mass_kg: f
     def holds(e: float) -> bool:
         return line.admits(np.array([0.0, weight / 2.0, weight * e / 2.0]))
 
-    if not holds(0.0):
-        raise ValueError(f"a grip of {grip_n} N per pad at mu {mu} cannot lift {mass_kg} kg")
-    low, high = 0.0, mu * grip_n * contact_length_m / weight  # twice what the torsional grip alone holds
+    # The upper bound: twice the offset the torsional grip alone would hold.
+    return _largest_held(holds, mu * grip_n * contact_length_m / weight,
+                         f"a grip of {grip_n} N per pad at mu {mu} cannot lift {mass_kg} kg")
+
+
+def _largest_held(holds, high: float, cannot: str) -> float:
+    """The largest offset in [0, high] at which `holds` (true up to a threshold, false beyond),
+    by bisection; ValueError(cannot) if it does not hold even at 0."""
+    low = 0.0
+    if not holds(low):
+        raise ValueError(cannot)
     for _ in range(40):
         middle = (low + high) / 2.0
         low, high = (middle, high) if holds(middle) else (low, middle)

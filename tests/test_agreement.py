@@ -111,10 +111,12 @@ def test_the_command_counts_what_the_checks_explain_beside_each_engines_floor(tm
     one = write_run(tmp_path / "one", six(dropped_by="mujoco"), seed=1)  # PyBullet held the twist: explained
     two = write_run(tmp_path / "two", six(dropped_by="pybullet", landing=True), seed=2)  # PyBullet let go: not
     checks = write_checks(tmp_path / "checks")
-    # Each engine's floor: itself at another setting on a run's candidates (PyBullet's seed 2 drops one grasp).
+    # Each engine's floor: itself at another setting on a run's candidates (PyBullet's seed 2 drops one grasp,
+    # MuJoCo's seed 1 the one PyBullet squeezed out, so that their finer settings agree on it).
+    moved = {("pybullet", 2): 3, ("mujoco", 1): 1}
     floors = [write_run(tmp_path / f"floor-{e}-{s}", [{**r, "backend": e} for r in six("mujoco") if r["backend"] == e
-                                                         and not (e == "pybullet" and s == 2 and r["candidate"] == 3)]
-                        + ([record("pybullet", 3, "not_lifted")] if (e, s) == ("pybullet", 2) else []),
+                                                         and r["candidate"] != moved.get((e, s))]
+                        + ([record(e, moved[(e, s)], "not_lifted")] if (e, s) in moved else []),
                         seed=s, backends=[e], settings={e: {"timestep_s": 0.001}})
               for e in ENGINES for s in (1, 2)]
     out = tmp_path / "agreement.json"
@@ -140,8 +142,15 @@ def test_the_command_counts_what_the_checks_explain_beside_each_engines_floor(tm
     assert row["grasp"]["agreement"]["mean"] == pytest.approx(5 / 6)
     assert row["push"]["explained_agreement"]["values"] == pytest.approx([1.0, 29 / 30])
     assert row["push"]["mechanisms"]["twist_out"] == [2, 1]
-    # The lower floor is PyBullet's (one grasp of six moved on seed 2): 11/12 of grasps on average.
+    # Each engine's floor moved one grasp of six on one seed: 11/12 of grasps on average.
     assert row["grasp"]["lower_floor"] == pytest.approx((1 + 5 / 6) / 2)
+    # The grasp left unexplained on each seed is candidate 1: MuJoCo's finer setting drops it on seed 1, where
+    # the two finer settings then agree; on seed 2 neither moves (PyBullet's finer setting squeezes it out).
+    assert [r["grasp"]["unexplained"] for r in result["runs"]] == [["stick/1"], ["stick/1"]]
+    assert [r["grasp"]["at_finer_settings"] for r in result["runs"]] == [
+        {"n": 1, "changed": [1, 0], "agree": 1}, {"n": 1, "changed": [0, 0], "agree": 0}]
+    assert row["grasp"]["at_finer_settings"] == {"n": 2, "changed": [1, 0], "agree": 1}
+    assert "| gripper | mujoco/pybullet | 2 | mujoco 1, pybullet 0 | 1 |" in done.stdout
     assert row["grasp"]["meets_goal"] is False and row["push"]["meets_goal"] is True
     assert {(f["engine"], f["seed"]): f["settings"] for f in result["floors"]}[("mujoco", 1)] == {"timestep_s": 0.001}
     raw_then_explained = "| 0.967, 0.967: 0.967 (0.000) | 1.000, 0.967: 0.983 (0.024) |"

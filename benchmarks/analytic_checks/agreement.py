@@ -10,7 +10,9 @@ agreement (over the pushes of candidates lifted in both), the disagreements by m
 the same engine settings), which of them an engine's documented limitation explains
 (benchmarks.analytic_checks.limitations) and the agreement with those counted as agreements.
 Each --floor run is one engine at another setting on a RUN's candidates: that engine's noise
-floor on that seed and robot (its agreement with itself). The goal (docs/analytic-checks.md) is
+floor on that seed and robot (its agreement with itself); where both engines of a pair have one,
+the report also says how many of the unexplained grasp disagreements each finer setting changes
+and how many the two finer settings agree on. The goal (docs/analytic-checks.md) is
 met for a pair and robot when the explained agreement's mean over the seeds is at or above the
 lower of the two engines' mean floors. Markdown goes to standard output.
 """
@@ -157,7 +159,8 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
 
     Returns, per outcome (grasp, push): n, agreement, disagreements, explained (how many a
     limitation explains), explained_agreement (1 - unexplained / n), and mechanisms: each
-    mechanism's [disagreements, explained]; with `bands`, grasp.landings: the finger-landing
+    mechanism's [disagreements, explained]; grasp.unexplained: the pooled keys ("object/candidate")
+    of the grasp disagreements no limitation explains; with `bands`, grasp.landings: the finger-landing
     disagreements' overlaps (mm) and how many lie within the landing check's band, and
     grasp.squeezes: the bottle's squeeze-out disagreements' offsets (mm, across and along) and
     how many stood below, within and above the squeeze-out checks' band.
@@ -176,6 +179,7 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
                            "explained": len(explained),
                            "explained_agreement": None if not n else 1.0 - (len(ours) - len(explained)) / n,
                            "mechanisms": mechanisms}
+    result["grasp"]["unexplained"] = [d.candidate for d in found if d.push is None and not explaining(d, known)]
     if bands is not None:
         by_candidate = {r["candidate"]: r for r in a}  # the pooled keys the disagreements carry
         # The disagreements no limitation explains: what is left to place.
@@ -199,7 +203,8 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
 
 def summarise(runs: list[tuple[Path, dict, list[dict]]], floors: list[tuple[Path, dict, list[dict]]],
               known: Sequence[Limitation]) -> dict:
-    """The per-run figures, the floors, and per robot and pair the means, spreads and the goal."""
+    """The per-run figures, the floors, and per robot and pair the means, spreads and the goal; where
+    both engines of a pair have a floor run on a seed, that run's grasp.at_finer_settings."""
     by_key = {}
     for path, run, records in runs:
         if len(run["backends"]) < 2:
@@ -209,14 +214,20 @@ def summarise(runs: list[tuple[Path, dict, list[dict]]], floors: list[tuple[Path
         if key in by_key:
             raise UsageError(f"{path} and {by_key[key][0]} are both robot {key[0]}, seed {key[1]}")
         by_key[key] = (path, run, records)
+    floor_rows = [_floor(path, run, records, by_key) for path, run, records in floors]
+    finer = {(row["robot"], row["seed"], row["engine"]): _lifted(records)
+             for row, (_, _, records) in zip(floor_rows, floors, strict=True)}
     per_run = []
     for (robot, seed), (path, run, records) in sorted(by_key.items()):
         bands = Bands(run)
         for first, second in engine_pairs(run["backends"]):
             side = {e: [r for r in records if r["backend"] == e] for e in (first, second)}
-            per_run.append({"run": str(path), "robot": robot, "seed": seed, "pair": f"{first}/{second}",
-                            **pair_figures(side[first], side[second], known, bands)})
-    floor_rows = [_floor(path, run, records, by_key) for path, run, records in floors]
+            figures = pair_figures(side[first], side[second], known, bands)
+            fine = (finer.get((robot, seed, first)), finer.get((robot, seed, second)))
+            if None not in fine:
+                figures["grasp"]["at_finer_settings"] = at_finer_settings(
+                    (_lifted(side[first]), _lifted(side[second])), fine, figures["grasp"]["unexplained"])
+            per_run.append({"run": str(path), "robot": robot, "seed": seed, "pair": f"{first}/{second}", **figures})
     seen = {}
     for row in floor_rows:
         key = (row["robot"], row["seed"], row["engine"])
@@ -226,6 +237,22 @@ def summarise(runs: list[tuple[Path, dict, list[dict]]], floors: list[tuple[Path
         seen[key] = row["run"]
     return {"limitations": [limit.words() for limit in known], "runs": per_run, "floors": floor_rows,
             "summary": _summary(per_run, floor_rows)}
+
+
+def _lifted(records: list[dict]) -> dict[str, bool]:
+    """Each pooled candidate's grasp outcome: lifted or not."""
+    return {r["candidate"]: bool(r["lifted"]) for r in pool_candidates(records)}
+
+
+def at_finer_settings(lifted: tuple[dict, dict], finer: tuple[dict, dict], candidates: Sequence[str]) -> dict:
+    """The grasp disagreements `candidates` (keys of both engines' `lifted`) at each engine's finer
+    setting, its floor run (`finer`, keyed alike): n, the ones both floor runs hold; changed, how many
+    each engine's finer setting turns to the other outcome; agree, on how many the two finer settings
+    give the same outcome (a disagreement the finer settings remove lies within the engines' own
+    convergence)."""
+    ours = [c for c in candidates if c in finer[0] and c in finer[1]]
+    changed = [sum(fine[c] != base[c] for c in ours) for base, fine in zip(lifted, finer, strict=True)]
+    return {"n": len(ours), "changed": changed, "agree": sum(finer[0][c] == finer[1][c] for c in ours)}
 
 
 def _floor(path: Path, run: dict, records: list[dict], by_key: dict) -> dict:
@@ -279,6 +306,11 @@ def _summary(per_run: list[dict], floor_rows: list[dict]) -> list[dict]:
                     "overlaps_mm": sorted(o for r in ours for o in r["grasp"]["landings"]["overlaps_mm"])}
                 row[outcome]["squeezes"] = {key: sum(r["grasp"]["squeezes"][key] for r in ours)
                                             for key in ("n", "below", "below_beyond_reach", "in_band", "above")}
+            if outcome == "grasp" and all("at_finer_settings" in r["grasp"] for r in ours):
+                runs_finer = [r["grasp"]["at_finer_settings"] for r in ours]
+                row[outcome]["at_finer_settings"] = {
+                    "n": sum(f["n"] for f in runs_finer), "agree": sum(f["agree"] for f in runs_finer),
+                    "changed": [sum(f["changed"][i] for f in runs_finer) for i in (0, 1)]}
         rows.append(row)
     return rows
 
@@ -340,6 +372,17 @@ def markdown(result: dict) -> str:
             entry = row["grasp"]["squeezes"]
             lines.append(f"| {row['robot']} | {row['pair']} | {entry['n']} | {entry['below']} "
                          f"({entry['below_beyond_reach']}) | {entry['in_band']} | {entry['above']} |")
+    finer = [row for row in result["summary"] if "at_finer_settings" in row["grasp"]]
+    if finer:
+        lines += ["", "The unexplained grasp disagreements at each engine's finer setting (its floor run), summed over "
+                  "the seeds: how many each engine's finer setting turns to its other outcome, and on how many the two "
+                  "finer settings agree (those lie within the engines' own convergence).", "",
+                  "| robot | pair | unexplained grasp disagreements | changed at the finer setting | "
+                  "the finer settings agree |", "|---|---|---|---|---|"]
+        for row in finer:
+            entry = row["grasp"]["at_finer_settings"]
+            changed = ", ".join(f"{e} {n}" for e, n in zip(row["pair"].split("/"), entry["changed"], strict=True))
+            lines.append(f"| {row['robot']} | {row['pair']} | {entry['n']} | {changed} | {entry['agree']} |")
     if result["floors"]:
         lines += ["", "Noise floors (an engine against itself at another setting, on a run's candidates):", "",
                   "| robot | seed | engine | setting | grasp | push |", "|---|---|---|---|---|---|"]

@@ -146,7 +146,8 @@ def test_the_command_counts_what_the_checks_explain_beside_each_engines_floor(tm
     assert row["grasp"]["lower_floor"] == pytest.approx((1 + 5 / 6) / 2)
     # The grasp left unexplained on each seed is candidate 1: MuJoCo's finer setting drops it on seed 1, where
     # the two finer settings then agree; on seed 2 neither moves (PyBullet's finer setting squeezes it out).
-    assert [r["grasp"]["unexplained"] for r in result["runs"]] == [["stick/1"], ["stick/1"]]
+    assert [r["grasp"]["unexplained"] for r in result["runs"]] == [[{"candidate": "stick/1", "mechanism": m}]
+                                                                   for m in ("squeeze_out", "finger_landing")]
     assert [r["grasp"]["at_finer_settings"] for r in result["runs"]] == [
         {"n": 1, "changed": [1, 0], "agree": 1}, {"n": 1, "changed": [0, 0], "agree": 0}]
     assert row["grasp"]["at_finer_settings"] == {"n": 2, "changed": [1, 0], "agree": 1}

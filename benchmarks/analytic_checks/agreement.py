@@ -159,8 +159,8 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
 
     Returns, per outcome (grasp, push): n, agreement, disagreements, explained (how many a
     limitation explains), explained_agreement (1 - unexplained / n), and mechanisms: each
-    mechanism's [disagreements, explained]; grasp.unexplained: the pooled keys ("object/candidate")
-    of the grasp disagreements no limitation explains; with `bands`, grasp.landings: the finger-landing
+    mechanism's [disagreements, explained]; grasp.unexplained: the grasp disagreements no limitation
+    explains, each its pooled key ("object/candidate") and mechanism; with `bands`, grasp.landings: the finger-landing
     disagreements' overlaps (mm) and how many lie within the landing check's band, and
     grasp.squeezes: the bottle's squeeze-out disagreements' offsets (mm, across and along) and
     how many stood below, within and above the squeeze-out checks' band.
@@ -179,7 +179,8 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
                            "explained": len(explained),
                            "explained_agreement": None if not n else 1.0 - (len(ours) - len(explained)) / n,
                            "mechanisms": mechanisms}
-    result["grasp"]["unexplained"] = [d.candidate for d in found if d.push is None and not explaining(d, known)]
+    result["grasp"]["unexplained"] = [{"candidate": d.candidate, "mechanism": d.mechanism} for d in found
+                                      if d.push is None and not explaining(d, known)]
     if bands is not None:
         by_candidate = {r["candidate"]: r for r in a}  # the pooled keys the disagreements carry
         # The disagreements no limitation explains: what is left to place.
@@ -226,7 +227,8 @@ def summarise(runs: list[tuple[Path, dict, list[dict]]], floors: list[tuple[Path
             fine = (finer.get((robot, seed, first)), finer.get((robot, seed, second)))
             if None not in fine:
                 figures["grasp"]["at_finer_settings"] = at_finer_settings(
-                    (_lifted(side[first]), _lifted(side[second])), fine, figures["grasp"]["unexplained"])
+                    (_lifted(side[first]), _lifted(side[second])), fine,
+                    [d["candidate"] for d in figures["grasp"]["unexplained"]])
             per_run.append({"run": str(path), "robot": robot, "seed": seed, "pair": f"{first}/{second}", **figures})
     seen = {}
     for row in floor_rows:

@@ -159,9 +159,10 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
 
     Returns, per outcome (grasp, push): n, agreement, disagreements, explained (how many a
     limitation explains), explained_agreement (1 - unexplained / n), and mechanisms: each
-    mechanism's [disagreements, explained]; grasp.unexplained: the grasp disagreements no limitation
-    explains, each its pooled key ("object/candidate") and mechanism; with `bands`, grasp.landings: the finger-landing
-    disagreements' overlaps (mm) and how many lie within the landing check's band, and
+    mechanism's [disagreements, explained]; grasp.unexplained: the grasp disagreements no
+    limitation explains, each its pooled key ("object/candidate") and mechanism; with `bands`,
+    grasp.landings: the finger-landing disagreements' overlaps (mm) and how many lie within the
+    landing check's band, and
     grasp.squeezes: the bottle's squeeze-out disagreements' offsets (mm, across and along) and
     how many stood below, within and above the squeeze-out checks' band.
     """
@@ -179,12 +180,12 @@ def pair_figures(records_a: list[dict], records_b: list[dict], known: Sequence[L
                            "explained": len(explained),
                            "explained_agreement": None if not n else 1.0 - (len(ours) - len(explained)) / n,
                            "mechanisms": mechanisms}
-    result["grasp"]["unexplained"] = [{"candidate": d.candidate, "mechanism": d.mechanism} for d in found
-                                      if d.push is None and not explaining(d, known)]
+    # The grasp disagreements no limitation explains: what is left to place.
+    left = [d for d in found if d.push is None and not explaining(d, known)]
+    result["grasp"]["unexplained"] = [{"candidate": d.candidate, "mechanism": d.mechanism} for d in left]
     if bands is not None:
         by_candidate = {r["candidate"]: r for r in a}  # the pooled keys the disagreements carry
-        # The disagreements no limitation explains: what is left to place.
-        grasps = [(d, by_candidate[d.candidate]) for d in found if d.push is None and not explaining(d, known)]
+        grasps = [(d, by_candidate[d.candidate]) for d in left]
         overlaps = [bands.overlap_m(r) for d, r in grasps if d.mechanism == "finger_landing"]
         known_overlaps = [o for o in overlaps if o is not None]
         half = bands.landing_half_width_m()

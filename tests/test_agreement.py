@@ -153,6 +153,11 @@ def test_the_command_counts_what_the_checks_explain_beside_each_engines_floor(tm
     assert row["grasp"]["at_finer_settings"] == {"n": 2, "changed": [1, 0], "agree": 1}
     assert "| gripper | mujoco/pybullet | 2 | mujoco 1, pybullet 0 | 1 |" in done.stdout
     assert row["grasp"]["meets_goal"] is False and row["push"]["meets_goal"] is True
+    # The margin, seed by seed against the lower-floor engine (a tie: the first, MuJoCo): 5/6 - 5/6 and
+    # 5/6 - 1, with a t interval over two seeds (t(0.975, 1) = 12.706, standard error 1/12).
+    margin = row["grasp"]["goal_margin"]
+    assert margin["mean"] == pytest.approx(-1 / 12) and margin["n"] == 2
+    assert margin["ci95"] == pytest.approx([-1 / 12 - 12.7062 / 12, -1 / 12 + 12.7062 / 12], abs=1e-4)
     assert {(f["engine"], f["seed"]): f["settings"] for f in result["floors"]}[("mujoco", 1)] == {"timestep_s": 0.001}
     raw_then_explained = "| 0.967, 0.967: 0.967 (0.000) | 1.000, 0.967: 0.983 (0.024) |"
     assert f"| gripper | mujoco/pybullet | push {raw_then_explained}" in done.stdout

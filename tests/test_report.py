@@ -9,7 +9,7 @@ from statsmodels.stats.proportion import proportion_confint
 
 from backends.protocol.pushes import DIRECTION_NAMES
 from benchmarks.plumbing.records import EpisodeLog, read_episodes
-from benchmarks.plumbing.stats import min_discordant_to_reject
+from benchmarks.plumbing.stats import mean_interval, mean_rate, min_discordant_to_reject
 from benchmarks.protocol_suite.recording import outcome_markdown
 from benchmarks.protocol_suite.report import MIN_PAIRED_CANDIDATES, build_results, push_label, results_markdown
 
@@ -101,6 +101,17 @@ def test_failures_are_counted_by_reason_for_each_object_and_engine(tmp_path):
     assert "| object | backend | pushes not held | dropped | simulation unstable |" in markdown
     assert "| stick | mujoco | 2 of 6 | 1 | 1 |" in markdown
     assert "| stick | pybullet | 0 of 0 | 0 | 0 |" in markdown
+
+
+def test_a_mean_has_a_t_interval_and_a_rate_has_it_clipped_to_zero_and_one():
+    # 1, 2, 3: mean 2, sd 1, t(0.975, 2) = 4.3027 over sqrt(3).
+    three = mean_interval([1.0, 2.0, 3.0])
+    assert (three["mean"], three["n"]) == (2.0, 3)
+    assert three["ci95"] == pytest.approx([2 - 2.4841, 2 + 2.4841], abs=1e-4)
+    assert mean_interval([-0.5, -0.5]) == {"mean": -0.5, "ci95": [-0.5, -0.5], "n": 2}
+    assert mean_interval([]) == {"mean": None, "ci95": [None, None], "n": 0}
+    shares = mean_rate([0.0, 0.5, 1.0])
+    assert shares["rate"] == 0.5 and shares["ci95"] == [0.0, 1.0] and shares["n"] == 3
 
 
 def test_the_minimum_for_a_verdict_is_where_exact_mcnemar_can_first_reject():

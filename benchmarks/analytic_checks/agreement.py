@@ -41,6 +41,7 @@ from benchmarks.analytic_checks.limitations import Limitation, explaining, limit
 from benchmarks.analytic_checks.thresholds import walk_reach_m
 from benchmarks.analytic_checks.trials import ABOVE, BELOW, SQUEEZE_OBJECT, Trial, squeeze_radius_m, threshold
 from benchmarks.plumbing.cli import OneLineParser, UsageError, run_main
+from benchmarks.plumbing.stats import mean_interval
 from benchmarks.protocol_suite.compare import load_run
 from benchmarks.protocol_suite.mechanisms import MECHANISMS, engine_pairs, paired_disagreements
 from benchmarks.protocol_suite.report import paired_agreement, paired_records, pool_candidates
@@ -292,6 +293,15 @@ def _summary(per_run: list[dict], floor_rows: list[dict]) -> list[dict]:
             lower = min((f["mean"] for f in floors.values() if f["mean"] is not None), default=None)
             explained = _mean_sd([r[outcome]["explained_agreement"] for r in ours])
             complete = all(len(f["values"]) == len(ours) for f in floors.values())
+            margin = None
+            if lower is not None and complete:
+                # Seed by seed, the explained agreement less the floor of the engine with the lower
+                # mean floor (the first of the pair on a tie): the goal's margin, with its interval.
+                engine = next(e for e, f in floors.items() if f["mean"] == lower)
+                floor_of = {f["seed"]: f[outcome] for f in floor_rows if f["robot"] == robot and f["engine"] == engine}
+                margin = mean_interval([r[outcome]["explained_agreement"] - floor_of[r["seed"]] for r in ours
+                                        if r[outcome]["explained_agreement"] is not None
+                                        and floor_of.get(r["seed"]) is not None])
             row[outcome] = {
                 "agreement": _mean_sd([r[outcome]["agreement"] for r in ours]),
                 "explained_agreement": explained,
@@ -301,6 +311,7 @@ def _summary(per_run: list[dict], floor_rows: list[dict]) -> list[dict]:
                                for m in MECHANISMS},
                 "floors": floors, "lower_floor": lower if complete else None,
                 "meets_goal": None if lower is None or not complete else explained["mean"] >= lower,
+                "goal_margin": margin,
             }
             if outcome == "grasp" and all("landings" in r["grasp"] for r in ours):
                 row[outcome]["landings"] = {
@@ -322,6 +333,13 @@ def _three(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f}"
 
 
+def _margin(entry: dict | None) -> str:
+    if entry is None or entry["mean"] is None:
+        return "-"
+    lo, hi = entry["ci95"]
+    return f"{entry['mean']:+.3f} ({lo:+.3f} to {hi:+.3f})"
+
+
 def _spread(entry: dict) -> str:
     if entry["mean"] is None:
         return "-"
@@ -337,15 +355,18 @@ def markdown(result: dict) -> str:
              + ("; ".join(result["limitations"]) or "none (no --checks, or every engine passes)") + ".", "",
              "Per seed, then the mean (sd) over seeds. Explained: the disagreements a limitation explains "
              "counted as agreements. Goal: the explained mean at or above the lower of the two engines' floors.", "",
+             "Margin: seed by seed, the explained agreement less the floor of the engine with the lower floor, "
+             "its mean and 95% interval over the seeds (an interval across zero: the goal's verdict could go either "
+             "way on other seeds).", "",
              "| robot | pair | outcome | agreement | explained agreement | disagreements (explained) | "
-             "lower floor | goal |", "|---|---|---|---|---|---|---|---|"]
+             "lower floor | goal | margin (95% interval) |", "|---|---|---|---|---|---|---|---|---|"]
     for row in result["summary"]:
         for outcome in OUTCOMES:
             entry = row[outcome]
             goal = {None: "-", True: "met", False: "not met"}[entry["meets_goal"]]
             lines.append(f"| {row['robot']} | {row['pair']} | {outcome} | {_spread(entry['agreement'])} | "
                          f"{_spread(entry['explained_agreement'])} | {entry['disagreements']} ({entry['explained']}) | "
-                         f"{_three(entry['lower_floor'])} | {goal} |")
+                         f"{_three(entry['lower_floor'])} | {goal} | {_margin(entry['goal_margin'])} |")
     lines += ["", "Disagreements by mechanism, summed over the seeds: grasp / push, each as count (explained).", "",
               "| robot | pair | " + " | ".join(MECHANISMS) + " |", "|---|---|" + "---|" * len(MECHANISMS)]
     for row in result["summary"]:

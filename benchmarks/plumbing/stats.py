@@ -30,19 +30,29 @@ def rate(outcomes: Sequence[bool]) -> dict:
     return {"rate": successes / n, "ci95": [float(lo), float(hi)], "n": n}
 
 
+def mean_interval(values: Sequence[float]) -> dict:
+    """{mean, ci95: [lo, hi], n}: the mean of independent values, with a Student t 95% interval on
+    it (of zero width for one value or where every value is the same; None for none)."""
+    n = len(values)
+    if n == 0:
+        return {"mean": None, "ci95": [None, None], "n": 0}
+    data = np.asarray(values, dtype=float)
+    mean = float(data.mean())
+    if n == 1 or np.all(data == data[0]):
+        return {"mean": mean, "ci95": [mean, mean], "n": n}
+    half = float(scipy_stats.t.ppf(1.0 - SIGNIFICANCE_ALPHA / 2.0, n - 1) * data.std(ddof=1) / np.sqrt(n))
+    return {"mean": mean, "ci95": [mean - half, mean + half], "n": n}
+
+
 def mean_rate(values: Sequence[float]) -> dict:
     """{rate, ci95: [lo, hi], n} for per-episode shares in [0, 1] (each episode's share of its six
     pushes held): their mean, with a Student t 95% interval on it, clipped to [0, 1] (an
     interval of zero width when every share is the same)."""
-    n = len(values)
-    if n == 0:
+    entry = mean_interval(values)
+    if entry["n"] == 0:
         return {"rate": None, "ci95": [None, None], "n": 0}
-    data = np.asarray(values, dtype=float)
-    mean = float(data.mean())
-    if n == 1 or np.all(data == data[0]):
-        return {"rate": mean, "ci95": [mean, mean], "n": n}
-    half = float(scipy_stats.t.ppf(1.0 - SIGNIFICANCE_ALPHA / 2.0, n - 1) * data.std(ddof=1) / np.sqrt(n))
-    return {"rate": mean, "ci95": [max(0.0, mean - half), min(1.0, mean + half)], "n": n}
+    lo, hi = entry["ci95"]
+    return {"rate": entry["mean"], "ci95": [max(0.0, lo), min(1.0, hi)], "n": entry["n"]}
 
 
 def agreement(a: Sequence[bool], b: Sequence[bool]) -> dict:
